@@ -1,0 +1,848 @@
+//! Reading and writing images: PNG, JPEG, TIFF, PGM and PFM.
+//!
+//! The format of a file being read is recognised from its first bytes, not its name; the
+//! format of a file being written comes from its extension. Every decoder reads the header
+//! first and checks `width × height` against [`ReadLimits`] before it allocates the pixel
+//! buffer, so a forged header (a 100000×100000 PNG) costs nothing. A corrupt or truncated file
+//! is an [`ImageError`] that names the file.
+//!
+//! | format | read | write |
+//! |---|---|---|
+//! | PNG | gray/RGB, 8 and 16 bit (alpha dropped, palettes expanded) | gray/RGB 8 and 16 bit |
+//! | JPEG | gray/RGB 8 bit | gray/RGB 8 bit (quality 95) |
+//! | TIFF | gray/RGB 8 and 16 bit, gray/RGB f32 (uncompressed, LZW, Deflate, PackBits) | same, uncompressed |
+//! | PGM | P5 (binary) and P2 (ASCII), maxval up to 65535 | P5 |
+//! | PFM | `Pf` (gray) and `PF` (RGB), either byte order | little-endian |
+//!
+//! PFM follows Middlebury's convention: rows are stored bottom-to-top (they are flipped on read
+//! and write so row 0 is the top row in memory), the scale field is negative for little-endian
+//! data, and `+inf` marks unknown disparities. Values are kept as stored; use
+//! [`Image::unknown_to_nan`](crate::Image::unknown_to_nan) for phyllo's NaN convention.
+
+use std::fs::File;
+use std::io::{BufRead, BufReader, BufWriter, Read, Seek, Write};
+use std::path::Path;
+
+use image::ImageDecoder;
+
+use crate::error::{ImageError, Result};
+use crate::image::{GrayF32, Image};
+
+/// Limits checked before any pixel buffer is allocated.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ReadLimits {
+    /// Largest accepted `width × height`. Default: 2²⁸ (268 megapixels, e.g. 16384 × 16384),
+    /// far above the 8-megapixel DSLR images of the seed and large mosaics.
+    pub max_pixels: u64,
+}
+
+impl Default for ReadLimits {
+    fn default() -> Self {
+        Self {
+            max_pixels: 1 << 28,
+        }
+    }
+}
+
+/// The file formats phyllo reads and writes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Format {
+    /// Portable Network Graphics.
+    Png,
+    /// JPEG (JFIF).
+    Jpeg,
+    /// Tagged Image File Format.
+    Tiff,
+    /// Portable Gray Map.
+    Pgm,
+    /// Portable Float Map.
+    Pfm,
+}
+
+impl Format {
+    /// Short upper-case name (`"PNG"`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Png => "PNG",
+            Self::Jpeg => "JPEG",
+            Self::Tiff => "TIFF",
+            Self::Pgm => "PGM",
+            Self::Pfm => "PFM",
+        }
+    }
+
+    /// The format named by a path's extension (case-insensitive), if phyllo knows it.
+    pub fn from_extension(path: &Path) -> Option<Self> {
+        let ext = path.extension()?.to_str()?.to_ascii_lowercase();
+        Some(match ext.as_str() {
+            "png" => Self::Png,
+            "jpg" | "jpeg" => Self::Jpeg,
+            "tif" | "tiff" => Self::Tiff,
+            "pgm" => Self::Pgm,
+            "pfm" => Self::Pfm,
+            _ => return None,
+        })
+    }
+
+    /// The format recognised from the first bytes of a file.
+    pub fn from_magic(head: &[u8]) -> Option<Self> {
+        Some(match head {
+            [0x89, b'P', b'N', b'G', ..] => Self::Png,
+            [0xFF, 0xD8, 0xFF, ..] => Self::Jpeg,
+            [b'I', b'I', 42, 0, ..]
+            | [b'M', b'M', 0, 42, ..]
+            | [b'I', b'I', 43, 0, ..]
+            | [b'M', b'M', 0, 43, ..] => Self::Tiff,
+            [b'P', b'5' | b'2', ..] => Self::Pgm,
+            [b'P', b'f' | b'F', ..] => Self::Pfm,
+            _ => return None,
+        })
+    }
+}
+
+impl std::fmt::Display for Format {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// An image of any pixel type phyllo reads.
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub enum DynImage {
+    /// Gray, 8 bit.
+    GrayU8(Image<u8>),
+    /// Gray, 16 bit.
+    GrayU16(Image<u16>),
+    /// Gray, 32-bit float.
+    GrayF32(Image<f32>),
+    /// RGB, 8 bit per channel.
+    RgbU8(Image<[u8; 3]>),
+    /// RGB, 16 bit per channel.
+    RgbU16(Image<[u16; 3]>),
+    /// RGB, 32-bit float per channel.
+    RgbF32(Image<[f32; 3]>),
+}
+
+impl DynImage {
+    /// `(width, height)`.
+    pub fn size(&self) -> (usize, usize) {
+        match self {
+            Self::GrayU8(i) => i.size(),
+            Self::GrayU16(i) => i.size(),
+            Self::GrayF32(i) => i.size(),
+            Self::RgbU8(i) => i.size(),
+            Self::RgbU16(i) => i.size(),
+            Self::RgbF32(i) => i.size(),
+        }
+    }
+
+    /// Pixel type as text: `"gray u8"`, `"rgb f32"`, ….
+    pub fn pixel_type(&self) -> &'static str {
+        match self {
+            Self::GrayU8(_) => "gray u8",
+            Self::GrayU16(_) => "gray u16",
+            Self::GrayF32(_) => "gray f32",
+            Self::RgbU8(_) => "rgb u8",
+            Self::RgbU16(_) => "rgb u16",
+            Self::RgbF32(_) => "rgb f32",
+        }
+    }
+
+    /// Number of channels (1 or 3).
+    pub fn channels(&self) -> usize {
+        match self {
+            Self::GrayU8(_) | Self::GrayU16(_) | Self::GrayF32(_) => 1,
+            _ => 3,
+        }
+    }
+
+    /// The image as gray `f32`, values unscaled (RGB through [`crate::color::rgb_to_gray_f32`]).
+    pub fn to_gray_f32(&self) -> GrayF32 {
+        match self {
+            Self::GrayU8(i) => i.to_f32(),
+            Self::GrayU16(i) => i.to_f32(),
+            Self::GrayF32(i) => i.clone(),
+            Self::RgbU8(i) => crate::color::rgb_to_gray_f32(&i.map(|p| p.map(f32::from))),
+            Self::RgbU16(i) => crate::color::rgb_to_gray_f32(&i.map(|p| p.map(f32::from))),
+            Self::RgbF32(i) => crate::color::rgb_to_gray_f32(i),
+        }
+    }
+
+    /// All samples as `f32`, channel-interleaved (for statistics).
+    pub fn samples_f32(&self) -> Vec<f32> {
+        match self {
+            Self::GrayU8(i) => i.as_slice().iter().map(|&v| f32::from(v)).collect(),
+            Self::GrayU16(i) => i.as_slice().iter().map(|&v| f32::from(v)).collect(),
+            Self::GrayF32(i) => i.as_slice().to_vec(),
+            Self::RgbU8(i) => i
+                .as_slice()
+                .iter()
+                .flatten()
+                .map(|&v| f32::from(v))
+                .collect(),
+            Self::RgbU16(i) => i
+                .as_slice()
+                .iter()
+                .flatten()
+                .map(|&v| f32::from(v))
+                .collect(),
+            Self::RgbF32(i) => i.as_slice().iter().flatten().copied().collect(),
+        }
+    }
+}
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> ImageError + '_ {
+    move |source| ImageError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+fn decode_err(path: &Path, format: Format, reason: impl ToString) -> ImageError {
+    ImageError::Decode {
+        path: path.to_path_buf(),
+        format: format.name(),
+        reason: reason.to_string(),
+    }
+}
+
+fn check_size(path: &Path, width: u64, height: u64, limits: &ReadLimits) -> Result<(usize, usize)> {
+    if width == 0 || height == 0 {
+        return Err(ImageError::ZeroSized {
+            path: path.to_path_buf(),
+            width,
+            height,
+        });
+    }
+    let pixels = width.checked_mul(height).unwrap_or(u64::MAX);
+    if pixels > limits.max_pixels {
+        return Err(ImageError::TooLarge {
+            path: path.to_path_buf(),
+            width,
+            height,
+            limit_pixels: limits.max_pixels,
+        });
+    }
+    Ok((width as usize, height as usize))
+}
+
+/// Reads an image with the default [`ReadLimits`].
+pub fn read(path: impl AsRef<Path>) -> Result<DynImage> {
+    read_with_limits(path, &ReadLimits::default())
+}
+
+/// Reads an image, refusing headers that declare more than `limits.max_pixels` pixels.
+pub fn read_with_limits(path: impl AsRef<Path>, limits: &ReadLimits) -> Result<DynImage> {
+    let path = path.as_ref();
+    let file = File::open(path).map_err(io_err(path))?;
+    let mut reader = BufReader::new(file);
+    let head = reader.fill_buf().map_err(io_err(path))?;
+    if head.is_empty() {
+        return Err(ImageError::Decode {
+            path: path.to_path_buf(),
+            format: "image",
+            reason: "the file is empty".into(),
+        });
+    }
+    let Some(format) = Format::from_magic(head) else {
+        return Err(ImageError::Unsupported {
+            path: path.to_path_buf(),
+            reason: "not a PNG, JPEG, TIFF, PGM or PFM file (unrecognised first bytes)".into(),
+        });
+    };
+    match format {
+        Format::Png | Format::Jpeg => read_with_image_crate(path, reader, format, limits),
+        Format::Tiff => read_tiff(path, reader, limits),
+        Format::Pgm => read_pgm(path, reader, limits),
+        Format::Pfm => read_pfm_from(path, reader, limits).map(|(img, _)| img),
+    }
+}
+
+/// Reads a gray image as `f32` (values unscaled: an 8-bit 200 becomes 200.0; RGB is converted
+/// with [`crate::color::rgb_to_gray_f32`]).
+pub fn read_gray_f32(path: impl AsRef<Path>) -> Result<GrayF32> {
+    read(path).map(|d| d.to_gray_f32())
+}
+
+/// Reads a mask: any gray or RGB image, foreground where the (gray) value is not zero.
+pub fn read_mask(path: impl AsRef<Path>) -> Result<crate::Mask> {
+    read(path).map(|d| d.to_gray_f32().map(|v| v != 0.0))
+}
+
+fn read_with_image_crate<R: BufRead + Seek>(
+    path: &Path,
+    reader: R,
+    format: Format,
+    limits: &ReadLimits,
+) -> Result<DynImage> {
+    let de = |e: image::ImageError| decode_err(path, format, e);
+    let mut lim = image::Limits::default();
+    lim.max_alloc = Some(limits.max_pixels.saturating_mul(8));
+    let decoder: Box<dyn ImageDecoder> = match format {
+        Format::Png => {
+            Box::new(image::codecs::png::PngDecoder::with_limits(reader, lim).map_err(de)?)
+        }
+        _ => {
+            let mut d = image::codecs::jpeg::JpegDecoder::new(reader).map_err(de)?;
+            d.set_limits(lim).map_err(de)?;
+            Box::new(d)
+        }
+    };
+    let (w, h) = decoder.dimensions();
+    let (width, height) = check_size(path, u64::from(w), u64::from(h), limits)?;
+    let color = decoder.color_type();
+    let bytes = usize::try_from(decoder.total_bytes())
+        .map_err(|_| decode_err(path, format, "image too large"))?;
+    let mut buf = vec![0u8; bytes];
+    decoder.read_image_boxed(&mut buf).map_err(de)?;
+    use image::ColorType as C;
+    let u16s = |buf: &[u8]| -> Vec<u16> {
+        buf.chunks_exact(2)
+            .map(|c| u16::from_ne_bytes([c[0], c[1]]))
+            .collect()
+    };
+    let out = match color {
+        C::L8 => DynImage::GrayU8(Image::from_vec(width, height, buf)?),
+        C::La8 => DynImage::GrayU8(Image::from_vec(
+            width,
+            height,
+            buf.iter().step_by(2).copied().collect(),
+        )?),
+        C::Rgb8 => DynImage::RgbU8(Image::from_vec(
+            width,
+            height,
+            buf.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
+        )?),
+        C::Rgba8 => DynImage::RgbU8(Image::from_vec(
+            width,
+            height,
+            buf.chunks_exact(4).map(|c| [c[0], c[1], c[2]]).collect(),
+        )?),
+        C::L16 => DynImage::GrayU16(Image::from_vec(width, height, u16s(&buf))?),
+        C::La16 => DynImage::GrayU16(Image::from_vec(
+            width,
+            height,
+            u16s(&buf).into_iter().step_by(2).collect(),
+        )?),
+        C::Rgb16 | C::Rgba16 => {
+            let ch = if color == C::Rgb16 { 3 } else { 4 };
+            let v = u16s(&buf);
+            DynImage::RgbU16(Image::from_vec(
+                width,
+                height,
+                v.chunks_exact(ch).map(|c| [c[0], c[1], c[2]]).collect(),
+            )?)
+        }
+        other => {
+            return Err(ImageError::Unsupported {
+                path: path.to_path_buf(),
+                reason: format!("{format} pixel layout {other:?}"),
+            });
+        }
+    };
+    Ok(out)
+}
+
+fn rgb<T: Copy>(v: Vec<T>) -> Vec<[T; 3]> {
+    v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
+}
+
+fn read_tiff<R: Read + Seek>(path: &Path, reader: R, limits: &ReadLimits) -> Result<DynImage> {
+    use tiff::ColorType as C;
+    use tiff::decoder::DecodingResult as D;
+    let de = |e: tiff::TiffError| decode_err(path, Format::Tiff, e);
+    let mut tl = tiff::decoder::Limits::default();
+    tl.decoding_buffer_size =
+        usize::try_from(limits.max_pixels.saturating_mul(12)).unwrap_or(usize::MAX);
+    let mut dec = tiff::decoder::Decoder::new(reader)
+        .map_err(de)?
+        .with_limits(tl);
+    let (w, h) = dec.dimensions().map_err(de)?;
+    let (width, height) = check_size(path, u64::from(w), u64::from(h), limits)?;
+    let color = dec.colortype().map_err(de)?;
+    let data = dec.read_image().map_err(de)?;
+    let unsupported = || ImageError::Unsupported {
+        path: path.to_path_buf(),
+        reason: format!("TIFF pixel layout {color:?} (phyllo reads gray/RGB 8/16-bit and f32)"),
+    };
+    Ok(match (color, data) {
+        (C::Gray(8), D::U8(v)) => DynImage::GrayU8(Image::from_vec(width, height, v)?),
+        (C::Gray(16), D::U16(v)) => DynImage::GrayU16(Image::from_vec(width, height, v)?),
+        (C::Gray(32), D::F32(v)) => DynImage::GrayF32(Image::from_vec(width, height, v)?),
+        (C::RGB(8), D::U8(v)) => DynImage::RgbU8(Image::from_vec(width, height, rgb(v))?),
+        (C::RGB(16), D::U16(v)) => DynImage::RgbU16(Image::from_vec(width, height, rgb(v))?),
+        (C::RGB(32), D::F32(v)) => DynImage::RgbF32(Image::from_vec(width, height, rgb(v))?),
+        _ => return Err(unsupported()),
+    })
+    .map_err(|e| match e {
+        ImageError::BufferLength { .. } => decode_err(
+            path,
+            Format::Tiff,
+            "pixel data does not match the declared size",
+        ),
+        other => other,
+    })
+}
+
+/// Maximum header length of PGM and PFM files (including comments), in bytes.
+const MAX_NETPBM_HEADER_BYTES: usize = 4096;
+
+/// Reads whitespace-separated header tokens of a Netpbm-style file, skipping `#` comments.
+struct HeaderReader<'p, R> {
+    reader: R,
+    path: &'p Path,
+    format: Format,
+    consumed: usize,
+}
+
+impl<R: BufRead> HeaderReader<'_, R> {
+    fn byte(&mut self) -> Result<Option<u8>> {
+        if self.consumed >= MAX_NETPBM_HEADER_BYTES {
+            return Err(decode_err(
+                self.path,
+                self.format,
+                format!("header longer than {MAX_NETPBM_HEADER_BYTES} bytes"),
+            ));
+        }
+        let mut b = [0u8; 1];
+        match self.reader.read(&mut b).map_err(io_err(self.path))? {
+            0 => Ok(None),
+            _ => {
+                self.consumed += 1;
+                Ok(Some(b[0]))
+            }
+        }
+    }
+
+    /// The next token; the single whitespace byte after it is consumed.
+    fn token(&mut self, what: &str) -> Result<String> {
+        let mut tok = Vec::new();
+        loop {
+            let Some(b) = self.byte()? else {
+                if tok.is_empty() {
+                    return Err(decode_err(
+                        self.path,
+                        self.format,
+                        format!("header ends before the {what}"),
+                    ));
+                }
+                break;
+            };
+            if b == b'#' && tok.is_empty() {
+                while let Some(c) = self.byte()? {
+                    if c == b'\n' || c == b'\r' {
+                        break;
+                    }
+                }
+            } else if b.is_ascii_whitespace() {
+                if !tok.is_empty() {
+                    break;
+                }
+            } else {
+                tok.push(b);
+                if tok.len() > 64 {
+                    return Err(decode_err(
+                        self.path,
+                        self.format,
+                        format!("{what} field is too long"),
+                    ));
+                }
+            }
+        }
+        String::from_utf8(tok)
+            .map_err(|_| decode_err(self.path, self.format, format!("{what} is not text")))
+    }
+
+    fn number<T: std::str::FromStr>(&mut self, what: &str) -> Result<T> {
+        let t = self.token(what)?;
+        t.parse().map_err(|_| {
+            decode_err(
+                self.path,
+                self.format,
+                format!("{what} {t:?} is not a valid number"),
+            )
+        })
+    }
+}
+
+fn read_exact_pixels<R: Read>(
+    path: &Path,
+    format: Format,
+    reader: &mut R,
+    buf: &mut [u8],
+) -> Result<()> {
+    reader.read_exact(buf).map_err(|e| match e.kind() {
+        std::io::ErrorKind::UnexpectedEof => decode_err(
+            path,
+            format,
+            format!(
+                "truncated: pixel data shorter than the {} bytes the header declares",
+                buf.len()
+            ),
+        ),
+        _ => ImageError::Io {
+            path: path.to_path_buf(),
+            source: e,
+        },
+    })
+}
+
+fn read_pgm<R: BufRead>(path: &Path, reader: R, limits: &ReadLimits) -> Result<DynImage> {
+    let mut hr = HeaderReader {
+        reader,
+        path,
+        format: Format::Pgm,
+        consumed: 0,
+    };
+    let magic = hr.token("magic number")?;
+    let width: u64 = hr.number("width")?;
+    let height: u64 = hr.number("height")?;
+    let maxval: u32 = hr.number("maxval")?;
+    if maxval == 0 || maxval > 65535 {
+        return Err(decode_err(
+            path,
+            Format::Pgm,
+            format!("maxval {maxval} outside 1..=65535"),
+        ));
+    }
+    let (w, h) = check_size(path, width, height, limits)?;
+    let n = w * h;
+    let wide = maxval > 255;
+    if magic == "P5" {
+        let mut reader = hr.reader;
+        let mut buf = vec![0u8; if wide { 2 * n } else { n }];
+        read_exact_pixels(path, Format::Pgm, &mut reader, &mut buf)?;
+        if wide {
+            let v = buf
+                .chunks_exact(2)
+                .map(|c| u16::from_be_bytes([c[0], c[1]]))
+                .collect();
+            Ok(DynImage::GrayU16(Image::from_vec(w, h, v)?))
+        } else {
+            Ok(DynImage::GrayU8(Image::from_vec(w, h, buf)?))
+        }
+    } else if magic == "P2" {
+        // ASCII samples: read them without the header length limit.
+        hr.consumed = 0;
+        let mut v: Vec<u16> = Vec::with_capacity(n);
+        for _ in 0..n {
+            hr.consumed = 0;
+            let s: u32 = hr.number("sample").map_err(|_| {
+                decode_err(
+                    path,
+                    Format::Pgm,
+                    format!(
+                        "truncated or invalid: expected {n} ASCII samples, found {}",
+                        v.len()
+                    ),
+                )
+            })?;
+            if s > maxval {
+                return Err(decode_err(
+                    path,
+                    Format::Pgm,
+                    format!("sample {s} exceeds maxval {maxval}"),
+                ));
+            }
+            v.push(s as u16);
+        }
+        if wide {
+            Ok(DynImage::GrayU16(Image::from_vec(w, h, v)?))
+        } else {
+            Ok(DynImage::GrayU8(Image::from_vec(
+                w,
+                h,
+                v.into_iter().map(|s| s as u8).collect(),
+            )?))
+        }
+    } else {
+        Err(decode_err(
+            path,
+            Format::Pgm,
+            format!("magic {magic:?} is not P5 or P2"),
+        ))
+    }
+}
+
+/// Byte order of the samples of a PFM file.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ByteOrder {
+    /// Negative scale field.
+    LittleEndian,
+    /// Positive scale field.
+    BigEndian,
+}
+
+fn read_pfm_from<R: BufRead>(
+    path: &Path,
+    reader: R,
+    limits: &ReadLimits,
+) -> Result<(DynImage, f32)> {
+    let mut hr = HeaderReader {
+        reader,
+        path,
+        format: Format::Pfm,
+        consumed: 0,
+    };
+    let magic = hr.token("magic number")?;
+    let channels = match magic.as_str() {
+        "Pf" => 1,
+        "PF" => 3,
+        _ => {
+            return Err(decode_err(
+                path,
+                Format::Pfm,
+                format!("magic {magic:?} is not Pf or PF"),
+            ));
+        }
+    };
+    let width: u64 = hr.number("width")?;
+    let height: u64 = hr.number("height")?;
+    let scale: f32 = hr.number("scale")?;
+    if !scale.is_finite() || scale == 0.0 {
+        return Err(decode_err(
+            path,
+            Format::Pfm,
+            format!("scale {scale} must be finite and non-zero"),
+        ));
+    }
+    let order = if scale < 0.0 {
+        ByteOrder::LittleEndian
+    } else {
+        ByteOrder::BigEndian
+    };
+    let (w, h) = check_size(path, width, height, limits)?;
+    let mut reader = hr.reader;
+    let mut buf = vec![0u8; w * h * channels * 4];
+    read_exact_pixels(path, Format::Pfm, &mut reader, &mut buf)?;
+    let row_len = w * channels;
+    let mut samples = Vec::with_capacity(w * h * channels);
+    // Stored bottom-to-top: the last stored row is the top row.
+    for y in (0..h).rev() {
+        let row = &buf[y * row_len * 4..(y + 1) * row_len * 4];
+        samples.extend(row.chunks_exact(4).map(|c| {
+            let b = [c[0], c[1], c[2], c[3]];
+            match order {
+                ByteOrder::LittleEndian => f32::from_le_bytes(b),
+                ByteOrder::BigEndian => f32::from_be_bytes(b),
+            }
+        }));
+    }
+    let img = if channels == 1 {
+        DynImage::GrayF32(Image::from_vec(w, h, samples)?)
+    } else {
+        DynImage::RgbF32(Image::from_vec(
+            w,
+            h,
+            samples
+                .chunks_exact(3)
+                .map(|c| [c[0], c[1], c[2]])
+                .collect(),
+        )?)
+    };
+    Ok((img, scale.abs()))
+}
+
+/// Reads a gray PFM file (a disparity or depth map) with the default limits.
+///
+/// Values are returned as stored, `+inf` included; see [`Image::unknown_to_nan`].
+pub fn read_pfm(path: impl AsRef<Path>) -> Result<GrayF32> {
+    let path = path.as_ref();
+    let file = File::open(path).map_err(io_err(path))?;
+    match read_pfm_from(path, BufReader::new(file), &ReadLimits::default())?.0 {
+        DynImage::GrayF32(img) => Ok(img),
+        _ => Err(ImageError::Unsupported {
+            path: path.to_path_buf(),
+            reason: "expected a gray (Pf) PFM, found colour (PF)".into(),
+        }),
+    }
+}
+
+impl GrayF32 {
+    /// Replaces `+inf` and `-inf` (Middlebury's "unknown") by NaN (phyllo's "invalid").
+    pub fn unknown_to_nan(mut self) -> Self {
+        for v in self.as_mut_slice() {
+            if v.is_infinite() {
+                *v = f32::NAN;
+            }
+        }
+        self
+    }
+
+    /// Replaces NaN by `+inf`, the "unknown" value of Middlebury's PFM files.
+    pub fn nan_to_unknown(mut self) -> Self {
+        for v in self.as_mut_slice() {
+            if v.is_nan() {
+                *v = f32::INFINITY;
+            }
+        }
+        self
+    }
+}
+
+fn create(path: &Path) -> Result<BufWriter<File>> {
+    File::create(path).map(BufWriter::new).map_err(io_err(path))
+}
+
+fn encode_err(path: &Path, format: Format, reason: impl ToString) -> ImageError {
+    ImageError::Encode {
+        path: path.to_path_buf(),
+        format: format.name(),
+        reason: reason.to_string(),
+    }
+}
+
+fn finish(path: &Path, mut w: BufWriter<File>) -> Result<()> {
+    w.flush().map_err(io_err(path))?;
+    w.into_inner()
+        .map_err(|e| io_err(path)(e.into_error()))?
+        .sync_all()
+        .map_err(io_err(path))
+}
+
+/// Writes an image in the format named by the extension of `path`.
+///
+/// Fails with [`ImageError::Encode`] when the format cannot hold the pixel type (f32 as PNG:
+/// convert it first, e.g. with `phyllo convert`, which colour-maps float maps).
+pub fn write(path: impl AsRef<Path>, image: &DynImage) -> Result<()> {
+    let path = path.as_ref();
+    let Some(format) = Format::from_extension(path) else {
+        return Err(ImageError::Unsupported {
+            path: path.to_path_buf(),
+            reason: "unknown extension (use .png, .jpg, .tif, .pgm or .pfm)".into(),
+        });
+    };
+    let cannot = || {
+        encode_err(
+            path,
+            format,
+            format!("{} images cannot be stored in {format}", image.pixel_type()),
+        )
+    };
+    match format {
+        Format::Png | Format::Jpeg => {
+            let (w, h) = image.size();
+            let (bytes, color): (Vec<u8>, image::ExtendedColorType) = match image {
+                DynImage::GrayU8(i) => (i.as_slice().to_vec(), image::ExtendedColorType::L8),
+                DynImage::RgbU8(i) => (
+                    i.as_slice().iter().flatten().copied().collect(),
+                    image::ExtendedColorType::Rgb8,
+                ),
+                DynImage::GrayU16(i) if format == Format::Png => (
+                    i.as_slice().iter().flat_map(|v| v.to_be_bytes()).collect(),
+                    image::ExtendedColorType::L16,
+                ),
+                DynImage::RgbU16(i) if format == Format::Png => (
+                    i.as_slice()
+                        .iter()
+                        .flatten()
+                        .flat_map(|v| v.to_be_bytes())
+                        .collect(),
+                    image::ExtendedColorType::Rgb16,
+                ),
+                _ => return Err(cannot()),
+            };
+            let (w, h) = (
+                u32::try_from(w).map_err(|_| cannot())?,
+                u32::try_from(h).map_err(|_| cannot())?,
+            );
+            let mut out = create(path)?;
+            let res = if format == Format::Png {
+                // The PNG encoder takes 16-bit samples big-endian.
+                image::ImageEncoder::write_image(
+                    image::codecs::png::PngEncoder::new(&mut out),
+                    &bytes,
+                    w,
+                    h,
+                    color,
+                )
+            } else {
+                image::ImageEncoder::write_image(
+                    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, 95),
+                    &bytes,
+                    w,
+                    h,
+                    color,
+                )
+            };
+            res.map_err(|e| encode_err(path, format, e))?;
+            finish(path, out)
+        }
+        Format::Tiff => write_tiff(path, image),
+        Format::Pgm => {
+            let (w, h) = image.size();
+            let mut out = create(path)?;
+            match image {
+                DynImage::GrayU8(i) => {
+                    write!(out, "P5\n{w} {h}\n255\n").map_err(io_err(path))?;
+                    out.write_all(i.as_slice()).map_err(io_err(path))?;
+                }
+                DynImage::GrayU16(i) => {
+                    write!(out, "P5\n{w} {h}\n65535\n").map_err(io_err(path))?;
+                    let bytes: Vec<u8> =
+                        i.as_slice().iter().flat_map(|v| v.to_be_bytes()).collect();
+                    out.write_all(&bytes).map_err(io_err(path))?;
+                }
+                _ => return Err(cannot()),
+            }
+            finish(path, out)
+        }
+        Format::Pfm => {
+            let (w, h) = image.size();
+            let (magic, rows): (&str, Vec<Vec<f32>>) = match image {
+                DynImage::GrayF32(i) => ("Pf", i.rows().map(<[f32]>::to_vec).collect()),
+                DynImage::RgbF32(i) => (
+                    "PF",
+                    i.rows()
+                        .map(|r| r.iter().flatten().copied().collect())
+                        .collect(),
+                ),
+                _ => return Err(cannot()),
+            };
+            let mut out = create(path)?;
+            write!(out, "{magic}\n{w} {h}\n-1\n").map_err(io_err(path))?;
+            for row in rows.iter().rev() {
+                let bytes: Vec<u8> = row.iter().flat_map(|v| v.to_le_bytes()).collect();
+                out.write_all(&bytes).map_err(io_err(path))?;
+            }
+            finish(path, out)
+        }
+    }
+}
+
+fn write_tiff(path: &Path, image: &DynImage) -> Result<()> {
+    use tiff::encoder::{TiffEncoder, colortype as ct};
+    let ee = |e: tiff::TiffError| encode_err(path, Format::Tiff, e);
+    let (w, h) = image.size();
+    let (w, h) = (
+        u32::try_from(w).map_err(|_| encode_err(path, Format::Tiff, "width too large"))?,
+        u32::try_from(h).map_err(|_| encode_err(path, Format::Tiff, "height too large"))?,
+    );
+    let mut out = create(path)?;
+    {
+        let mut enc = TiffEncoder::new(&mut out).map_err(ee)?;
+        match image {
+            DynImage::GrayU8(i) => enc.write_image::<ct::Gray8>(w, h, i.as_slice()),
+            DynImage::GrayU16(i) => enc.write_image::<ct::Gray16>(w, h, i.as_slice()),
+            DynImage::GrayF32(i) => enc.write_image::<ct::Gray32Float>(w, h, i.as_slice()),
+            DynImage::RgbU8(i) => enc.write_image::<ct::RGB8>(
+                w,
+                h,
+                &i.as_slice().iter().flatten().copied().collect::<Vec<_>>(),
+            ),
+            DynImage::RgbU16(i) => enc.write_image::<ct::RGB16>(
+                w,
+                h,
+                &i.as_slice().iter().flatten().copied().collect::<Vec<_>>(),
+            ),
+            DynImage::RgbF32(i) => enc.write_image::<ct::RGB32Float>(
+                w,
+                h,
+                &i.as_slice().iter().flatten().copied().collect::<Vec<_>>(),
+            ),
+        }
+        .map_err(ee)?;
+    }
+    finish(path, out)
+}

@@ -1,0 +1,66 @@
+//! Helpers shared by the unit tests: seeded random images and tolerant comparison.
+
+use crate::image::{GrayF32, Image, Mask};
+
+/// SplitMix64: a tiny seeded generator, so tests need no extra dependency.
+pub(crate) struct SplitMix(pub u64);
+
+impl SplitMix {
+    pub(crate) fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform on [0, 1).
+    pub(crate) fn next_f32(&mut self) -> f32 {
+        (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32
+    }
+}
+
+/// Uniform random values on [0, 1).
+pub(crate) fn random_f32(w: usize, h: usize, seed: u64) -> GrayF32 {
+    let mut r = SplitMix(seed);
+    Image::from_fn(w, h, |_, _| r.next_f32())
+}
+
+/// Random values on [0, 1) with a share `nan_share` of NaN.
+pub(crate) fn random_f32_with_nan(w: usize, h: usize, seed: u64, nan_share: f32) -> GrayF32 {
+    let mut r = SplitMix(seed);
+    Image::from_fn(w, h, |_, _| {
+        if r.next_f32() < nan_share {
+            f32::NAN
+        } else {
+            r.next_f32()
+        }
+    })
+}
+
+/// Random mask with foreground share `p`.
+pub(crate) fn random_mask(w: usize, h: usize, seed: u64, p: f32) -> Mask {
+    let mut r = SplitMix(seed);
+    Image::from_fn(w, h, |_, _| r.next_f32() < p)
+}
+
+/// Asserts `|a − b| ≤ rel · max(|b|, 1)` for every pixel, and NaN exactly where `b` is NaN.
+#[track_caller]
+pub(crate) fn assert_close(a: &GrayF32, b: &GrayF32, rel: f32) {
+    assert_eq!(a.size(), b.size(), "sizes differ");
+    for (i, (&x, &y)) in a.as_slice().iter().zip(b.as_slice()).enumerate() {
+        let (px, py) = (i % a.width(), i / a.width());
+        if y.is_nan() || x.is_nan() {
+            assert!(x.is_nan() && y.is_nan(), "pixel ({px}, {py}): {x} vs {y}");
+            continue;
+        }
+        if y.is_infinite() {
+            assert_eq!(x, y, "pixel ({px}, {py})");
+            continue;
+        }
+        assert!(
+            (x - y).abs() <= rel * y.abs().max(1.0),
+            "pixel ({px}, {py}): {x} vs {y}"
+        );
+    }
+}
