@@ -252,7 +252,16 @@ pub fn read_with_limits(path: impl AsRef<Path>, limits: &ReadLimits) -> Result<D
         });
     };
     match format {
-        Format::Png | Format::Jpeg => read_with_image_crate(path, reader, format, limits),
+        Format::Png => read_with_image_crate(path, reader, format, limits),
+        Format::Jpeg => {
+            // The JPEG decoder fills missing data with gray instead of failing, so the marker
+            // structure is checked first: a truncated file never reaches its EOI marker.
+            let mut bytes = Vec::new();
+            let mut reader = reader;
+            reader.read_to_end(&mut bytes).map_err(io_err(path))?;
+            check_jpeg_structure(&bytes).map_err(|reason| decode_err(path, format, reason))?;
+            read_with_image_crate(path, std::io::Cursor::new(bytes), format, limits)
+        }
         Format::Tiff => read_tiff(path, reader, limits),
         Format::Pgm => read_pgm(path, reader, limits),
         Format::Pfm => read_pfm_from(path, reader, limits).map(|(img, _)| img),
@@ -268,6 +277,57 @@ pub fn read_gray_f32(path: impl AsRef<Path>) -> Result<GrayF32> {
 /// Reads a mask: any gray or RGB image, foreground where the (gray) value is not zero.
 pub fn read_mask(path: impl AsRef<Path>) -> Result<crate::Mask> {
     read(path).map(|d| d.to_gray_f32().map(|v| v != 0.0))
+}
+
+/// Walks the JPEG marker segments (ITU-T T.81 Annex B) and checks that the entropy-coded
+/// data ends in an EOI marker.
+fn check_jpeg_structure(bytes: &[u8]) -> std::result::Result<(), String> {
+    let truncated = || "truncated: the file ends before its end-of-image marker".to_string();
+    let mut i = 2; // after SOI
+    loop {
+        // Fill bytes 0xFF may precede a marker.
+        while bytes.get(i) == Some(&0xFF) && bytes.get(i + 1) == Some(&0xFF) {
+            i += 1;
+        }
+        match (bytes.get(i), bytes.get(i + 1)) {
+            (Some(0xFF), Some(&m)) => {
+                i += 2;
+                match m {
+                    0xD9 => return Ok(()),
+                    0x01 | 0xD0..=0xD7 => continue,
+                    _ => {
+                        let len = match (bytes.get(i), bytes.get(i + 1)) {
+                            (Some(&a), Some(&b)) => usize::from(u16::from_be_bytes([a, b])),
+                            _ => return Err(truncated()),
+                        };
+                        if len < 2 {
+                            return Err(format!(
+                                "marker segment 0x{m:02X} has invalid length {len}"
+                            ));
+                        }
+                        i += len;
+                        if i > bytes.len() {
+                            return Err(truncated());
+                        }
+                        if m == 0xDA {
+                            // Entropy-coded data: runs until a marker that is not a stuffed
+                            // 0xFF00 or a restart marker.
+                            loop {
+                                match (bytes.get(i), bytes.get(i + 1)) {
+                                    (Some(0xFF), Some(0x00 | 0xD0..=0xD7 | 0xFF)) => i += 1,
+                                    (Some(0xFF), Some(_)) => break,
+                                    (Some(_), _) => i += 1,
+                                    (None, _) => return Err(truncated()),
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+            (None, _) | (Some(0xFF), None) => return Err(truncated()),
+            (Some(&b), _) => return Err(format!("expected a marker at byte {i}, found 0x{b:02X}")),
+        }
+    }
 }
 
 fn read_with_image_crate<R: BufRead + Seek>(
@@ -730,14 +790,14 @@ pub fn write(path: impl AsRef<Path>, image: &DynImage) -> Result<()> {
                     image::ExtendedColorType::Rgb8,
                 ),
                 DynImage::GrayU16(i) if format == Format::Png => (
-                    i.as_slice().iter().flat_map(|v| v.to_be_bytes()).collect(),
+                    i.as_slice().iter().flat_map(|v| v.to_ne_bytes()).collect(),
                     image::ExtendedColorType::L16,
                 ),
                 DynImage::RgbU16(i) if format == Format::Png => (
                     i.as_slice()
                         .iter()
                         .flatten()
-                        .flat_map(|v| v.to_be_bytes())
+                        .flat_map(|v| v.to_ne_bytes())
                         .collect(),
                     image::ExtendedColorType::Rgb16,
                 ),
@@ -749,7 +809,7 @@ pub fn write(path: impl AsRef<Path>, image: &DynImage) -> Result<()> {
             );
             let mut out = create(path)?;
             let res = if format == Format::Png {
-                // The PNG encoder takes 16-bit samples big-endian.
+                // The image crate takes 16-bit samples in native byte order.
                 image::ImageEncoder::write_image(
                     image::codecs::png::PngEncoder::new(&mut out),
                     &bytes,
