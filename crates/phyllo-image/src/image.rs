@@ -91,7 +91,7 @@ impl<T: Pixel> Image<T> {
 
     /// An image that takes ownership of `data` (row-major, `width × height` pixels).
     pub fn from_vec(width: usize, height: usize, data: Vec<T>) -> Result<Self> {
-        let expected = width.checked_mul(height).unwrap_or(usize::MAX);
+        let expected = width.saturating_mul(height);
         if data.len() != expected {
             return Err(ImageError::BufferLength {
                 width,

@@ -215,7 +215,7 @@ fn check_size(path: &Path, width: u64, height: u64, limits: &ReadLimits) -> Resu
             height,
         });
     }
-    let pixels = width.checked_mul(height).unwrap_or(u64::MAX);
+    let pixels = width.saturating_mul(height);
     if pixels > limits.max_pixels {
         return Err(ImageError::TooLarge {
             path: path.to_path_buf(),

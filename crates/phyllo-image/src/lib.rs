@@ -33,6 +33,7 @@ mod image;
 pub mod io;
 pub mod label;
 pub mod resample;
+mod rows;
 #[cfg(test)]
 mod testutil;
 

@@ -119,17 +119,29 @@ pub fn rotate_about_centre<T: Interpolate>(image: &Image<T>, angle_deg: f64, fil
     }
     let (s, c) = angle_deg.to_radians().sin_cos();
     let (cx, cy) = ((w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0);
+    let (wf, hf) = (w as f64, h as f64);
     out.as_mut_slice()
         .par_chunks_mut(w)
         .enumerate()
         .for_each(|(y, row)| {
             let v = y as f64 - cy;
+            // Source of pixel (x, y) (inverse of the forward rotation above); it moves by (c, s)
+            // per output pixel along the row.
+            let sx0 = cx - cx * c - v * s;
+            let sy0 = cy - cx * s + v * c;
             for (x, o) in row.iter_mut().enumerate() {
-                let u = x as f64 - cx;
-                // Inverse of the forward rotation above.
-                let sx = cx + u * c - v * s;
-                let sy = cy + u * s + v * c;
-                *o = sample_bilinear(image, sx as f32, sy as f32).unwrap_or(fill);
+                let sx = sx0 + x as f64 * c;
+                let sy = sy0 + x as f64 * s;
+                if sx >= 0.0 && sy >= 0.0 && sx < wf - 1.0 && sy < hf - 1.0 {
+                    // Interior: all four neighbours exist, no clamping needed.
+                    let (x0, y0) = (sx as usize, sy as usize);
+                    let (fx, fy) = ((sx - x0 as f64) as f32, (sy - y0 as f64) as f32);
+                    let d = image.as_slice();
+                    let i = y0 * w + x0;
+                    *o = T::bilinear(d[i], d[i + 1], d[i + w], d[i + w + 1], fx, fy);
+                } else {
+                    *o = sample_bilinear(image, sx as f32, sy as f32).unwrap_or(fill);
+                }
             }
         });
     out

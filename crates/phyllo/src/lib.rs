@@ -1,1 +1,25 @@
-//! tmp
+//! phyllo measures the 3D structure of plants from images: leaf angles of single plants and
+//! canopies from a calibrated stereo rig, depth from small-baseline image sequences, and the
+//! 3D surface area and growth of leaf discs in automated screening (Biskup 2009).
+//!
+//! This crate is the one API that the `phyllo` command, the screening workers and any binding
+//! call. It re-exports the algorithm crates and holds the pipelines that join them. So far:
+//!
+//! - [`image`]: the image layer ([`phyllo_image`]): types, I/O, colour, filters, resampling.
+//! - [`inspect`]: what is in an image file (size, type, value range, unknown pixels, hash).
+//! - [`preview`]: colour-mapped 8-bit previews of float maps (disparity, depth).
+//!
+//! ```
+//! use phyllo::image::GrayF32;
+//! use phyllo::preview::{Colormap, preview};
+//!
+//! let disparity = GrayF32::from_fn(16, 8, |x, _| if x == 0 { f32::NAN } else { x as f32 });
+//! let (rgb, range) = preview(&disparity, Colormap::Viridis, None);
+//! assert_eq!(range, Some((1.0, 15.0)));
+//! assert_eq!(rgb[(0, 0)], [0, 0, 0]); // unknown pixels are black
+//! ```
+
+pub use phyllo_image as image;
+
+pub mod inspect;
+pub mod preview;

@@ -1,13 +1,15 @@
 //! Box sums and box means by running sums: the cost per pixel does not depend on the box size.
 //!
 //! Border rule: the box is clipped to the image (pixels outside count as absent: zero in sums,
-//! not counted in means). Sums accumulate in `f64`, so megapixel images with large boxes keep
-//! full `f32` precision. NaN propagates to every box that contains it.
+//! not counted in means). Running sums accumulate in `f64`, so megapixel images with large
+//! boxes keep full `f32` precision. NaN propagates to every box that contains it (images with
+//! NaN take a slower path that recomputes sums instead of sliding them).
 
 use rayon::prelude::*;
 
 use super::ROWS_PER_TASK;
 use crate::image::GrayF32;
+use crate::rows;
 
 /// Sum over the `(2·half_width + 1) × (2·half_height + 1)` box centred on each pixel.
 pub fn box_sum(image: &GrayF32, half_width: usize, half_height: usize) -> GrayF32 {
@@ -24,22 +26,64 @@ fn box_filter(image: &GrayF32, hw: usize, hh: usize, mean: bool) -> GrayF32 {
     if w == 0 || h == 0 {
         return image.clone();
     }
-    // Horizontal window sums per row, from a running prefix sum.
-    let mut rows = vec![0.0f64; w * h];
-    rows.par_chunks_mut(w * ROWS_PER_TASK)
+    let has_nan = rows::any_nan(image.as_slice());
+    // Horizontal window sums per row, from a running sum in f64 (stored as f32: a sum of
+    // 2·hw + 1 samples keeps f32's relative precision).
+    let mut rows = GrayF32::new(w, h, 0.0);
+    rows.as_mut_slice()
+        .par_chunks_mut(w * ROWS_PER_TASK)
         .enumerate()
         .for_each(|(band, out)| {
-            let mut prefix = vec![0.0f64; w + 1];
-            for (i, out_row) in out.chunks_exact_mut(w).enumerate() {
-                let row = image.row(band * ROWS_PER_TASK + i);
+            let y0 = band * ROWS_PER_TASK;
+            let done = (out.len() / w) / 4 * 4;
+            // Four rows at a time: four independent running sums keep the FPU busy.
+            let mut chunks = out.chunks_exact_mut(4 * w);
+            for (q, quad) in (&mut chunks).enumerate() {
+                let src: [&[f32]; 4] = std::array::from_fn(|j| image.row(y0 + 4 * q + j));
+                let mut s: [f64; 4] = std::array::from_fn(|j| {
+                    src[j][..hw.min(w)].iter().map(|&v| f64::from(v)).sum()
+                });
                 for x in 0..w {
-                    prefix[x + 1] = prefix[x] + f64::from(row[x]);
+                    for j in 0..4 {
+                        if x + hw < w {
+                            s[j] += f64::from(src[j][x + hw]);
+                        }
+                        if x > hw {
+                            s[j] -= f64::from(src[j][x - hw - 1]);
+                        }
+                        quad[j * w + x] = s[j] as f32;
+                    }
                 }
+            }
+            for (i, out_row) in chunks.into_remainder().chunks_exact_mut(w).enumerate() {
+                let row = image.row(y0 + done + i);
+                let mut s: f64 = row[..hw.min(w)].iter().map(|&v| f64::from(v)).sum();
                 for (x, o) in out_row.iter_mut().enumerate() {
-                    *o = prefix[(x + hw + 1).min(w)] - prefix[x.saturating_sub(hw)];
+                    if x + hw < w {
+                        s += f64::from(row[x + hw]);
+                    }
+                    if x > hw {
+                        s -= f64::from(row[x - hw - 1]);
+                    }
+                    *o = s as f32;
+                }
+            }
+            if has_nan {
+                // A NaN that left a running sum would poison it: recompute the band directly.
+                for (i, out_row) in out.chunks_exact_mut(w).enumerate() {
+                    let row = image.row(y0 + i);
+                    for (x, o) in out_row.iter_mut().enumerate() {
+                        *o = row[x.saturating_sub(hw)..(x + hw + 1).min(w)]
+                            .iter()
+                            .map(|&v| f64::from(v))
+                            .sum::<f64>() as f32;
+                    }
                 }
             }
         });
+    let inv_cols: Vec<f64> = (0..w)
+        .map(|x| 1.0 / ((x + hw + 1).min(w) - x.saturating_sub(hw)) as f64)
+        .collect();
     // Vertical running sums over bands of rows; each band starts its own running sum.
     let mut out = GrayF32::new(w, h, 0.0);
     out.as_mut_slice()
@@ -53,32 +97,25 @@ fn box_filter(image: &GrayF32, hw: usize, hh: usize, mean: bool) -> GrayF32 {
                 let y = y0 + i;
                 let (want_lo, want_hi) = (y.saturating_sub(hh), (y + hh + 1).min(h));
                 while hi < want_hi {
-                    acc.iter_mut()
-                        .zip(&rows[hi * w..(hi + 1) * w])
-                        .for_each(|(a, r)| *a += r);
+                    rows::add_f32_to_f64(&mut acc, rows.row(hi));
                     hi += 1;
                 }
                 while lo < want_lo {
-                    acc.iter_mut()
-                        .zip(&rows[lo * w..(lo + 1) * w])
-                        .for_each(|(a, r)| *a -= r);
+                    rows::sub_f32_from_f64(&mut acc, rows.row(lo));
                     lo += 1;
                 }
-                // A NaN entering and leaving the running sum would leave NaN behind; recompute
-                // this row's sums from scratch when the window holds no NaN any more.
-                if acc.iter().any(|a| a.is_nan()) {
-                    for (x, a) in acc.iter_mut().enumerate() {
-                        *a = (lo..hi).map(|r| rows[r * w + x]).sum();
+                if has_nan {
+                    acc.fill(0.0);
+                    for r in lo..hi {
+                        rows::add_f32_to_f64(&mut acc, rows.row(r));
                     }
                 }
-                let rows_in = (hi - lo) as f64;
-                for (x, (o, a)) in out_row.iter_mut().zip(&acc).enumerate() {
-                    *o = if mean {
-                        let cols = ((x + hw + 1).min(w) - x.saturating_sub(hw)) as f64;
-                        (a / (rows_in * cols)) as f32
-                    } else {
-                        *a as f32
-                    };
+                if mean {
+                    rows::scaled_to_f32(out_row, &acc, &inv_cols, 1.0 / (hi - lo) as f64);
+                } else {
+                    for (o, a) in out_row.iter_mut().zip(&acc) {
+                        *o = *a as f32;
+                    }
                 }
             }
         });

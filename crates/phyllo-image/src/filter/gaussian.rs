@@ -5,6 +5,7 @@ use rayon::prelude::*;
 use super::{Border, ROWS_PER_TASK};
 use crate::error::{Result, invalid};
 use crate::image::GrayF32;
+use crate::rows;
 
 /// The sampled, normalised Gaussian kernel of standard deviation `sigma_px`.
 ///
@@ -47,6 +48,7 @@ pub fn convolve_separable(
     }
     let mut tmp = GrayF32::new(w, h, 0.0);
     let rx = kernel_x.len() / 2;
+    let sym_x = is_symmetric(kernel_x);
     tmp.as_mut_slice()
         .par_chunks_mut(w * ROWS_PER_TASK)
         .enumerate()
@@ -54,36 +56,62 @@ pub fn convolve_separable(
             let mut padded = vec![0.0f32; w + 2 * rx];
             for (i, out_row) in out.chunks_exact_mut(w).enumerate() {
                 let row = image.row(band * ROWS_PER_TASK + i);
-                for (j, p) in padded.iter_mut().enumerate() {
-                    *p = border
+                padded[rx..rx + w].copy_from_slice(row);
+                for j in (0..rx).chain(rx + w..w + 2 * rx) {
+                    padded[j] = border
                         .map(j as isize - rx as isize, w)
                         .map_or(0.0, |s| row[s]);
                 }
-                for (t, &k) in kernel_x.iter().enumerate() {
-                    for (o, &p) in out_row.iter_mut().zip(&padded[t..t + w]) {
-                        *o += k * p;
+                if sym_x {
+                    rows::axpy(out_row, &padded[rx..rx + w], kernel_x[rx]);
+                    for t in 1..=rx {
+                        rows::axpy_sym(
+                            out_row,
+                            &padded[rx - t..rx - t + w],
+                            &padded[rx + t..rx + t + w],
+                            kernel_x[rx + t],
+                        );
+                    }
+                } else {
+                    for (t, &k) in kernel_x.iter().enumerate() {
+                        rows::axpy(out_row, &padded[t..t + w], k);
                     }
                 }
             }
         });
     let ry = kernel_y.len() / 2;
+    let sym_y = is_symmetric(kernel_y);
+    let zeros = vec![0.0f32; w];
+    let src_row = |y: isize| border.map(y, h).map_or(&zeros[..], |s| tmp.row(s));
     let mut out = GrayF32::new(w, h, 0.0);
     out.as_mut_slice()
         .par_chunks_mut(w * ROWS_PER_TASK)
         .enumerate()
         .for_each(|(band, out)| {
             for (i, out_row) in out.chunks_exact_mut(w).enumerate() {
-                let y = band * ROWS_PER_TASK + i;
-                for (t, &k) in kernel_y.iter().enumerate() {
-                    if let Some(src) = border.map(y as isize + t as isize - ry as isize, h) {
-                        for (o, &p) in out_row.iter_mut().zip(tmp.row(src)) {
-                            *o += k * p;
-                        }
+                let y = (band * ROWS_PER_TASK + i) as isize;
+                if sym_y {
+                    rows::axpy(out_row, src_row(y), kernel_y[ry]);
+                    for t in 1..=ry {
+                        rows::axpy_sym(
+                            out_row,
+                            src_row(y - t as isize),
+                            src_row(y + t as isize),
+                            kernel_y[ry + t],
+                        );
+                    }
+                } else {
+                    for (t, &k) in kernel_y.iter().enumerate() {
+                        rows::axpy(out_row, src_row(y + t as isize - ry as isize), k);
                     }
                 }
             }
         });
     Ok(out)
+}
+
+fn is_symmetric(k: &[f32]) -> bool {
+    k.iter().eq(k.iter().rev())
 }
 
 /// Gaussian smoothing with standard deviation `sigma_px` (kernel of [`gaussian_kernel`]).
@@ -155,6 +183,14 @@ mod tests {
             let k = gaussian_kernel(sigma).expect("valid");
             let fast = gaussian_blur(&img, sigma, border).expect("valid");
             assert_close(&fast, &naive(&img, &k, border), 1e-5);
+        }
+
+        #[test]
+        fn asymmetric_kernels_match_naive(w in 1usize..30, h in 1usize..30, seed in 0u64..) {
+            let img = random_f32(w, h, seed);
+            let k = [0.1f32, 0.5, 0.25, 0.1, 0.05];
+            let fast = convolve_separable(&img, &k, &k, Border::Reflect101).expect("valid");
+            assert_close(&fast, &naive(&img, &k, Border::Reflect101), 1e-5);
         }
     }
 }

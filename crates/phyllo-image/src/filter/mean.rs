@@ -12,6 +12,7 @@ use rayon::prelude::*;
 
 use super::{ROWS_PER_TASK, disc_half_widths};
 use crate::image::GrayF32;
+use crate::rows;
 
 /// Mean over the disc of `radius_px` (offsets with dx² + dy² ≤ r²) around each pixel.
 pub fn mean_disc(image: &GrayF32, radius_px: usize) -> GrayF32 {
@@ -19,35 +20,31 @@ pub fn mean_disc(image: &GrayF32, radius_px: usize) -> GrayF32 {
     if w == 0 || h == 0 {
         return image.clone();
     }
-    let has_nan = image.as_slice().iter().any(|v| v.is_nan());
-    // prefix[y * (w + 1) + x] = sum of row y over columns 0..x.
+    let has_nan = rows::any_nan(image.as_slice());
+    // prefix[y * (w + 1) + x] = sum of row y over columns 0..x (and counts, with NaN).
     let stride = w + 1;
-    let mut prefix = vec![0.0f64; stride * h];
-    let mut counts = if has_nan {
-        vec![0.0f64; stride * h]
+    let prefix = row_prefix(image, |v| if v.is_nan() { 0.0 } else { f64::from(v) });
+    let counts = if has_nan {
+        row_prefix(image, |v| if v.is_nan() { 0.0 } else { 1.0 })
     } else {
         Vec::new()
     };
-    prefix
-        .par_chunks_mut(stride)
-        .enumerate()
-        .for_each(|(y, p)| {
-            for (x, &v) in image.row(y).iter().enumerate() {
-                p[x + 1] = p[x] + if v.is_nan() { 0.0 } else { f64::from(v) };
-            }
-        });
-    if has_nan {
-        counts
-            .par_chunks_mut(stride)
-            .enumerate()
-            .for_each(|(y, c)| {
-                for (x, &v) in image.row(y).iter().enumerate() {
-                    c[x + 1] = c[x] + if v.is_nan() { 0.0 } else { 1.0 };
-                }
-            });
-    }
     let r = radius_px as isize;
     let half = disc_half_widths(radius_px);
+    // seg_len[hw][x]: in-image length of the row segment [x − hw, x + hw].
+    let seg_len: Vec<Vec<f64>> = (0..=radius_px)
+        .map(|hw| {
+            (0..w)
+                .map(|x| ((x + hw + 1).min(w) - x.saturating_sub(hw)) as f64)
+                .collect()
+        })
+        .collect();
+    // Without NaN the count only depends on how the disc is clipped: rows at least r from the
+    // top and bottom share one count row.
+    let mut interior_count = vec![0.0f64; w];
+    for &hw in &half {
+        rows::add_assign(&mut interior_count, &seg_len[hw]);
+    }
     let mut out = GrayF32::new(w, h, 0.0);
     out.as_mut_slice()
         .par_chunks_mut(w * ROWS_PER_TASK)
@@ -57,6 +54,7 @@ pub fn mean_disc(image: &GrayF32, radius_px: usize) -> GrayF32 {
             let mut num = vec![0.0f64; w];
             for (i, out_row) in out.chunks_exact_mut(w).enumerate() {
                 let y = (band * ROWS_PER_TASK + i) as isize;
+                let interior = !has_nan && y >= r && y + r < h as isize;
                 sum.fill(0.0);
                 num.fill(0.0);
                 for dy in -r..=r {
@@ -65,24 +63,42 @@ pub fn mean_disc(image: &GrayF32, radius_px: usize) -> GrayF32 {
                         continue;
                     }
                     let hw = half[(dy + r) as usize];
-                    let row = &prefix[sy as usize * stride..(sy as usize + 1) * stride];
-                    add_segments(&mut sum, row, hw);
+                    let span = sy as usize * stride..(sy as usize + 1) * stride;
+                    add_segments(&mut sum, &prefix[span.clone()], hw);
                     if has_nan {
-                        add_segments(
-                            &mut num,
-                            &counts[sy as usize * stride..(sy as usize + 1) * stride],
-                            hw,
-                        );
-                    } else {
-                        add_widths(&mut num, hw);
+                        add_segments(&mut num, &counts[span], hw);
+                    } else if !interior {
+                        rows::add_assign(&mut num, &seg_len[hw]);
                     }
                 }
-                for ((o, s), n) in out_row.iter_mut().zip(&sum).zip(&num) {
+                let num = if interior { &interior_count } else { &num };
+                for ((o, s), n) in out_row.iter_mut().zip(&sum).zip(num) {
                     *o = if *n > 0.0 { (s / n) as f32 } else { f32::NAN };
                 }
             }
         });
     out
+}
+
+/// Per-row prefix sums of `f(pixel)`, rows `w + 1` long starting with 0.
+fn row_prefix(image: &GrayF32, f: impl Fn(f32) -> f64 + Sync) -> Vec<f64> {
+    let (w, h) = image.size();
+    let stride = w + 1;
+    let mut prefix = vec![0.0f64; stride * h];
+    prefix
+        .par_chunks_mut(stride * ROWS_PER_TASK)
+        .enumerate()
+        .for_each(|(band, p)| {
+            for (i, p) in p.chunks_exact_mut(stride).enumerate() {
+                // The running sum stays in a register: no store-to-load chain through memory.
+                let mut s = 0.0f64;
+                for (o, &v) in p[1..].iter_mut().zip(image.row(band * ROWS_PER_TASK + i)) {
+                    s += f(v);
+                    *o = s;
+                }
+            }
+        });
+    prefix
 }
 
 /// `acc[x] += prefix[min(x + hw + 1, w)] − prefix[max(x − hw, 0)]`, split so the interior loop
@@ -96,20 +112,11 @@ fn add_segments(acc: &mut [f64], prefix: &[f64], hw: usize) {
         acc[x] += prefix[(x + hw + 1).min(w)] - prefix[x.saturating_sub(hw)];
     }
     if lo < hi {
-        let ahead = &prefix[lo + hw + 1..hi + hw + 1];
-        let behind = &prefix[lo - hw..hi - hw];
-        for ((a, p), q) in acc[lo..hi].iter_mut().zip(ahead).zip(behind) {
-            *a += p - q;
-        }
-    }
-}
-
-/// Adds the in-image length of each row segment (the count when no pixel is NaN).
-#[inline]
-fn add_widths(acc: &mut [f64], hw: usize) {
-    let w = acc.len();
-    for (x, a) in acc.iter_mut().enumerate() {
-        *a += ((x + hw + 1).min(w) - x.saturating_sub(hw)) as f64;
+        rows::add_diff(
+            &mut acc[lo..hi],
+            &prefix[lo + hw + 1..hi + hw + 1],
+            &prefix[lo - hw..hi - hw],
+        );
     }
 }
 

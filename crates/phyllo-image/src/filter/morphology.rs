@@ -5,17 +5,21 @@
 //! nor dilate (OpenCV's default border for `erode`/`dilate`). For `f32` images NaN is ignored
 //! (it is the identity of the NaN-skipping `f32::min`/`max`).
 //!
-//! Algorithms: binary discs go through the exact distance transform (a pixel survives erosion
-//! by the disc of radius r iff its squared distance to the nearest background pixel exceeds
-//! r²), so their cost does not depend on r. Rectangles are separable and use van Herk (1992) /
-//! Gil & Werman (1993) running extrema, three comparisons per pixel whatever the size. Gray
-//! discs are stacks of row segments: per row the extrema over every half-width w ≤ r follow
-//! from `E_{w+1}(x) = op(E_w(x − 1), E_w(x + 1))`, and each output pixel combines 2r + 1 of them.
+//! Algorithms: rectangles are separable; along rows the window extremum is built by doubling
+//! spans (⌈log₂ k⌉ vectorised passes), down columns by van Herk (1992) / Gil & Werman (1993)
+//! running extrema (three row operations per row, whatever the height). Discs are stacks of
+//! row segments: per row the extrema over every half-width w ≤ r follow from
+//! `E_{w+1}(x) = op(E_w(x − 1), E_w(x + 1))`, and each output pixel combines 2r + 1 of them
+//! (O(r) vectorised operations per pixel). Binary discs larger than
+//! `BINARY_DISC_GRAY_MAX_RADIUS` go through the exact distance transform instead (a pixel
+//! survives erosion by the disc of radius r iff its squared distance to the nearest
+//! background pixel exceeds r²), whose cost does not depend on r.
 
 use rayon::prelude::*;
 
 use super::distance::squared_distance_transform;
 use crate::image::{Image, Mask, Pixel};
+use crate::rows::{self, Extremum};
 
 /// A structuring element centred on the pixel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -49,7 +53,9 @@ pub trait MorphPixel: Pixel {
 macro_rules! int_morph {
     ($($t:ty),*) => {$(
         impl MorphPixel for $t {
+            #[inline(always)]
             fn min_of(a: Self, b: Self) -> Self { a.min(b) }
+            #[inline(always)]
             fn max_of(a: Self, b: Self) -> Self { a.max(b) }
             const MIN_IDENTITY: Self = <$t>::MAX;
             const MAX_IDENTITY: Self = <$t>::MIN;
@@ -59,9 +65,11 @@ macro_rules! int_morph {
 int_morph!(u8, u16);
 
 impl MorphPixel for f32 {
+    #[inline(always)]
     fn min_of(a: Self, b: Self) -> Self {
         a.min(b)
     }
+    #[inline(always)]
     fn max_of(a: Self, b: Self) -> Self {
         a.max(b)
     }
@@ -70,33 +78,40 @@ impl MorphPixel for f32 {
 }
 
 #[derive(Clone, Copy)]
-struct Op<T> {
-    f: fn(T, T) -> T,
-    identity: T,
-}
+struct MinOp;
+#[derive(Clone, Copy)]
+struct MaxOp;
 
-fn erode_op<T: MorphPixel>() -> Op<T> {
-    Op {
-        f: T::min_of,
-        identity: T::MIN_IDENTITY,
+impl<T: MorphPixel> Extremum<T> for MinOp {
+    #[inline(always)]
+    fn op(a: T, b: T) -> T {
+        T::min_of(a, b)
+    }
+    #[inline(always)]
+    fn identity() -> T {
+        T::MIN_IDENTITY
     }
 }
 
-fn dilate_op<T: MorphPixel>() -> Op<T> {
-    Op {
-        f: T::max_of,
-        identity: T::MAX_IDENTITY,
+impl<T: MorphPixel> Extremum<T> for MaxOp {
+    #[inline(always)]
+    fn op(a: T, b: T) -> T {
+        T::max_of(a, b)
+    }
+    #[inline(always)]
+    fn identity() -> T {
+        T::MAX_IDENTITY
     }
 }
 
 /// Gray erosion: minimum over the element.
 pub fn erode<T: MorphPixel>(image: &Image<T>, element: Element) -> Image<T> {
-    apply(image, element, erode_op())
+    apply::<T, MinOp>(image, element)
 }
 
 /// Gray dilation: maximum over the element.
 pub fn dilate<T: MorphPixel>(image: &Image<T>, element: Element) -> Image<T> {
-    apply(image, element, dilate_op())
+    apply::<T, MaxOp>(image, element)
 }
 
 /// Gray opening: erosion, then dilation.
@@ -109,7 +124,7 @@ pub fn close<T: MorphPixel>(image: &Image<T>, element: Element) -> Image<T> {
     erode(&dilate(image, element), element)
 }
 
-fn apply<T: MorphPixel>(image: &Image<T>, element: Element, op: Op<T>) -> Image<T> {
+fn apply<T: MorphPixel, O: Extremum<T>>(image: &Image<T>, element: Element) -> Image<T> {
     if image.is_empty() {
         return image.clone();
     }
@@ -118,86 +133,69 @@ fn apply<T: MorphPixel>(image: &Image<T>, element: Element, op: Op<T>) -> Image<
             half_width,
             half_height,
         } => {
-            let tmp = rows_running(image, half_width, op);
-            columns_running(&tmp, half_height, op)
+            let tmp = rows_window::<T, O>(image, half_width);
+            columns_window::<T, O>(&tmp, half_height)
         }
-        Element::Disc { radius_px } => disc(image, radius_px, op),
+        Element::Disc { radius_px } => disc::<T, O>(image, radius_px),
     }
 }
 
-/// van Herk / Gil–Werman extremum over `[x − r, x + r]` of one line, padded with the identity.
-fn line_running<T: MorphPixel>(
-    line: &[T],
+/// Extremum over windows of `k` samples of `padded`, by doubling: after step j, `a[i]` holds
+/// the extremum of `padded[i..i + 2^j]`; two overlapping spans then cover any `k`.
+/// `out[x]` gets the window starting at `x`. Buffers `a`, `b` are scratch.
+fn line_window<T: MorphPixel, O: Extremum<T>>(
+    padded: &[T],
+    k: usize,
     out: &mut [T],
-    r: usize,
-    op: Op<T>,
-    pre: &mut Vec<T>,
-    suf: &mut Vec<T>,
+    a: &mut Vec<T>,
+    b: &mut Vec<T>,
 ) {
-    let n = line.len();
-    let k = 2 * r + 1;
-    let len = n + 2 * r;
-    let at = |i: usize| {
-        if i < r || i >= r + n {
-            op.identity
-        } else {
-            line[i - r]
-        }
-    };
-    pre.clear();
-    suf.clear();
-    pre.resize(len, op.identity);
-    suf.resize(len, op.identity);
-    for i in 0..len {
-        pre[i] = if i % k == 0 {
-            at(i)
-        } else {
-            (op.f)(pre[i - 1], at(i))
-        };
+    a.clear();
+    a.extend_from_slice(padded);
+    b.clear();
+    b.resize(padded.len(), O::identity());
+    let mut span = 1;
+    while span * 2 <= k {
+        let valid = a.len() - span;
+        rows::combine_pair::<T, O>(&mut b[..valid], &a[..valid], &a[span..span + valid]);
+        std::mem::swap(a, b);
+        a.truncate(valid);
+        span *= 2;
     }
-    for i in (0..len).rev() {
-        suf[i] = if i % k == k - 1 || i == len - 1 {
-            at(i)
-        } else {
-            (op.f)(suf[i + 1], at(i))
-        };
-    }
-    for (x, o) in out.iter_mut().enumerate() {
-        *o = (op.f)(suf[x], pre[x + 2 * r]);
-    }
+    let n = out.len();
+    rows::combine_pair::<T, O>(out, &a[..n], &a[k - span..k - span + n]);
 }
 
-fn rows_running<T: MorphPixel>(image: &Image<T>, r: usize, op: Op<T>) -> Image<T> {
+fn rows_window<T: MorphPixel, O: Extremum<T>>(image: &Image<T>, r: usize) -> Image<T> {
     let w = image.width();
-    let mut out = Image::new(w, image.height(), op.identity);
+    if r == 0 {
+        return image.clone();
+    }
+    let mut out = Image::new(w, image.height(), O::identity());
     out.as_mut_slice()
         .par_chunks_mut(w * super::ROWS_PER_TASK)
         .enumerate()
         .for_each(|(band, o)| {
-            let (mut pre, mut suf) = (Vec::new(), Vec::new());
+            let (mut a, mut b) = (Vec::new(), Vec::new());
+            let mut padded = vec![O::identity(); w + 2 * r];
             for (i, row) in o.chunks_exact_mut(w).enumerate() {
-                line_running(
-                    image.row(band * super::ROWS_PER_TASK + i),
-                    row,
-                    r,
-                    op,
-                    &mut pre,
-                    &mut suf,
-                );
+                padded[r..r + w].copy_from_slice(image.row(band * super::ROWS_PER_TASK + i));
+                line_window::<T, O>(&padded, 2 * r + 1, row, &mut a, &mut b);
             }
         });
     out
 }
 
-/// The same running extremum down the columns, computed a whole row at a time.
-fn columns_running<T: MorphPixel>(image: &Image<T>, r: usize, op: Op<T>) -> Image<T> {
+/// The window extremum down the columns: van Herk / Gil–Werman running extrema, computed a
+/// whole row at a time (three row operations per row, whatever the height).
+fn columns_window<T: MorphPixel, O: Extremum<T>>(image: &Image<T>, r: usize) -> Image<T> {
     let (w, h) = image.size();
     if r == 0 {
         return image.clone();
     }
     let k = 2 * r + 1;
     let len = h + 2 * r;
-    let ident = vec![op.identity; w];
+    let ident = vec![O::identity(); w];
     let at = |p: usize| {
         if p < r || p >= r + h {
             &ident[..]
@@ -205,42 +203,34 @@ fn columns_running<T: MorphPixel>(image: &Image<T>, r: usize, op: Op<T>) -> Imag
             image.row(p - r)
         }
     };
-    let mut pre = vec![op.identity; len * w];
-    let mut suf = vec![op.identity; len * w];
+    let mut pre = vec![O::identity(); len * w];
+    let mut suf = vec![O::identity(); len * w];
     for p in 0..len {
-        let src = at(p);
+        let (a, b) = pre.split_at_mut(p * w);
         if p % k == 0 {
-            pre[p * w..(p + 1) * w].copy_from_slice(src);
+            b[..w].copy_from_slice(at(p));
         } else {
-            let (a, b) = pre.split_at_mut(p * w);
-            for ((o, &prev), &s) in b[..w].iter_mut().zip(&a[(p - 1) * w..]).zip(src) {
-                *o = (op.f)(prev, s);
-            }
+            rows::combine_pair::<T, O>(&mut b[..w], &a[(p - 1) * w..], at(p));
         }
     }
     for p in (0..len).rev() {
-        let src = at(p);
+        let (a, b) = suf.split_at_mut((p + 1) * w);
         if p % k == k - 1 || p == len - 1 {
-            suf[p * w..(p + 1) * w].copy_from_slice(src);
+            a[p * w..].copy_from_slice(at(p));
         } else {
-            let (a, b) = suf.split_at_mut((p + 1) * w);
-            for ((o, &next), &s) in a[p * w..].iter_mut().zip(&b[..w]).zip(src) {
-                *o = (op.f)(next, s);
-            }
+            rows::combine_pair::<T, O>(&mut a[p * w..], &b[..w], at(p));
         }
     }
-    let mut out = Image::new(w, h, op.identity);
+    let mut out = Image::new(w, h, O::identity());
     out.as_mut_slice()
         .par_chunks_mut(w)
         .enumerate()
         .for_each(|(y, o)| {
-            let (s, q) = (
+            rows::combine_pair::<T, O>(
+                o,
                 &suf[y * w..(y + 1) * w],
                 &pre[(y + 2 * r) * w..(y + 2 * r + 1) * w],
             );
-            for ((o, &a), &b) in o.iter_mut().zip(s).zip(q) {
-                *o = (op.f)(a, b);
-            }
         });
     out
 }
@@ -249,11 +239,11 @@ fn columns_running<T: MorphPixel>(image: &Image<T>, r: usize, op: Op<T>) -> Imag
 /// 2r rows around its band, so bands are larger than for other filters.
 const DISC_ROWS_PER_TASK: usize = 64;
 
-fn disc<T: MorphPixel>(image: &Image<T>, radius: usize, op: Op<T>) -> Image<T> {
+fn disc<T: MorphPixel, O: Extremum<T>>(image: &Image<T>, radius: usize) -> Image<T> {
     let (w, h) = image.size();
     let half = super::disc_half_widths(radius);
     let r = radius;
-    let mut out = Image::new(w, h, op.identity);
+    let mut out = Image::new(w, h, O::identity());
     out.as_mut_slice()
         .par_chunks_mut(w * DISC_ROWS_PER_TASK)
         .enumerate()
@@ -262,26 +252,34 @@ fn disc<T: MorphPixel>(image: &Image<T>, radius: usize, op: Op<T>) -> Image<T> {
             let y1 = y0 + o.len() / w;
             let src0 = y0.saturating_sub(r);
             let src1 = (y1 + r).min(h);
-            // ext[(row − src0) * (r + 1) + hw] holds the extremum over [x − hw, x + hw] of that row.
-            let mut ext: Vec<Vec<T>> = Vec::with_capacity((src1 - src0) * (r + 1));
-            // Rows are padded with r identities on each side; the recurrence is exact on the
-            // image columns because it never looks further than r beyond them.
+            // ext[((row − src0) · (r + 1) + hw) · w ..][..w]: extremum over [x − hw, x + hw].
+            // Rows are padded with r identities on each side; the recurrence
+            // E_{w+1}(x) = op(E_w(x − 1), E_w(x + 1)) is exact on the image columns because it
+            // never looks further than r beyond them.
             let len = w + 2 * r;
+            let mut ext = vec![O::identity(); (src1 - src0) * (r + 1) * w];
+            let mut cur = vec![O::identity(); len];
+            let mut next = vec![O::identity(); len];
             for sy in src0..src1 {
-                let mut cur = vec![op.identity; len];
+                let base = (sy - src0) * (r + 1) * w;
+                cur.fill(O::identity());
                 cur[r..r + w].copy_from_slice(image.row(sy));
-                ext.push(image.row(sy).to_vec());
+                ext[base..base + w].copy_from_slice(image.row(sy));
                 for hw in 1..=r {
-                    let at = |p: usize| cur.get(p).copied().unwrap_or(op.identity);
-                    let next: Vec<T> = (0..len)
-                        .map(|p| {
-                            let left = if p > 0 { at(p - 1) } else { op.identity };
-                            let pair = (op.f)(left, at(p + 1));
-                            if hw == 1 { (op.f)(pair, cur[p]) } else { pair }
-                        })
-                        .collect();
-                    cur = next;
-                    ext.push(cur[r..r + w].to_vec());
+                    next[0] = O::op(cur[0], cur[1.min(len - 1)]);
+                    next[len - 1] = O::op(cur[len - 1], cur[len.saturating_sub(2)]);
+                    if len > 2 {
+                        rows::combine_pair::<T, O>(
+                            &mut next[1..len - 1],
+                            &cur[..len - 2],
+                            &cur[2..],
+                        );
+                        if hw == 1 {
+                            rows::combine_into::<T, O>(&mut next[1..len - 1], &cur[1..len - 1]);
+                        }
+                    }
+                    std::mem::swap(&mut cur, &mut next);
+                    ext[base + hw * w..base + (hw + 1) * w].copy_from_slice(&cur[r..r + w]);
                 }
             }
             for (i, orow) in o.chunks_exact_mut(w).enumerate() {
@@ -291,35 +289,39 @@ fn disc<T: MorphPixel>(image: &Image<T>, radius: usize, op: Op<T>) -> Image<T> {
                     if sy < 0 || sy >= h as isize {
                         continue;
                     }
-                    let e = &ext[(sy as usize - src0) * (r + 1) + hw];
-                    for (o, &v) in orow.iter_mut().zip(e) {
-                        *o = (op.f)(*o, v);
-                    }
+                    let at = ((sy as usize - src0) * (r + 1) + hw) * w;
+                    rows::combine_into::<T, O>(orow, &ext[at..at + w]);
                 }
             }
         });
     out
 }
 
+/// Binary discs up to this radius go through the 8-bit gray disc filter (vectorised, O(r)
+/// per pixel, memory O(r²·width) per task); larger ones through the distance transform
+/// (O(1) per pixel). Measured on 1280×960 masks: the gray path is faster up to well past
+/// r = 30.
+const BINARY_DISC_GRAY_MAX_RADIUS: usize = 48;
+
 /// Binary erosion: a pixel stays foreground iff every in-image pixel under the element is.
 pub fn erode_mask(mask: &Mask, element: Element) -> Mask {
     match element {
-        Element::Disc { radius_px } => {
+        Element::Disc { radius_px } if radius_px > BINARY_DISC_GRAY_MAX_RADIUS => {
             let r2 = (radius_px * radius_px) as f64;
             squared_distance_transform(mask).map(|d| d > r2)
         }
-        Element::Rect { .. } => erode(&mask.map(u8::from), element).map(|v| v != 0),
+        _ => erode(&mask.map(u8::from), element).map(|v| v != 0),
     }
 }
 
 /// Binary dilation: a pixel becomes foreground iff any in-image pixel under the element is.
 pub fn dilate_mask(mask: &Mask, element: Element) -> Mask {
     match element {
-        Element::Disc { radius_px } => {
+        Element::Disc { radius_px } if radius_px > BINARY_DISC_GRAY_MAX_RADIUS => {
             let r2 = (radius_px * radius_px) as f64;
             squared_distance_transform(&mask.map(|v| !v)).map(|d| d <= r2)
         }
-        Element::Rect { .. } => dilate(&mask.map(u8::from), element).map(|v| v != 0),
+        _ => dilate(&mask.map(u8::from), element).map(|v| v != 0),
     }
 }
 
@@ -360,15 +362,15 @@ mod tests {
         }
     }
 
-    fn naive<T: MorphPixel>(image: &Image<T>, element: Element, op: Op<T>) -> Image<T> {
+    fn naive<T: MorphPixel, O: Extremum<T>>(image: &Image<T>, element: Element) -> Image<T> {
         let (w, h) = image.size();
         let offs = offsets(element);
         Image::from_fn(w, h, |x, y| {
-            let mut acc = op.identity;
+            let mut acc = O::identity();
             for &(dx, dy) in &offs {
                 let (sx, sy) = (x as isize + dx, y as isize + dy);
                 if (0..w as isize).contains(&sx) && (0..h as isize).contains(&sy) {
-                    acc = (op.f)(acc, image[(sx as usize, sy as usize)]);
+                    acc = O::op(acc, image[(sx as usize, sy as usize)]);
                 }
             }
             acc
@@ -391,10 +393,10 @@ mod tests {
         fn gray_matches_naive(w in 1usize..40, h in 1usize..40, seed in 0u64.., el in element()) {
             let mut rng = SplitMix(seed);
             let img: Image<u8> = Image::from_fn(w, h, |_, _| (rng.next_u64() % 256) as u8);
-            prop_assert_eq!(erode(&img, el), naive(&img, el, erode_op()));
-            prop_assert_eq!(dilate(&img, el), naive(&img, el, dilate_op()));
+            prop_assert_eq!(erode(&img, el), naive::<_, MinOp>(&img, el));
+            prop_assert_eq!(dilate(&img, el), naive::<_, MaxOp>(&img, el));
             let f: Image<f32> = Image::from_fn(w, h, |_, _| if rng.next_f32() < 0.2 { f32::NAN } else { rng.next_f32() });
-            let (a, b) = (erode(&f, el), naive(&f, el, erode_op()));
+            let (a, b) = (erode(&f, el), naive::<_, MinOp>(&f, el));
             prop_assert!(a.as_slice().iter().zip(b.as_slice()).all(|(x, y)| x == y || (x.is_nan() && y.is_nan())));
         }
 
@@ -402,12 +404,33 @@ mod tests {
         fn binary_matches_naive(w in 1usize..40, h in 1usize..40, seed in 0u64.., p in 0.2f32..0.95, el in element()) {
             let m = random_mask(w, h, seed, p);
             let as_u8 = m.map(u8::from);
-            let er = naive(&as_u8, el, erode_op()).map(|v| v != 0);
-            let di = naive(&as_u8, el, dilate_op()).map(|v| v != 0);
+            let er = naive::<_, MinOp>(&as_u8, el).map(|v| v != 0);
+            let di = naive::<_, MaxOp>(&as_u8, el).map(|v| v != 0);
             prop_assert_eq!(erode_mask(&m, el), er);
             prop_assert_eq!(dilate_mask(&m, el), di);
-            let op = naive(&naive(&as_u8, el, erode_op()), el, dilate_op()).map(|v| v != 0);
+            let op = naive::<_, MaxOp>(&naive::<_, MinOp>(&as_u8, el), el).map(|v| v != 0);
             prop_assert_eq!(open_mask(&m, el), op);
+        }
+    }
+
+    #[test]
+    fn large_binary_discs_through_the_distance_transform_match_naive() {
+        for (seed, r) in [
+            (1u64, BINARY_DISC_GRAY_MAX_RADIUS + 1),
+            (2, BINARY_DISC_GRAY_MAX_RADIUS + 4),
+        ] {
+            let m = random_mask(61, 57, seed, 0.995);
+            let el = Element::Disc { radius_px: r };
+            let as_u8 = m.map(u8::from);
+            assert_eq!(
+                erode_mask(&m, el),
+                naive::<_, MinOp>(&as_u8, el).map(|v| v != 0)
+            );
+            let sparse = random_mask(61, 57, seed, 0.002);
+            assert_eq!(
+                dilate_mask(&sparse, el),
+                naive::<_, MaxOp>(&sparse.map(u8::from), el).map(|v| v != 0)
+            );
         }
     }
 }

@@ -1,0 +1,107 @@
+//! Command-line flags, with units and defaults in their help.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+/// phyllo: leaf angles, depth and leaf-disc growth from images of plants.
+#[derive(Debug, Parser)]
+#[command(name = "phyllo", version, about, long_about = None, propagate_version = true)]
+pub struct Cli {
+    /// More log output on stderr (-v info, -vv debug, -vvv trace; RUST_LOG overrides).
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    pub verbose: u8,
+    /// Print a machine-readable JSON summary on stdout instead of text.
+    #[arg(long, global = true)]
+    pub json: bool,
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Convert an image between formats (PNG, JPEG, TIFF, PGM, PFM), e.g. a PFM disparity map
+    /// into a colour-mapped PNG preview.
+    Convert(ConvertArgs),
+    /// Describe image files: size, pixel type, value range, share of unknown pixels, SHA-256.
+    Info(InfoArgs),
+}
+
+/// Colour maps for previews of float maps.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ColormapArg {
+    /// Perceptually uniform, dark blue (low) to yellow (high).
+    Viridis,
+    /// Black (low) to white (high), written as an 8-bit gray image.
+    Gray,
+}
+
+/// `phyllo convert`.
+#[derive(Debug, Args)]
+pub struct ConvertArgs {
+    /// Input image (format recognised from its content).
+    pub input: PathBuf,
+    /// Output image; the format follows the extension: .png, .jpg, .tif, .pgm, .pfm.
+    pub output: PathBuf,
+    /// Value range mapped onto the 8-bit output, as MIN:MAX in the input's units (e.g. px of
+    /// disparity). Only used when the input's values do not fit the output format (float or
+    /// 16-bit into PNG/JPEG/8-bit PGM). Default: the input's finite minimum and maximum.
+    #[arg(long, value_parser = parse_range)]
+    pub range: Option<(f32, f32)>,
+    /// Colour map for float maps written to an 8-bit format. Default: viridis; unknown
+    /// (NaN, ±inf) pixels are black.
+    #[arg(long, value_enum, default_value_t = ColormapArg::Viridis)]
+    pub colormap: ColormapArg,
+    /// Treat +inf as unknown and write it as NaN (Middlebury PFM → phyllo's convention).
+    #[arg(long)]
+    pub inf_to_nan: bool,
+}
+
+/// `phyllo info`.
+#[derive(Debug, Args)]
+pub struct InfoArgs {
+    /// Image files to describe.
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+}
+
+/// Parses `MIN:MAX` with MIN < MAX, both finite.
+pub fn parse_range(s: &str) -> Result<(f32, f32), String> {
+    let (a, b) = s
+        .split_once(':')
+        .ok_or_else(|| format!("{s:?} is not MIN:MAX"))?;
+    let lo: f32 = a
+        .trim()
+        .parse()
+        .map_err(|_| format!("{a:?} is not a number"))?;
+    let hi: f32 = b
+        .trim()
+        .parse()
+        .map_err(|_| format!("{b:?} is not a number"))?;
+    if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+        return Err(format!("range {s:?} needs finite MIN < MAX"));
+    }
+    Ok((lo, hi))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranges() {
+        assert_eq!(parse_range("0:255"), Ok((0.0, 255.0)));
+        assert_eq!(parse_range("-1.5: 2"), Ok((-1.5, 2.0)));
+        assert!(parse_range("3:1").is_err());
+        assert!(parse_range("nan:1").is_err());
+        assert!(parse_range("12").is_err());
+    }
+
+    #[test]
+    fn clap_definition_is_consistent() {
+        use clap::CommandFactory;
+        Cli::command().debug_assert();
+    }
+}

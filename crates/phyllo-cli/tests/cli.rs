@@ -1,0 +1,170 @@
+//! The `phyllo` binary, run as a user would.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+use phyllo::image::io::{self, DynImage};
+
+fn phyllo(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_phyllo"))
+        .args(args)
+        .output()
+        .expect("run phyllo")
+}
+
+fn data(rel: &str) -> String {
+    let dir = std::env::var_os("PHYLLO_DATA_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
+    let p = dir.join(rel);
+    assert!(p.is_file(), "test fixture {} is missing", p.display());
+    p.display().to_string()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("scratch folder");
+    dir
+}
+
+#[test]
+fn info_json_describes_a_middlebury_disparity_map() {
+    let gt = data("middlebury2014_Q_Jadeplant/disp0GT.pfm");
+    let out = phyllo(&["--json", "info", &gt]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    assert_eq!(v["width"], 659);
+    assert_eq!(v["height"], 497);
+    assert_eq!(v["format"], "PFM");
+    assert_eq!(v["pixel_type"], "gray f32");
+    let unknown = v["unknown_share"].as_f64().expect("number");
+    assert!(unknown > 0.01 && unknown < 0.5, "unknown share {unknown}");
+    assert_eq!(v["sha256"].as_str().map(str::len), Some(64));
+}
+
+#[test]
+fn info_text_lists_several_files() {
+    let a = data("middlebury2001_2003_Tsukuba_Teddy_Cones/Tsukuba/truedisp.pgm");
+    let b = data("plantcv_testdata_plants/FLUO_TV_max.png");
+    let out = phyllo(&["info", &a, &b]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(text.lines().count(), 2);
+    assert!(
+        text.contains("384x288 gray u8") && text.contains("1388x1038 gray u16"),
+        "{text}"
+    );
+}
+
+#[test]
+fn convert_makes_a_colour_mapped_preview_of_a_pfm() {
+    let dir = scratch("convert_preview");
+    let png = dir.join("disp.png");
+    let gt = data("middlebury2014_Q_Jadeplant/disp0GT.pfm");
+    let out = phyllo(&[
+        "--json",
+        "convert",
+        &gt,
+        png.to_str().expect("utf-8"),
+        "--inf-to-nan",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert_eq!(v["colormap"], "viridis");
+    let DynImage::RgbU8(img) = io::read(&png).expect("preview") else {
+        panic!("preview is RGB")
+    };
+    assert_eq!(img.size(), (659, 497));
+    let reference = io::read_pfm(&gt).expect("GT");
+    // Unknown pixels are black, known ones are not.
+    for (p, d) in img.as_slice().iter().zip(reference.as_slice()) {
+        assert_eq!(*p == [0, 0, 0], !d.is_finite());
+    }
+    // And the float values survive a PFM → TIFF → PFM trip.
+    let tif = dir.join("disp.tif");
+    let back = dir.join("back.pfm");
+    assert!(
+        phyllo(&["convert", &gt, tif.to_str().expect("utf-8")])
+            .status
+            .success()
+    );
+    assert!(
+        phyllo(&[
+            "convert",
+            tif.to_str().expect("utf-8"),
+            back.to_str().expect("utf-8")
+        ])
+        .status
+        .success()
+    );
+    let again = io::read_pfm(&back).expect("back");
+    assert!(
+        again
+            .as_slice()
+            .iter()
+            .zip(reference.as_slice())
+            .all(|(a, b)| a == b || (a.is_infinite() && b.is_infinite()))
+    );
+}
+
+#[test]
+fn errors_are_one_sentence_naming_the_file_and_fail_the_exit_code() {
+    let dir = scratch("convert_errors");
+    let missing = dir.join("nope.png");
+    let out = phyllo(&[
+        "convert",
+        missing.to_str().expect("utf-8"),
+        dir.join("x.png").to_str().expect("utf-8"),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.starts_with("error: cannot read the input image") && err.contains("nope.png"),
+        "{err}"
+    );
+    assert!(err.contains("caused by:"), "{err}");
+
+    let corrupt = dir.join("corrupt.pfm");
+    std::fs::write(&corrupt, b"Pf\n100 100\n-1\n\0\0").expect("write");
+    let out = phyllo(&["info", corrupt.to_str().expect("utf-8")]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("corrupt.pfm") && err.contains("truncated"),
+        "{err}"
+    );
+
+    let gt = data("middlebury2001_2003_Tsukuba_Teddy_Cones/Tsukuba/truedisp.pgm");
+    let out = phyllo(&["convert", &gt, dir.join("x.bmp").to_str().expect("utf-8")]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown output extension"));
+
+    let out = phyllo(&[
+        "convert",
+        &gt,
+        dir.join("x.png").to_str().expect("utf-8"),
+        "--range",
+        "5:1",
+    ]);
+    assert!(!out.status.success());
+}
+
+#[test]
+fn help_names_units_and_defaults() {
+    let out = phyllo(&["convert", "--help"]);
+    let help = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        help.contains("MIN:MAX") && help.contains("Default") && help.contains("px"),
+        "{help}"
+    );
+    assert!(help.contains("viridis"), "{help}");
+}
