@@ -183,6 +183,29 @@ mod tests {
         }
     }
 
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(48))]
+        #[test]
+        fn rotation_matches_per_pixel_formula(w in 1usize..40, h in 1usize..40, seed in 0u64.., angle in -30.0f64..30.0) {
+            let img = random_f32(w, h, seed);
+            let fast = rotate_about_centre(&img, angle, f32::NAN);
+            let (s, c) = angle.to_radians().sin_cos();
+            let (cx, cy) = ((w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0);
+            for y in 0..h {
+                for x in 0..w {
+                    let (u, v) = (x as f64 - cx, y as f64 - cy);
+                    let (sx, sy) = (cx + u * c - v * s, cy + u * s + v * c);
+                    let want = sample_bilinear(&img, sx as f32, sy as f32).unwrap_or(f32::NAN);
+                    let got = fast[(x, y)];
+                    // Within rounding of the sampling domain's edge, in or out may differ.
+                    let near = |p: f64, n: usize| (p + 0.5).abs() < 1e-4 || (p - (n as f64 - 0.5)).abs() < 1e-4;
+                    let edge = near(sx, w) || near(sy, h);
+                    prop_assert!((got - want).abs() <= 1e-5 || (got.is_nan() && want.is_nan()) || edge, "({x},{y}): {got} vs {want}");
+                }
+            }
+        }
+    }
+
     #[test]
     fn rotation_moves_a_point_counter_clockwise() {
         // A bright dot right of the centre moves up (toward smaller y) for a positive angle.
