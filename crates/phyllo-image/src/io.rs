@@ -236,7 +236,20 @@ pub fn read(path: impl AsRef<Path>) -> Result<DynImage> {
 pub fn read_with_limits(path: impl AsRef<Path>, limits: &ReadLimits) -> Result<DynImage> {
     let path = path.as_ref();
     let file = File::open(path).map_err(io_err(path))?;
-    let mut reader = BufReader::new(file);
+    decode_from(BufReader::new(file), path, limits)
+}
+
+/// Decodes an image held in memory (a file read once to be hashed too, a database blob).
+/// `name` stands for the source in error messages.
+pub fn decode_bytes(bytes: &[u8], name: &Path, limits: &ReadLimits) -> Result<DynImage> {
+    decode_from(std::io::Cursor::new(bytes), name, limits)
+}
+
+fn decode_from<R: BufRead + Seek>(
+    mut reader: R,
+    path: &Path,
+    limits: &ReadLimits,
+) -> Result<DynImage> {
     let head = reader.fill_buf().map_err(io_err(path))?;
     if head.is_empty() {
         return Err(ImageError::Decode {
@@ -257,7 +270,6 @@ pub fn read_with_limits(path: impl AsRef<Path>, limits: &ReadLimits) -> Result<D
             // The JPEG decoder fills missing data with gray instead of failing, so the marker
             // structure is checked first: a truncated file never reaches its EOI marker.
             let mut bytes = Vec::new();
-            let mut reader = reader;
             reader.read_to_end(&mut bytes).map_err(io_err(path))?;
             check_jpeg_structure(&bytes).map_err(|reason| decode_err(path, format, reason))?;
             read_with_image_crate(path, std::io::Cursor::new(bytes), format, limits)

@@ -34,38 +34,38 @@ pub struct ImageSummary {
     pub sha256: String,
 }
 
+fn hex_sha256(bytes: &[u8]) -> String {
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
 /// SHA-256 of a file's bytes, as lower-case hex.
 pub fn file_sha256(path: &Path) -> Result<String, phyllo_image::ImageError> {
     let bytes = std::fs::read(path).map_err(|source| phyllo_image::ImageError::Io {
         path: path.to_path_buf(),
         source,
     })?;
-    Ok(Sha256::digest(&bytes)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect())
+    Ok(hex_sha256(&bytes))
 }
 
-/// Reads `path` and summarises it.
+/// Reads `path` once, hashes and decodes it, and summarises it.
 pub fn summarize(path: &Path) -> Result<ImageSummary, phyllo_image::ImageError> {
-    let image = io::read(path)?;
-    let head = std::fs::read(path).map_err(|source| phyllo_image::ImageError::Io {
+    let bytes = std::fs::read(path).map_err(|source| phyllo_image::ImageError::Io {
         path: path.to_path_buf(),
         source,
     })?;
-    let format = Format::from_magic(&head)
+    let image = io::decode_bytes(&bytes, path, &io::ReadLimits::default())?;
+    let format = Format::from_magic(&bytes)
         .map_or("unknown", Format::name)
         .to_string();
-    let sha256: String = Sha256::digest(&head)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect();
     Ok(summarize_image(
         &image,
         path,
         format,
-        head.len() as u64,
-        sha256,
+        bytes.len() as u64,
+        hex_sha256(&bytes),
     ))
 }
 

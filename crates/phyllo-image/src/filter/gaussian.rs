@@ -25,7 +25,7 @@ pub fn gaussian_kernel(sigma_px: f64) -> Result<Vec<f32>> {
     Ok(taps.iter().map(|t| (t / sum) as f32).collect())
 }
 
-/// Convolves with `kernel_x` along rows, then `kernel_y` along columns (both odd-length,
+/// Convolves with `kernel_x` along rows and `kernel_y` along columns (both odd-length,
 /// centred). `border` decides what is read outside the image. NaN propagates.
 pub fn convolve_separable(
     image: &GrayF32,
@@ -46,21 +46,43 @@ pub fn convolve_separable(
     if w == 0 || h == 0 {
         return Ok(image.clone());
     }
-    let mut tmp = GrayF32::new(w, h, 0.0);
-    let rx = kernel_x.len() / 2;
-    let sym_x = is_symmetric(kernel_x);
-    tmp.as_mut_slice()
+    // One pass per output row: the vertical kernel over 2·ry + 1 input rows (which stay in
+    // cache for neighbouring rows) into a padded row buffer, then the horizontal kernel from
+    // that buffer into the output. No intermediate image, so memory traffic is one read of the
+    // input and one write of the output.
+    let (rx, ry) = (kernel_x.len() / 2, kernel_y.len() / 2);
+    let (sym_x, sym_y) = (is_symmetric(kernel_x), is_symmetric(kernel_y));
+    let zeros = vec![0.0f32; w];
+    let src_row = |y: isize| border.map(y, h).map_or(&zeros[..], |s| image.row(s));
+    let mut out = GrayF32::new(w, h, 0.0);
+    out.as_mut_slice()
         .par_chunks_mut(w * ROWS_PER_TASK)
         .enumerate()
         .for_each(|(band, out)| {
             let mut padded = vec![0.0f32; w + 2 * rx];
             for (i, out_row) in out.chunks_exact_mut(w).enumerate() {
-                let row = image.row(band * ROWS_PER_TASK + i);
-                padded[rx..rx + w].copy_from_slice(row);
+                let y = (band * ROWS_PER_TASK + i) as isize;
+                let col = &mut padded[rx..rx + w];
+                col.fill(0.0);
+                if sym_y {
+                    rows::axpy(col, src_row(y), kernel_y[ry]);
+                    for t in 1..=ry {
+                        rows::axpy_sym(
+                            col,
+                            src_row(y - t as isize),
+                            src_row(y + t as isize),
+                            kernel_y[ry + t],
+                        );
+                    }
+                } else {
+                    for (t, &k) in kernel_y.iter().enumerate() {
+                        rows::axpy(col, src_row(y + t as isize - ry as isize), k);
+                    }
+                }
                 for j in (0..rx).chain(rx + w..w + 2 * rx) {
                     padded[j] = border
                         .map(j as isize - rx as isize, w)
-                        .map_or(0.0, |s| row[s]);
+                        .map_or(0.0, |s| padded[rx + s]);
                 }
                 if sym_x {
                     rows::axpy(out_row, &padded[rx..rx + w], kernel_x[rx]);
@@ -75,34 +97,6 @@ pub fn convolve_separable(
                 } else {
                     for (t, &k) in kernel_x.iter().enumerate() {
                         rows::axpy(out_row, &padded[t..t + w], k);
-                    }
-                }
-            }
-        });
-    let ry = kernel_y.len() / 2;
-    let sym_y = is_symmetric(kernel_y);
-    let zeros = vec![0.0f32; w];
-    let src_row = |y: isize| border.map(y, h).map_or(&zeros[..], |s| tmp.row(s));
-    let mut out = GrayF32::new(w, h, 0.0);
-    out.as_mut_slice()
-        .par_chunks_mut(w * ROWS_PER_TASK)
-        .enumerate()
-        .for_each(|(band, out)| {
-            for (i, out_row) in out.chunks_exact_mut(w).enumerate() {
-                let y = (band * ROWS_PER_TASK + i) as isize;
-                if sym_y {
-                    rows::axpy(out_row, src_row(y), kernel_y[ry]);
-                    for t in 1..=ry {
-                        rows::axpy_sym(
-                            out_row,
-                            src_row(y - t as isize),
-                            src_row(y + t as isize),
-                            kernel_y[ry + t],
-                        );
-                    }
-                } else {
-                    for (t, &k) in kernel_y.iter().enumerate() {
-                        rows::axpy(out_row, src_row(y + t as isize - ry as isize), k);
                     }
                 }
             }

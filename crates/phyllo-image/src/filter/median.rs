@@ -113,54 +113,57 @@ pub fn median_disc(image: &GrayF32, radius_px: usize) -> GrayF32 {
     out.as_mut_slice()
         .par_chunks_mut(w * ROWS_PER_TASK)
         .enumerate()
-        .for_each(|(band, out)| {
-            let mut counts = RankCounts::new(values.len());
-            for (i, out_row) in out.chunks_exact_mut(w).enumerate() {
-                let y = (band * ROWS_PER_TASK + i) as isize;
-                // Rows of the disc that lie in the image, with their half-widths.
-                let rows: Vec<(usize, isize)> = (-r..=r)
-                    .filter(|dy| (0..h as isize).contains(&(y + dy)))
-                    .map(|dy| (((y + dy) as usize) * w, half[(dy + r) as usize] as isize))
-                    .collect();
-                for &(base, hw) in &rows {
-                    for x in 0..=hw.min(w as isize - 1) {
-                        counts.add(ranks[base + x as usize]);
-                    }
-                }
-                for x in 0..w as isize {
-                    if x > 0 {
-                        for &(base, hw) in &rows {
-                            let gone = x - 1 - hw;
-                            if gone >= 0 {
-                                counts.remove(ranks[base + gone as usize]);
-                            }
-                            let new = x + hw;
-                            if new < w as isize {
-                                counts.add(ranks[base + new as usize]);
-                            }
+        // One counting tree per worker thread, reused: each row leaves it empty.
+        .for_each_init(
+            || RankCounts::new(values.len()),
+            |counts, (band, out)| {
+                for (i, out_row) in out.chunks_exact_mut(w).enumerate() {
+                    let y = (band * ROWS_PER_TASK + i) as isize;
+                    // Rows of the disc that lie in the image, with their half-widths.
+                    let rows: Vec<(usize, isize)> = (-r..=r)
+                        .filter(|dy| (0..h as isize).contains(&(y + dy)))
+                        .map(|dy| (((y + dy) as usize) * w, half[(dy + r) as usize] as isize))
+                        .collect();
+                    for &(base, hw) in &rows {
+                        for x in 0..=hw.min(w as isize - 1) {
+                            counts.add(ranks[base + x as usize]);
                         }
                     }
-                    let n = counts.total;
-                    out_row[x as usize] = if n == 0 {
-                        f32::NAN
-                    } else if n % 2 == 1 {
-                        values[counts.select(n / 2) as usize]
-                    } else {
-                        let lo = f64::from(values[counts.select(n / 2 - 1) as usize]);
-                        let hi = f64::from(values[counts.select(n / 2) as usize]);
-                        ((lo + hi) / 2.0) as f32
-                    };
-                }
-                // Empty the counts for the next row: remove what the last window holds.
-                let last = w as isize - 1;
-                for &(base, hw) in &rows {
-                    for x in (last - hw).max(0)..=last {
-                        counts.remove(ranks[base + x as usize]);
+                    for x in 0..w as isize {
+                        if x > 0 {
+                            for &(base, hw) in &rows {
+                                let gone = x - 1 - hw;
+                                if gone >= 0 {
+                                    counts.remove(ranks[base + gone as usize]);
+                                }
+                                let new = x + hw;
+                                if new < w as isize {
+                                    counts.add(ranks[base + new as usize]);
+                                }
+                            }
+                        }
+                        let n = counts.total;
+                        out_row[x as usize] = if n == 0 {
+                            f32::NAN
+                        } else if n % 2 == 1 {
+                            values[counts.select(n / 2) as usize]
+                        } else {
+                            let lo = f64::from(values[counts.select(n / 2 - 1) as usize]);
+                            let hi = f64::from(values[counts.select(n / 2) as usize]);
+                            ((lo + hi) / 2.0) as f32
+                        };
                     }
+                    // Empty the counts for the next row: remove what the last window holds.
+                    let last = w as isize - 1;
+                    for &(base, hw) in &rows {
+                        for x in (last - hw).max(0)..=last {
+                            counts.remove(ranks[base + x as usize]);
+                        }
+                    }
+                    debug_assert_eq!(counts.total, 0);
                 }
-                debug_assert_eq!(counts.total, 0);
-            }
-        });
+            },
+        );
     out
 }
 
