@@ -27,6 +27,43 @@ pub enum Command {
     Convert(ConvertArgs),
     /// Describe image files: size, pixel type, value range, share of unknown pixels, SHA-256.
     Info(InfoArgs),
+    /// Render a synthetic scene with exact ground truth (depth, disparity, labels, per-object
+    /// normals, zenith, azimuth and 3D area) for validating every measurement.
+    Synth(SynthArgs),
+}
+
+/// `phyllo synth`.
+#[derive(Debug, Args)]
+pub struct SynthArgs {
+    /// Preset scene: chessboard, small-baseline, leaflet-pairs, canopy.
+    #[arg(long)]
+    pub preset: String,
+    /// Output folder (created if missing).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Seed of every random choice (poses, textures, noise); the same seed gives the same
+    /// files bit for bit.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Supersampling: N×N samples per pixel (anti-aliasing). Default 4 (16 samples).
+    #[arg(long, default_value_t = 4)]
+    pub samples: u32,
+    /// Standard deviation of additive Gaussian noise, in 8-bit gray levels. Default 0.
+    #[arg(long, default_value_t = 0.0)]
+    pub noise_sigma: f64,
+    /// Shot noise: variance = gain × signal, in 8-bit levels. Default 0 (none).
+    #[arg(long, default_value_t = 0.0)]
+    pub shot_noise_gain: f64,
+    /// Vignetting: brightness falls as 1 − a·(r/r_corner)²; also writes flat_field.png.
+    /// Default 0 (none).
+    #[arg(long, default_value_t = 0.0)]
+    pub vignetting: f64,
+    /// Near-infrared gray images (leaves bright, soil and water dark) instead of RGB.
+    #[arg(long)]
+    pub nir: bool,
+    /// Write JPEG (quality 95) instead of PNG images.
+    #[arg(long)]
+    pub jpeg: bool,
 }
 
 /// Colour maps for previews of float maps.

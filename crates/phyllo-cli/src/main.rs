@@ -6,6 +6,7 @@
 mod cli;
 mod convert;
 mod info;
+mod synth;
 
 use std::process::ExitCode;
 
@@ -17,6 +18,7 @@ fn main() -> ExitCode {
     let result = match &args.command {
         cli::Command::Convert(a) => convert::run(a, args.json),
         cli::Command::Info(a) => info::run(a, args.json),
+        cli::Command::Synth(a) => synth::run(a, args.json),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -6,6 +6,8 @@
 //! call. It re-exports the algorithm crates and holds the pipelines that join them. So far:
 //!
 //! - [`image`]: the image layer ([`phyllo_image`]): types, I/O, colour, filters, resampling.
+//! - [`camera`]: camera model, stereo rigs, rig files ([`phyllo_camera`]).
+//! - [`synth`]: synthetic scenes with exact ground truth ([`phyllo_synth`]).
 //! - [`inspect`]: what is in an image file (size, type, value range, unknown pixels, hash).
 //! - [`preview`]: colour-mapped 8-bit previews of float maps (disparity, depth).
 //!
@@ -19,7 +21,9 @@
 //! assert_eq!(rgb[(0, 0)], [0, 0, 0]); // unknown pixels are black
 //! ```
 
+pub use phyllo_camera as camera;
 pub use phyllo_image as image;
+pub use phyllo_synth as synth;
 
 pub mod inspect;
 pub mod preview;

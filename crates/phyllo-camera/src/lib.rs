@@ -1,0 +1,30 @@
+//! `phyllo-camera`: the camera model of phyllo, rigs of cameras, and rig files.
+//!
+//! - [`Camera`]: pinhole intrinsics (fx, fy, cx, cy, skew, in px) with Brown–Conrady
+//!   distortion (k1, k2, p1, p2, k3; OpenCV's definition) for an image of a given size;
+//!   projection, unprojection to rays, iterative undistortion.
+//! - [`StereoRig`]: two cameras and the pose `right_from_left` (rotation, translation in mm).
+//! - [`rigfile`]: phyllo's TOML rig format and OpenCV's FileStorage YAML (M1 D1 M2 D2 R T).
+//!
+//! Frames follow OpenCV: x right, y down, z forward (optical axis), lengths in mm. Pixel
+//! `(u, v)` has its centre at image coordinates `(u, v)`.
+//!
+//! ```
+//! use nalgebra::Vector3;
+//! use phyllo_camera::{Camera, Distortion, Intrinsics};
+//!
+//! let cam = Camera::new(640, 480, Intrinsics::new(500.0, 500.0, 319.5, 239.5), Distortion::NONE).unwrap();
+//! let (u, v) = cam.project(&Vector3::new(10.0, -5.0, 1000.0)).unwrap();
+//! assert!((u - 324.5).abs() < 1e-12 && (v - 237.0).abs() < 1e-12);
+//! let ray = cam.ray(u, v).unwrap();
+//! assert!((ray.x / ray.z - 0.01).abs() < 1e-12);
+//! ```
+
+mod error;
+mod model;
+pub mod rigfile;
+mod stereo;
+
+pub use error::{CameraError, Result};
+pub use model::{Camera, Distortion, Intrinsics};
+pub use stereo::StereoRig;

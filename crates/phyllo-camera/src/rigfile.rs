@@ -1,0 +1,381 @@
+//! Rig files: phyllo's own TOML format, and OpenCV's FileStorage YAML.
+//!
+//! phyllo's format (`.toml`) names every unit and frame:
+//!
+//! ```toml
+//! format = "phyllo-rig"
+//! version = 1
+//!
+//! [left]                 # the reference camera
+//! width_px = 640
+//! height_px = 480
+//! fx_px = 536.07
+//! fy_px = 536.02
+//! cx_px = 342.37
+//! cy_px = 235.54
+//! skew_px = 0.0
+//! k1 = -0.265        # Brown–Conrady, OpenCV's order and definition
+//! k2 = -0.047
+//! p1 = 0.0018
+//! p2 = -0.00031
+//! k3 = 0.25
+//!
+//! [right]                # same keys as [left]
+//! # ...
+//!
+//! [right_from_left]      # maps left-camera coordinates into the right camera's frame
+//! rotation = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]   # row-major
+//! translation_mm = [-80.0, 0.0, 0.0]
+//! ```
+//!
+//! A file with only `[left]` describes a single camera. OpenCV's format (`.yml`, `.yaml`)
+//! holds `M1 D1 M2 D2 R T` as written by OpenCV's `stereo_calib` sample; the image size is
+//! stored beside them as `image_width`, `image_height`.
+
+use std::path::Path;
+
+use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{CameraError, Result};
+use crate::model::{Camera, Distortion, Intrinsics};
+use crate::stereo::StereoRig;
+
+/// The `format` value of phyllo rig files.
+pub const FORMAT: &str = "phyllo-rig";
+/// The version of the format this code writes.
+pub const VERSION: u32 = 1;
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CameraEntry {
+    width_px: u32,
+    height_px: u32,
+    fx_px: f64,
+    fy_px: f64,
+    cx_px: f64,
+    cy_px: f64,
+    #[serde(default)]
+    skew_px: f64,
+    k1: f64,
+    k2: f64,
+    p1: f64,
+    p2: f64,
+    #[serde(default)]
+    k3: f64,
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PoseEntry {
+    rotation: [[f64; 3]; 3],
+    translation_mm: [f64; 3],
+}
+
+#[derive(Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RigFile {
+    format: String,
+    version: u32,
+    left: CameraEntry,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    right: Option<CameraEntry>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    right_from_left: Option<PoseEntry>,
+}
+
+impl From<&Camera> for CameraEntry {
+    fn from(c: &Camera) -> Self {
+        let (i, d) = (&c.intrinsics, &c.distortion);
+        Self {
+            width_px: c.width_px,
+            height_px: c.height_px,
+            fx_px: i.fx_px,
+            fy_px: i.fy_px,
+            cx_px: i.cx_px,
+            cy_px: i.cy_px,
+            skew_px: i.skew_px,
+            k1: d.k1,
+            k2: d.k2,
+            p1: d.p1,
+            p2: d.p2,
+            k3: d.k3,
+        }
+    }
+}
+
+fn rig_err(path: &Path, reason: impl Into<String>) -> CameraError {
+    CameraError::RigFile {
+        path: path.to_path_buf(),
+        reason: reason.into(),
+    }
+}
+
+fn camera_from(entry: &CameraEntry, key: &str, path: &Path) -> Result<Camera> {
+    let cam = Camera {
+        width_px: entry.width_px,
+        height_px: entry.height_px,
+        intrinsics: Intrinsics {
+            fx_px: entry.fx_px,
+            fy_px: entry.fy_px,
+            cx_px: entry.cx_px,
+            cy_px: entry.cy_px,
+            skew_px: entry.skew_px,
+        },
+        distortion: Distortion {
+            k1: entry.k1,
+            k2: entry.k2,
+            p1: entry.p1,
+            p2: entry.p2,
+            k3: entry.k3,
+        },
+    };
+    cam.validate().map_err(|e| match e {
+        CameraError::InvalidParameter {
+            name,
+            value,
+            reason,
+        } => rig_err(path, format!("{key}.{name} = {value}: {reason}")),
+        other => other,
+    })?;
+    Ok(cam)
+}
+
+fn pose_from(entry: &PoseEntry, path: &Path) -> Result<Isometry3<f64>> {
+    let r = &entry.rotation;
+    let m = Matrix3::new(
+        r[0][0], r[0][1], r[0][2], r[1][0], r[1][1], r[1][2], r[2][0], r[2][1], r[2][2],
+    );
+    if m.iter().any(|v| !v.is_finite()) {
+        return Err(rig_err(
+            path,
+            "right_from_left.rotation has a non-finite entry",
+        ));
+    }
+    let t = entry.translation_mm;
+    if t.iter().any(|v| !v.is_finite()) {
+        return Err(rig_err(
+            path,
+            "right_from_left.translation_mm has a non-finite entry",
+        ));
+    }
+    let orth = (m.transpose() * m - Matrix3::identity()).abs().max();
+    if orth > 1e-6 || m.determinant() < 0.0 {
+        return Err(rig_err(
+            path,
+            format!("right_from_left.rotation is not a rotation (|RᵀR − I| = {orth:.2e})"),
+        ));
+    }
+    let rot = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(m));
+    Ok(Isometry3::from_parts(
+        Translation3::new(t[0], t[1], t[2]),
+        rot,
+    ))
+}
+
+/// What a rig file holds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Rig {
+    /// One camera.
+    Mono(Camera),
+    /// Two cameras and their pose.
+    Stereo(StereoRig),
+}
+
+/// Reads a phyllo TOML rig file.
+pub fn read_toml(path: &Path) -> Result<Rig> {
+    let text = std::fs::read_to_string(path).map_err(|source| CameraError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let file: RigFile = toml::from_str(&text).map_err(|e| rig_err(path, e.to_string()))?;
+    if file.format != FORMAT {
+        return Err(rig_err(
+            path,
+            format!("format = {:?}, expected {FORMAT:?}", file.format),
+        ));
+    }
+    if file.version != VERSION {
+        return Err(rig_err(
+            path,
+            format!(
+                "version = {}, this phyllo reads version {VERSION}",
+                file.version
+            ),
+        ));
+    }
+    let left = camera_from(&file.left, "left", path)?;
+    match (file.right, file.right_from_left) {
+        (None, None) => Ok(Rig::Mono(left)),
+        (Some(r), Some(p)) => {
+            let right = camera_from(&r, "right", path)?;
+            let pose = pose_from(&p, path)?;
+            StereoRig::new(left, right, pose)
+                .map(Rig::Stereo)
+                .map_err(|e| rig_err(path, e.to_string()))
+        }
+        (Some(_), None) => Err(rig_err(path, "[right] needs [right_from_left]")),
+        (None, Some(_)) => Err(rig_err(path, "[right_from_left] needs [right]")),
+    }
+}
+
+/// Writes a phyllo TOML rig file.
+pub fn write_toml(path: &Path, rig: &Rig) -> Result<()> {
+    let file = match rig {
+        Rig::Mono(c) => RigFile {
+            format: FORMAT.into(),
+            version: VERSION,
+            left: c.into(),
+            right: None,
+            right_from_left: None,
+        },
+        Rig::Stereo(s) => {
+            let m = s.right_from_left.rotation.to_rotation_matrix().into_inner();
+            let t = s.right_from_left.translation.vector;
+            RigFile {
+                format: FORMAT.into(),
+                version: VERSION,
+                left: (&s.left).into(),
+                right: Some((&s.right).into()),
+                right_from_left: Some(PoseEntry {
+                    rotation: [
+                        [m[(0, 0)], m[(0, 1)], m[(0, 2)]],
+                        [m[(1, 0)], m[(1, 1)], m[(1, 2)]],
+                        [m[(2, 0)], m[(2, 1)], m[(2, 2)]],
+                    ],
+                    translation_mm: [t.x, t.y, t.z],
+                }),
+            }
+        }
+    };
+    let text = toml::to_string(&file).map_err(|e| rig_err(path, e.to_string()))?;
+    let header = "# phyllo rig file: pixels (px), millimetres (mm); camera frames x right, y down, z forward.\n\
+                  # right_from_left maps left-camera coordinates into the right camera's frame.\n";
+    std::fs::write(path, format!("{header}{text}")).map_err(|source| CameraError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+fn yaml_matrix(name: &str, rows: usize, cols: usize, data: &[f64]) -> String {
+    let values: Vec<String> = data.iter().map(|v| format!("{v:.17e}")).collect();
+    format!(
+        "{name}: !!opencv-matrix\n   rows: {rows}\n   cols: {cols}\n   dt: d\n   data: [ {} ]\n",
+        values.join(", ")
+    )
+}
+
+fn camera_matrix(c: &Camera) -> [f64; 9] {
+    let i = &c.intrinsics;
+    [
+        i.fx_px, i.skew_px, i.cx_px, 0.0, i.fy_px, i.cy_px, 0.0, 0.0, 1.0,
+    ]
+}
+
+/// Writes OpenCV FileStorage YAML: `M1 D1` for a single camera, `M1 D1 M2 D2 R T` for a rig
+/// (as OpenCV's `stereo_calib` sample writes them; T in mm).
+pub fn write_opencv_yaml(path: &Path, rig: &Rig) -> Result<()> {
+    let mut s = String::from("%YAML:1.0\n---\n");
+    let left = match rig {
+        Rig::Mono(c) => c,
+        Rig::Stereo(r) => &r.left,
+    };
+    s += &format!(
+        "image_width: {}\nimage_height: {}\n",
+        left.width_px, left.height_px
+    );
+    s += &yaml_matrix("M1", 3, 3, &camera_matrix(left));
+    s += &yaml_matrix("D1", 1, 5, &left.distortion.to_array());
+    if let Rig::Stereo(r) = rig {
+        s += &yaml_matrix("M2", 3, 3, &camera_matrix(&r.right));
+        s += &yaml_matrix("D2", 1, 5, &r.right.distortion.to_array());
+        let m = r.right_from_left.rotation.to_rotation_matrix().into_inner();
+        let rows: Vec<f64> = (0..3)
+            .flat_map(|i| (0..3).map(move |j| m[(i, j)]))
+            .collect();
+        s += &yaml_matrix("R", 3, 3, &rows);
+        let t: Vector3<f64> = r.right_from_left.translation.vector;
+        s += &yaml_matrix("T", 3, 1, &[t.x, t.y, t.z]);
+    }
+    std::fs::write(path, s).map_err(|source| CameraError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rig() -> StereoRig {
+        let cam = Camera::new(
+            640,
+            480,
+            Intrinsics::new(536.07, 536.02, 342.37, 235.54),
+            Distortion {
+                k1: -0.265,
+                k2: -0.047,
+                p1: 0.0018,
+                p2: -0.00031,
+                k3: 0.25,
+            },
+        )
+        .expect("valid");
+        let rot = UnitQuaternion::from_euler_angles(0.01, -0.066, 0.003);
+        StereoRig::new(
+            cam,
+            cam,
+            Isometry3::from_parts(Translation3::new(-83.5, 1.2, 0.4), rot),
+        )
+        .expect("valid")
+    }
+
+    #[test]
+    fn toml_round_trip_is_exact() {
+        let dir = std::env::temp_dir().join(format!("phyllo-rigfile-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let p = dir.join("rig.toml");
+        let r = rig();
+        write_toml(&p, &Rig::Stereo(r)).expect("write");
+        let Rig::Stereo(back) = read_toml(&p).expect("read") else {
+            panic!("stereo rig read as mono")
+        };
+        assert_eq!(back.left, r.left);
+        assert!(
+            (back.right_from_left.translation.vector - r.right_from_left.translation.vector).norm()
+                < 1e-12
+        );
+        assert!(
+            back.right_from_left
+                .rotation
+                .angle_to(&r.right_from_left.rotation)
+                < 1e-12
+        );
+        // A NaN is reported with its key.
+        let text =
+            std::fs::read_to_string(&p)
+                .expect("read")
+                .replacen("k1 = -0.265", "k1 = nan", 1);
+        std::fs::write(&p, text).expect("write");
+        let e = read_toml(&p).expect_err("NaN k1");
+        assert!(
+            e.to_string().contains("left.k1") && e.to_string().contains("rig.toml"),
+            "{e}"
+        );
+        // A missing key too.
+        let text = std::fs::read_to_string(&p)
+            .expect("read")
+            .replacen("fy_px", "fyy_px", 1);
+        std::fs::write(&p, text).expect("write");
+        let e = read_toml(&p).expect_err("missing key");
+        assert!(e.to_string().contains("fy_px"), "{e}");
+        write_opencv_yaml(&dir.join("rig.yml"), &Rig::Stereo(r)).expect("yaml");
+        let y = std::fs::read_to_string(dir.join("rig.yml")).expect("read");
+        assert!(
+            y.starts_with("%YAML:1.0")
+                && y.contains("M2: !!opencv-matrix")
+                && y.contains("T: !!opencv-matrix")
+        );
+        let _ = std::fs::remove_dir_all(dir);
+    }
+}

@@ -1,0 +1,71 @@
+//! `phyllo synth`: render a preset scene with its ground truth.
+
+use anyhow::{Context, Result};
+use indicatif::{ProgressBar, ProgressStyle};
+use phyllo::synth::output::write_shot;
+use phyllo::synth::presets;
+use phyllo::synth::render::RenderSettings;
+
+use crate::cli::SynthArgs;
+
+#[derive(serde::Serialize)]
+struct Summary {
+    preset: String,
+    seed: u64,
+    output: String,
+    settings: RenderSettings,
+    shots: Vec<phyllo::synth::output::ShotSummary>,
+}
+
+pub fn run(args: &SynthArgs, json: bool) -> Result<()> {
+    let shots = presets::preset(&args.preset, args.seed).context("cannot build the scene")?;
+    let settings = RenderSettings {
+        samples_per_axis: args.samples.max(1),
+        exposure: 1.0,
+        noise_sigma: args.noise_sigma,
+        shot_noise_gain: args.shot_noise_gain,
+        vignetting: args.vignetting,
+        nir: args.nir,
+        seed: args.seed,
+    };
+    std::fs::create_dir_all(&args.output)
+        .with_context(|| format!("cannot create {}", args.output.display()))?;
+    let bar = ProgressBar::new(shots.len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} shots {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let mut written = Vec::with_capacity(shots.len());
+    for shot in &shots {
+        bar.set_message(shot.name.clone());
+        written.push(
+            write_shot(&args.output, shot, &settings, args.jpeg)
+                .with_context(|| format!("cannot write shot {:?}", shot.name))?,
+        );
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    let summary = Summary {
+        preset: args.preset.clone(),
+        seed: args.seed,
+        output: args.output.display().to_string(),
+        settings,
+        shots: written,
+    };
+    let params = args.output.join("synth.json");
+    std::fs::write(
+        &params,
+        serde_json::to_string_pretty(&summary).context("cannot encode the summary")?,
+    )
+    .with_context(|| format!("cannot write {}", params.display()))?;
+    crate::info::emit(&summary, json, || {
+        let views: usize = summary.shots.iter().map(|s| s.views.len()).sum();
+        format!(
+            "rendered preset {} (seed {}): {} shots, {views} views into {}",
+            summary.preset,
+            summary.seed,
+            summary.shots.len(),
+            summary.output
+        )
+    })
+}

@@ -1,0 +1,500 @@
+//! Ready-made scenes, each deterministic from a seed.
+//!
+//! | preset | what |
+//! |---|---|
+//! | `chessboard` | 20 stereo views of a 9×6 (inner corners) board of 25 mm squares, random poses, a lens with barrel distortion |
+//! | `small-baseline` | a textured surface, three leaves and a background seen by one camera on a stage: 5 frames 2 mm apart at 200–400 mm (shift : distance ≈ 1 : 100) |
+//! | `leaflet-pairs` | the seed's §5.1 Fig. 3 set-up: a horizontal reference plate and a leaflet at zenith 0°–80°, seen by a converging stereo rig (b = 130 mm, 7.6°) from 20°–70° below horizontal |
+//! | `canopy` | 12 soybean-like plants (3 trifoliate leaves each) on soil, leaflet zenith ~ N(45°, 15°) clipped to [0°, 85°], azimuth uniform, parallel stereo rig (b = 200 mm) |
+
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use phyllo_camera::{Camera, Distortion, Intrinsics, StereoRig};
+
+use crate::error::{Result, SynthError};
+use crate::output::Shot;
+use crate::render::View;
+use crate::rng::Rng;
+use crate::scene::{Kind, Light, Object, Scene};
+use crate::shape::{Shape, leaf_outline};
+use crate::texture::{Albedo, LEAF_GREEN, Texture};
+
+/// The preset names.
+pub const PRESETS: [&str; 4] = ["chessboard", "small-baseline", "leaflet-pairs", "canopy"];
+
+/// The shots of preset `name` for `seed`.
+pub fn preset(name: &str, seed: u64) -> Result<Vec<Shot>> {
+    match name {
+        "chessboard" => chessboard(seed, 9, 6, 25.0, 20),
+        "small-baseline" => Ok(vec![small_baseline(seed, 5, 2.0)?]),
+        "leaflet-pairs" => leaflet_pairs(seed),
+        "canopy" => Ok(vec![canopy(seed, 45.0, 15.0)?]),
+        _ => Err(SynthError::UnknownPreset {
+            name: name.to_string(),
+            available: PRESETS.join(", "),
+        }),
+    }
+}
+
+const SKY: Albedo = Albedo {
+    rgb: [0.55, 0.6, 0.65],
+    nir: 0.3,
+};
+
+fn noise(rgb: [f64; 3], variation: f64, feature_mm: f64, nir: f64, seed: u64) -> Texture {
+    Texture::Noise {
+        rgb,
+        variation,
+        feature_mm,
+        nir,
+        seed,
+    }
+}
+
+fn leaf_texture(seed: u64) -> Texture {
+    Texture::Leaf {
+        rgb: LEAF_GREEN,
+        variation: 0.35,
+        feature_mm: 6.0,
+        vein_spacing_mm: 7.0,
+        dot_mm: 1.0,
+        seed,
+    }
+}
+
+/// The rotation that turns local +z into the upward normal with zenith `zenith_deg` and
+/// azimuth `azimuth_deg` (DESIGN.md §3), after spinning the object by `spin_deg` about +z.
+pub fn orient(zenith_deg: f64, azimuth_deg: f64, spin_deg: f64) -> UnitQuaternion<f64> {
+    let (z, a) = (zenith_deg.to_radians(), azimuth_deg.to_radians());
+    let n = Vector3::new(z.sin() * a.sin(), z.sin() * a.cos(), z.cos());
+    let tilt = UnitQuaternion::rotation_between(&Vector3::z(), &n)
+        .unwrap_or_else(UnitQuaternion::identity);
+    tilt * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), spin_deg.to_radians())
+}
+
+fn object(
+    id: u16,
+    name: String,
+    kind: Kind,
+    shape: Shape,
+    texture: Texture,
+    pose: Isometry3<f64>,
+) -> Object {
+    Object {
+        id,
+        name,
+        kind,
+        shape,
+        texture,
+        world_from_object: pose,
+    }
+}
+
+/// `count` random stereo views of a board with `cols × rows` inner corners.
+pub fn chessboard(
+    seed: u64,
+    cols: u32,
+    rows: u32,
+    square_mm: f64,
+    count: usize,
+) -> Result<Vec<Shot>> {
+    let cam = Camera::new(
+        640,
+        480,
+        Intrinsics::new(536.0, 536.0, 321.5, 236.0),
+        Distortion {
+            k1: -0.26,
+            k2: 0.08,
+            p1: 0.0012,
+            p2: -0.0004,
+            k3: 0.0,
+        },
+    )?;
+    // The right camera 80 mm to the right, turned 2° toward the left one.
+    let right_from_left = Isometry3::from_parts(
+        Translation3::new(-80.0, 0.6, 0.3),
+        UnitQuaternion::from_euler_angles(0.002, (-2.0f64).to_radians(), 0.001),
+    );
+    let rig = StereoRig::new(cam, cam, right_from_left)?;
+    let (squares_x, squares_y) = (cols + 1, rows + 1);
+    let (board_w, board_h) = (
+        f64::from(squares_x) * square_mm,
+        f64::from(squares_y) * square_mm,
+    );
+    let corners_local: Vec<[f64; 2]> = (0..rows)
+        .flat_map(|j| {
+            (0..cols).map(move |i| {
+                [
+                    (f64::from(i) + 1.0 - f64::from(squares_x) / 2.0) * square_mm,
+                    (f64::from(j) + 1.0 - f64::from(squares_y) / 2.0) * square_mm,
+                ]
+            })
+        })
+        .collect();
+    // World = left camera frame (x right, y down, z forward).
+    let left_view = View {
+        camera: cam,
+        world_from_camera: Isometry3::identity(),
+    };
+    let right_view = View {
+        camera: cam,
+        world_from_camera: right_from_left.inverse(),
+    };
+    let mut rng = Rng::new(seed);
+    let mut shots = Vec::with_capacity(count);
+    for k in 0..count {
+        let mut placed = None;
+        for _ in 0..500 {
+            let z = rng.range(1.4, 2.6) * board_w;
+            let rot = UnitQuaternion::from_euler_angles(
+                std::f64::consts::PI + rng.range(-40.0, 40.0).to_radians(),
+                rng.range(-40.0, 40.0).to_radians(),
+                rng.range(-20.0, 20.0).to_radians(),
+            );
+            let centre = Vector3::new(rng.range(-0.25, 0.25) * z, rng.range(-0.2, 0.2) * z, z);
+            let pose = Isometry3::from_parts(centre.into(), rot);
+            let world: Vec<[f64; 3]> = corners_local
+                .iter()
+                .map(|c| pose * Point3::new(c[0], c[1], 0.0))
+                .map(|p| [p.x, p.y, p.z])
+                .collect();
+            let margin = 12.0;
+            let visible = |v: &View| {
+                let inv = v.world_from_camera.inverse();
+                world.iter().all(|c| {
+                    v.camera
+                        .project(&(inv * Point3::new(c[0], c[1], c[2])).coords)
+                        .is_some_and(|(u, vv)| {
+                            u > margin
+                                && vv > margin
+                                && u < f64::from(cam.width_px) - margin
+                                && vv < f64::from(cam.height_px) - margin
+                        })
+                })
+            };
+            if visible(&left_view) && visible(&right_view) {
+                placed = Some((pose, world));
+                break;
+            }
+        }
+        let Some((pose, world)) = placed else {
+            return Err(SynthError::Placement {
+                preset: "chessboard",
+                reason: format!("no pose of view {k} keeps all corners in both images"),
+            });
+        };
+        let board = object(
+            1,
+            "chessboard".into(),
+            Kind::Chessboard,
+            Shape::Rect {
+                width_mm: board_w + 2.0 * square_mm,
+                height_mm: board_h + 2.0 * square_mm,
+            },
+            Texture::Checker {
+                cols: squares_x,
+                rows: squares_y,
+                square_mm,
+            },
+            pose,
+        );
+        let wall = object(
+            2,
+            "background".into(),
+            Kind::Background,
+            Shape::Rect {
+                width_mm: 40_000.0,
+                height_mm: 40_000.0,
+            },
+            noise([0.45, 0.42, 0.38], 0.3, 80.0, 0.3, seed ^ 0xBAC),
+            Isometry3::from_parts(
+                Translation3::new(0.0, 0.0, 8.0 * board_w),
+                UnitQuaternion::from_euler_angles(std::f64::consts::PI, 0.0, 0.0),
+            ),
+        );
+        let light = Light {
+            toward_light: [0.2, -0.3, -1.0],
+            ambient: 0.5,
+            shadows: false,
+        };
+        shots.push(Shot {
+            name: format!("view_{k:02}"),
+            scene: Scene::new(vec![board, wall], light, SKY),
+            views: vec![("left".into(), left_view), ("right".into(), right_view)],
+            stereo: Some(rig),
+            rectified_baseline_mm: None,
+            board_corners_world: world,
+        });
+    }
+    Ok(shots)
+}
+
+/// One camera on a translation stage: `frames` views `step_mm` apart along the camera's x.
+pub fn small_baseline(seed: u64, frames: usize, step_mm: f64) -> Result<Shot> {
+    let cam = Camera::new(
+        640,
+        480,
+        Intrinsics::new(900.0, 900.0, 319.5, 239.5),
+        Distortion::NONE,
+    )?;
+    let mut rng = Rng::new(seed);
+    // World = first camera frame.
+    let mut objects = vec![object(
+        1,
+        "background".into(),
+        Kind::Background,
+        Shape::Rect {
+            width_mm: 2000.0,
+            height_mm: 2000.0,
+        },
+        noise([0.5, 0.4, 0.3], 0.45, 4.0, 0.25, seed ^ 0x51),
+        Isometry3::from_parts(
+            Translation3::new(0.0, 0.0, 400.0),
+            UnitQuaternion::from_euler_angles(std::f64::consts::PI + 0.25, 0.15, 0.0),
+        ),
+    )];
+    for i in 0..3u16 {
+        let pose = Isometry3::from_parts(
+            Translation3::new(
+                rng.range(-60.0, 40.0),
+                rng.range(-50.0, 30.0),
+                rng.range(200.0, 320.0),
+            ),
+            UnitQuaternion::from_euler_angles(
+                std::f64::consts::PI + rng.range(-0.6, 0.6),
+                rng.range(-0.6, 0.6),
+                rng.range(0.0, 6.28),
+            ),
+        );
+        objects.push(object(
+            i + 2,
+            format!("leaf_{i}"),
+            Kind::Leaf,
+            Shape::BentPolygon {
+                outline: leaf_outline(90.0, 45.0, true, 48),
+                radius_mm: rng.range(80.0, 200.0),
+            },
+            leaf_texture(seed ^ u64::from(i)),
+            pose,
+        ));
+    }
+    let light = Light {
+        toward_light: [0.3, -0.5, -1.0],
+        ambient: 0.4,
+        shadows: true,
+    };
+    let views = (0..frames)
+        .map(|k| {
+            let pose = Isometry3::translation(k as f64 * step_mm, 0.0, 0.0);
+            (
+                format!("frame_{k:03}"),
+                View {
+                    camera: cam,
+                    world_from_camera: pose,
+                },
+            )
+        })
+        .collect();
+    Ok(Shot {
+        name: String::new(),
+        scene: Scene::new(objects, light, SKY),
+        views,
+        stereo: None,
+        rectified_baseline_mm: Some(step_mm),
+        board_corners_world: Vec::new(),
+    })
+}
+
+/// A stereo rig converging by `convergence_deg` with baseline `baseline_mm`, its left camera
+/// at `eye` looking at `target` (world frame: x east, y north, z up).
+fn converging_rig(
+    cam: Camera,
+    eye: Point3<f64>,
+    target: Point3<f64>,
+    baseline_mm: f64,
+    convergence_deg: f64,
+) -> Result<(StereoRig, View, View)> {
+    let centre = View::look_at(cam, eye, target, Vector3::z());
+    let x_axis = centre.world_from_camera.rotation * Vector3::x();
+    let half = convergence_deg.to_radians() / 2.0;
+    let place = |sign: f64| {
+        let e = eye + x_axis * (sign * baseline_mm / 2.0);
+        let v = View::look_at(cam, e, target, Vector3::z());
+        // Turn so the optical axes meet at `convergence_deg` whatever the distance.
+        let aim = (target - e).normalize();
+        let straight = (target - eye).normalize();
+        let current = aim.angle(&straight);
+        let yaw = UnitQuaternion::from_axis_angle(
+            &(v.world_from_camera.rotation * -Vector3::y_axis()),
+            sign * (half - current),
+        );
+        View {
+            camera: cam,
+            world_from_camera: Isometry3::from_parts(
+                v.world_from_camera.translation,
+                yaw * v.world_from_camera.rotation,
+            ),
+        }
+    };
+    let (left, right) = (place(-1.0), place(1.0));
+    let right_from_left = right.world_from_camera.inverse() * left.world_from_camera;
+    Ok((StereoRig::new(cam, cam, right_from_left)?, left, right))
+}
+
+fn reference_plate(seed: u64) -> Vec<Object> {
+    vec![
+        object(
+            1,
+            "reference".into(),
+            Kind::Reference,
+            Shape::Rect {
+                width_mm: 400.0,
+                height_mm: 400.0,
+            },
+            noise([0.75, 0.72, 0.65], 0.2, 10.0, 0.7, seed ^ 0x4EF),
+            Isometry3::identity(),
+        ),
+        object(
+            2,
+            "north-mark".into(),
+            Kind::Background,
+            Shape::Rect {
+                width_mm: 20.0,
+                height_mm: 60.0,
+            },
+            Texture::Solid {
+                rgb: [0.6, 0.05, 0.05],
+                nir: 0.2,
+            },
+            Isometry3::translation(0.0, 160.0, 0.5),
+        ),
+    ]
+}
+
+/// The seed's leaflet-pair validation: zenith 0°..80° × view elevation 20°, 45°, 70°.
+pub fn leaflet_pairs(seed: u64) -> Result<Vec<Shot>> {
+    let cam = Camera::new(
+        800,
+        600,
+        Intrinsics::new(1500.0, 1500.0, 399.5, 299.5),
+        Distortion::NONE,
+    )?;
+    let mut shots = Vec::new();
+    for zenith in [0.0, 20.0, 40.0, 60.0, 80.0] {
+        for elevation in [20.0f64, 45.0, 70.0] {
+            let mut objects = reference_plate(seed);
+            let centre = Point3::new(0.0, 0.0, 120.0);
+            // Leaflet facing the cameras (south, azimuth 180°), midrib east–west.
+            let pose = Isometry3::from_parts(centre.coords.into(), orient(zenith, 180.0, 0.0))
+                * Isometry3::translation(-40.0, 0.0, 0.0);
+            objects.push(object(
+                3,
+                "leaflet".into(),
+                Kind::Leaf,
+                Shape::Polygon {
+                    outline: leaf_outline(80.0, 42.0, false, 48),
+                },
+                leaf_texture(seed ^ 0x1EAF),
+                pose,
+            ));
+            let e = elevation.to_radians();
+            let eye = centre + Vector3::new(0.0, -e.cos(), e.sin()) * 1000.0;
+            let (rig, left, right) = converging_rig(cam, eye, centre, 130.0, 7.6)?;
+            shots.push(Shot {
+                name: format!("zenith_{zenith:02.0}_elevation_{elevation:02.0}"),
+                scene: Scene::new(
+                    objects,
+                    Light {
+                        toward_light: [0.2, -0.6, 1.0],
+                        ambient: 0.4,
+                        shadows: true,
+                    },
+                    SKY,
+                ),
+                views: vec![("left".into(), left), ("right".into(), right)],
+                stereo: Some(rig),
+                rectified_baseline_mm: None,
+                board_corners_world: Vec::new(),
+            });
+        }
+    }
+    Ok(shots)
+}
+
+/// A stand of soybean-like plants; leaflet zenith ~ N(mean, sd) clipped to [0°, 85°].
+pub fn canopy(seed: u64, zenith_mean_deg: f64, zenith_sd_deg: f64) -> Result<Shot> {
+    let cam = Camera::new(
+        1024,
+        768,
+        Intrinsics::new(1400.0, 1400.0, 511.5, 383.5),
+        Distortion::NONE,
+    )?;
+    let mut rng = Rng::new(seed);
+    let mut objects = vec![object(
+        1,
+        "soil".into(),
+        Kind::Background,
+        Shape::Rect {
+            width_mm: 3000.0,
+            height_mm: 3000.0,
+        },
+        noise([0.42, 0.32, 0.22], 0.4, 15.0, 0.2, seed ^ 0x501),
+        Isometry3::identity(),
+    )];
+    let mut id = 2u16;
+    for row in 0..3 {
+        for col in 0..4 {
+            let base = Vector3::new(
+                (f64::from(col) - 1.5) * 220.0 + rng.range(-30.0, 30.0),
+                (f64::from(row) - 1.0) * 220.0 + rng.range(-30.0, 30.0),
+                0.0,
+            );
+            for leaf in 0..3 {
+                let tip = base
+                    + Vector3::new(
+                        rng.range(-40.0, 40.0),
+                        rng.range(-40.0, 40.0),
+                        rng.range(200.0, 380.0) + 40.0 * f64::from(leaf),
+                    );
+                let heading = rng.range(0.0, 360.0);
+                for (k, offset) in [0.0, 100.0, -100.0].into_iter().enumerate() {
+                    let zenith = (zenith_mean_deg + zenith_sd_deg * rng.normal()).clamp(0.0, 85.0);
+                    let azimuth = rng.range(0.0, 360.0);
+                    let spin = heading + offset;
+                    let pose = Isometry3::from_parts(tip.into(), orient(zenith, azimuth, spin));
+                    let (len, wid) = if k == 0 { (80.0, 45.0) } else { (70.0, 40.0) };
+                    objects.push(object(
+                        id,
+                        format!("plant_{row}{col}_leaf_{leaf}_leaflet_{k}"),
+                        Kind::Leaf,
+                        Shape::Polygon {
+                            outline: leaf_outline(len, wid, true, 32),
+                        },
+                        leaf_texture(seed ^ u64::from(id)),
+                        pose,
+                    ));
+                    id += 1;
+                }
+            }
+        }
+    }
+    let target = Point3::new(0.0, 0.0, 150.0);
+    let e = 60.0f64.to_radians();
+    let eye = target + Vector3::new(0.0, -e.cos(), e.sin()) * 1800.0;
+    let (rig, left, right) = converging_rig(cam, eye, target, 200.0, 0.0)?;
+    Ok(Shot {
+        name: String::new(),
+        scene: Scene::new(
+            objects,
+            Light {
+                toward_light: [0.3, -0.2, 1.0],
+                ambient: 0.35,
+                shadows: true,
+            },
+            SKY,
+        ),
+        views: vec![("left".into(), left), ("right".into(), right)],
+        stereo: Some(rig),
+        rectified_baseline_mm: Some(200.0),
+        board_corners_world: Vec::new(),
+    })
+}
