@@ -168,3 +168,94 @@ fn help_names_units_and_defaults() {
     );
     assert!(help.contains("viridis"), "{help}");
 }
+
+#[test]
+fn every_synth_preset_renders_with_its_ground_truth() {
+    let dir = scratch("synth_presets");
+    for preset in ["chessboard", "small-baseline", "leaflet-pairs", "canopy"] {
+        let out = dir.join(preset);
+        let o = phyllo(&[
+            "--json",
+            "synth",
+            "--preset",
+            preset,
+            "-o",
+            out.to_str().expect("utf-8"),
+            "--samples",
+            "1",
+            "--seed",
+            "3",
+        ]);
+        assert!(
+            o.status.success(),
+            "{preset}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let summary: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON summary");
+        let shots = summary["shots"].as_array().expect("shots");
+        assert!(!shots.is_empty(), "{preset}");
+        for shot in shots {
+            let folder = out.join(shot["name"].as_str().expect("name"));
+            for view in shot["views"].as_array().expect("views") {
+                let v = view.as_str().expect("view name");
+                for suffix in [".png", "_depth.pfm", "_labels.png"] {
+                    assert!(
+                        folder.join(format!("{v}{suffix}")).is_file(),
+                        "{preset}: {v}{suffix} missing"
+                    );
+                }
+            }
+            assert!(folder.join("objects.csv").is_file() && folder.join("objects.json").is_file());
+        }
+    }
+    // The leaflet-pairs ground truth carries the inclination its folder names.
+    let objects: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("leaflet-pairs/zenith_60_elevation_45/objects.json"))
+            .expect("objects"),
+    )
+    .expect("JSON");
+    let leaflet = objects
+        .as_array()
+        .expect("list")
+        .iter()
+        .find(|o| o["name"] == "leaflet")
+        .expect("leaflet");
+    assert!((leaflet["zenith_deg"].as_f64().expect("zenith") - 60.0).abs() < 1e-9);
+    assert!((leaflet["azimuth_deg"].as_f64().expect("azimuth") - 180.0).abs() < 1e-9);
+    assert!(leaflet["visible_px"].as_u64().expect("px") > 1000);
+    // The same seed writes the same files, bit for bit.
+    let again = dir.join("again");
+    let o = phyllo(&[
+        "synth",
+        "--preset",
+        "small-baseline",
+        "-o",
+        again.to_str().expect("utf-8"),
+        "--samples",
+        "1",
+        "--seed",
+        "3",
+    ]);
+    assert!(o.status.success());
+    for f in [
+        "frame_000.png",
+        "frame_004.png",
+        "frame_000_depth.pfm",
+        "frame_000_disparity.pfm",
+        "objects.csv",
+    ] {
+        assert_eq!(
+            std::fs::read(again.join(f)).expect("again"),
+            std::fs::read(dir.join("small-baseline").join(f)).expect("first"),
+            "{f}"
+        );
+    }
+    let o = phyllo(&[
+        "synth",
+        "--preset",
+        "forest",
+        "-o",
+        again.to_str().expect("utf-8"),
+    ]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("unknown preset"));
+}
