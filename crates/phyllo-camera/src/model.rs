@@ -103,11 +103,17 @@ impl Distortion {
     /// steps, stopping below 1e-14). Returns `None` where it does not converge, which happens
     /// only far outside the field of view that a calibration covers.
     pub fn remove(&self, xd: f64, yd: f64) -> Option<(f64, f64)> {
+        self.remove_from(xd, yd, (xd, yd))
+    }
+
+    /// [`Distortion::remove`] starting from `guess` (e.g. the undistorted neighbour of a
+    /// nearby point), which saves most iterations.
+    pub fn remove_from(&self, xd: f64, yd: f64, guess: (f64, f64)) -> Option<(f64, f64)> {
         if self.is_none() {
             return Some((xd, yd));
         }
         let target = Vector2::new(xd, yd);
-        let mut p = target;
+        let mut p = Vector2::new(guess.0, guess.1);
         for _ in 0..30 {
             let (fx, fy) = self.apply(p.x, p.y);
             let residual = Vector2::new(fx, fy) - target;
@@ -212,6 +218,19 @@ impl Camera {
         let yd = (v - i.cy_px) / i.fy_px;
         let xd = (u - i.cx_px - i.skew_px * yd) / i.fx_px;
         self.distortion.remove(xd, yd)
+    }
+
+    /// [`Camera::pixel_to_normalized`] starting the undistortion from `guess`.
+    pub fn pixel_to_normalized_near(
+        &self,
+        u: f64,
+        v: f64,
+        guess: (f64, f64),
+    ) -> Option<(f64, f64)> {
+        let i = &self.intrinsics;
+        let yd = (v - i.cy_px) / i.fy_px;
+        let xd = (u - i.cx_px - i.skew_px * yd) / i.fx_px;
+        self.distortion.remove_from(xd, yd, guess)
     }
 
     /// Projects a point of the camera frame (mm) to pixel coordinates; `None` behind the

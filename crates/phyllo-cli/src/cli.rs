@@ -35,16 +35,21 @@ pub enum Command {
 /// `phyllo synth`.
 #[derive(Debug, Args)]
 pub struct SynthArgs {
-    /// Preset scene: chessboard, small-baseline, leaflet-pairs, canopy.
+    /// A scene file (TOML; see the phyllo-synth docs, module `scenefile`). Its seed is used
+    /// unless --seed is given.
+    #[arg(required_unless_present = "preset", conflicts_with = "preset")]
+    pub scene: Option<PathBuf>,
+    /// Preset scene: chessboard, small-baseline, leaflet-pairs, canopy, drought,
+    /// leaf-movement, plate.
     #[arg(long)]
-    pub preset: String,
+    pub preset: Option<String>,
     /// Output folder (created if missing).
     #[arg(short, long)]
     pub output: PathBuf,
     /// Seed of every random choice (poses, textures, noise); the same seed gives the same
-    /// files bit for bit.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
+    /// files bit for bit. Default: 1 for presets, the scene file's seed otherwise.
+    #[arg(long)]
+    pub seed: Option<u64>,
     /// Supersampling: N×N samples per pixel (anti-aliasing). Default 4 (16 samples).
     #[arg(long, default_value_t = 4)]
     pub samples: u32,

@@ -10,7 +10,8 @@ use crate::cli::SynthArgs;
 
 #[derive(serde::Serialize)]
 struct Summary {
-    preset: String,
+    /// The preset name or the scene file.
+    source: String,
     seed: u64,
     output: String,
     settings: RenderSettings,
@@ -18,7 +19,26 @@ struct Summary {
 }
 
 pub fn run(args: &SynthArgs, json: bool) -> Result<()> {
-    let shots = presets::preset(&args.preset, args.seed).context("cannot build the scene")?;
+    let (source, shots, seed) = match (&args.scene, &args.preset) {
+        (Some(path), _) => {
+            let (shot, file_seed) = phyllo::synth::scenefile::read(path)
+                .with_context(|| format!("cannot read the scene file {}", path.display()))?;
+            (
+                path.display().to_string(),
+                vec![shot],
+                args.seed.unwrap_or(file_seed),
+            )
+        }
+        (None, Some(name)) => {
+            let seed = args.seed.unwrap_or(1);
+            (
+                name.clone(),
+                presets::preset(name, seed).context("cannot build the scene")?,
+                seed,
+            )
+        }
+        (None, None) => anyhow::bail!("give a scene file or --preset NAME"),
+    };
     let settings = RenderSettings {
         samples_per_axis: args.samples.max(1),
         exposure: 1.0,
@@ -26,7 +46,7 @@ pub fn run(args: &SynthArgs, json: bool) -> Result<()> {
         shot_noise_gain: args.shot_noise_gain,
         vignetting: args.vignetting,
         nir: args.nir,
-        seed: args.seed,
+        seed,
     };
     std::fs::create_dir_all(&args.output)
         .with_context(|| format!("cannot create {}", args.output.display()))?;
@@ -46,8 +66,8 @@ pub fn run(args: &SynthArgs, json: bool) -> Result<()> {
     }
     bar.finish_and_clear();
     let summary = Summary {
-        preset: args.preset.clone(),
-        seed: args.seed,
+        source,
+        seed,
         output: args.output.display().to_string(),
         settings,
         shots: written,
@@ -61,8 +81,8 @@ pub fn run(args: &SynthArgs, json: bool) -> Result<()> {
     crate::info::emit(&summary, json, || {
         let views: usize = summary.shots.iter().map(|s| s.views.len()).sum();
         format!(
-            "rendered preset {} (seed {}): {} shots, {views} views into {}",
-            summary.preset,
+            "rendered {} (seed {}): {} shots, {views} views into {}",
+            summary.source,
             summary.seed,
             summary.shots.len(),
             summary.output

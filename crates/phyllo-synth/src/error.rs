@@ -29,6 +29,14 @@ pub enum SynthError {
         /// Why.
         reason: String,
     },
+    /// A scene file is not valid (syntax, missing key, wrong value).
+    #[error("{}: {reason}", path.display())]
+    SceneFile {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, naming the key.
+        reason: String,
+    },
     /// No preset has this name.
     #[error("unknown preset {name:?} (available: {available})")]
     UnknownPreset {

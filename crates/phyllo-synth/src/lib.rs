@@ -29,6 +29,7 @@ pub mod presets;
 pub mod render;
 pub mod rng;
 pub mod scene;
+pub mod scenefile;
 pub mod shape;
 pub mod texture;
 

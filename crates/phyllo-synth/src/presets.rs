@@ -6,6 +6,9 @@
 //! | `small-baseline` | a textured surface, three leaves and a background seen by one camera on a stage: 5 frames 2 mm apart at 200–400 mm (shift : distance ≈ 1 : 100) |
 //! | `leaflet-pairs` | the seed's §5.1 Fig. 3 set-up: a horizontal reference plate and a leaflet at zenith 0°–80°, seen by a converging stereo rig (b = 130 mm, 7.6°) from 20°–70° below horizontal |
 //! | `canopy` | 12 soybean-like plants (3 trifoliate leaves each) on soil, leaflet zenith ~ N(45°, 15°) clipped to [0°, 85°], azimuth uniform, parallel stereo rig (b = 200 mm) |
+//! | `drought` | two canopies: `control` with zenith ~ N(65.5°, 10°) and `drought` with steeper leaflets ~ N(75°, 7°) (the seed's medians, §5.1) |
+//! | `leaf-movement` | a leaflet every 15 min from 00:00 to 10:00 whose zenith oscillates 50° ± 15° with a 4 h period that shortens to 70 min after sunrise at 06:00 (§5.1) |
+//! | `plate` | a 24-well plate seen from above by a camera on a stage (b = 20 mm): leaf discs floating at a sinking water level, growing with a diel RGR (2.0 %/h by day, 0.8 %/h by night) and bending as they grow, every 1.5 h for 72 h (§5.4) |
 
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use phyllo_camera::{Camera, Distortion, Intrinsics, StereoRig};
@@ -19,7 +22,15 @@ use crate::shape::{Shape, leaf_outline};
 use crate::texture::{Albedo, LEAF_GREEN, Texture};
 
 /// The preset names.
-pub const PRESETS: [&str; 4] = ["chessboard", "small-baseline", "leaflet-pairs", "canopy"];
+pub const PRESETS: [&str; 7] = [
+    "chessboard",
+    "small-baseline",
+    "leaflet-pairs",
+    "canopy",
+    "drought",
+    "leaf-movement",
+    "plate",
+];
 
 /// The shots of preset `name` for `seed`.
 pub fn preset(name: &str, seed: u64) -> Result<Vec<Shot>> {
@@ -28,6 +39,15 @@ pub fn preset(name: &str, seed: u64) -> Result<Vec<Shot>> {
         "small-baseline" => Ok(vec![small_baseline(seed, 5, 2.0)?]),
         "leaflet-pairs" => leaflet_pairs(seed),
         "canopy" => Ok(vec![canopy(seed, 45.0, 15.0)?]),
+        "drought" => {
+            let mut control = canopy(seed, 65.5, 10.0)?;
+            control.name = "control".into();
+            let mut drought = canopy(seed.wrapping_add(1), 75.0, 7.0)?;
+            drought.name = "drought".into();
+            Ok(vec![control, drought])
+        }
+        "leaf-movement" => leaf_movement(seed),
+        "plate" => plate(seed, 72.0, 1.5),
         _ => Err(SynthError::UnknownPreset {
             name: name.to_string(),
             available: PRESETS.join(", "),
@@ -306,7 +326,7 @@ pub fn small_baseline(seed: u64, frames: usize, step_mm: f64) -> Result<Shot> {
 
 /// A stereo rig converging by `convergence_deg` with baseline `baseline_mm`, its left camera
 /// at `eye` looking at `target` (world frame: x east, y north, z up).
-fn converging_rig(
+pub(crate) fn converging_rig(
     cam: Camera,
     eye: Point3<f64>,
     target: Point3<f64>,
@@ -370,6 +390,51 @@ fn reference_plate(seed: u64) -> Vec<Object> {
     ]
 }
 
+/// A leaflet of zenith `zenith_deg` facing south above the reference plate, seen by the
+/// seed's converging rig from `elevation_deg` below horizontal.
+fn leaflet_shot(
+    seed: u64,
+    cam: Camera,
+    name: String,
+    zenith_deg: f64,
+    elevation_deg: f64,
+) -> Result<Shot> {
+    let mut objects = reference_plate(seed);
+    let centre = Point3::new(0.0, 0.0, 120.0);
+    // Leaflet facing the cameras (south, azimuth 180°), midrib east–west, centred.
+    let pose = Isometry3::from_parts(centre.coords.into(), orient(zenith_deg, 180.0, 0.0))
+        * Isometry3::translation(-40.0, 0.0, 0.0);
+    objects.push(object(
+        3,
+        "leaflet".into(),
+        Kind::Leaf,
+        Shape::Polygon {
+            outline: leaf_outline(80.0, 42.0, false, 48),
+        },
+        leaf_texture(seed ^ 0x1EAF),
+        pose,
+    ));
+    let e = elevation_deg.to_radians();
+    let eye = centre + Vector3::new(0.0, -e.cos(), e.sin()) * 1000.0;
+    let (rig, left, right) = converging_rig(cam, eye, centre, 130.0, 7.6)?;
+    Ok(Shot {
+        name,
+        scene: Scene::new(
+            objects,
+            Light {
+                toward_light: [0.2, -0.6, 1.0],
+                ambient: 0.4,
+                shadows: true,
+            },
+            SKY,
+        ),
+        views: vec![("left".into(), left), ("right".into(), right)],
+        stereo: Some(rig),
+        rectified_baseline_mm: None,
+        board_corners_world: Vec::new(),
+    })
+}
+
 /// The seed's leaflet-pair validation: zenith 0°..80° × view elevation 20°, 45°, 70°.
 pub fn leaflet_pairs(seed: u64) -> Result<Vec<Shot>> {
     let cam = Camera::new(
@@ -381,41 +446,197 @@ pub fn leaflet_pairs(seed: u64) -> Result<Vec<Shot>> {
     let mut shots = Vec::new();
     for zenith in [0.0, 20.0, 40.0, 60.0, 80.0] {
         for elevation in [20.0f64, 45.0, 70.0] {
-            let mut objects = reference_plate(seed);
-            let centre = Point3::new(0.0, 0.0, 120.0);
-            // Leaflet facing the cameras (south, azimuth 180°), midrib east–west.
-            let pose = Isometry3::from_parts(centre.coords.into(), orient(zenith, 180.0, 0.0))
-                * Isometry3::translation(-40.0, 0.0, 0.0);
+            shots.push(leaflet_shot(
+                seed,
+                cam,
+                format!("zenith_{zenith:02.0}_elevation_{elevation:02.0}"),
+                zenith,
+                elevation,
+            )?);
+        }
+    }
+    Ok(shots)
+}
+
+/// Zenith (°) of the `leaf-movement` leaflet at `hours` after midnight: 50° ± 15°, period
+/// 4 h until sunrise at 06:00 and 70 min after, phase-continuous at sunrise.
+pub fn leaf_movement_zenith_deg(hours: f64) -> f64 {
+    let (sunrise, night_h, day_h) = (6.0, 4.0, 70.0 / 60.0);
+    let phase = if hours <= sunrise {
+        hours / night_h
+    } else {
+        sunrise / night_h + (hours - sunrise) / day_h
+    };
+    50.0 + 15.0 * (std::f64::consts::TAU * phase).sin()
+}
+
+/// A leaflet filmed every 15 min from 00:00 to 10:00 (41 stereo pairs).
+pub fn leaf_movement(seed: u64) -> Result<Vec<Shot>> {
+    let cam = Camera::new(
+        640,
+        480,
+        Intrinsics::new(1200.0, 1200.0, 319.5, 239.5),
+        Distortion::NONE,
+    )?;
+    (0..=40)
+        .map(|k| {
+            let minutes = 15 * k;
+            let zenith = leaf_movement_zenith_deg(f64::from(minutes) / 60.0);
+            leaflet_shot(
+                seed,
+                cam,
+                format!("t_{:02}h{:02}", minutes / 60, minutes % 60),
+                zenith,
+                45.0,
+            )
+        })
+        .collect()
+}
+
+/// Relative growth rate (%/h) of the `plate` discs at `hours` since the start (00:00):
+/// 2.0 %/h from 06:00 to 22:00, 0.8 %/h at night.
+pub fn plate_rgr_percent_per_h(hours: f64) -> f64 {
+    let clock = hours.rem_euclid(24.0);
+    if (6.0..22.0).contains(&clock) {
+        2.0
+    } else {
+        0.8
+    }
+}
+
+/// Area factor A(t)/A(0) = exp(∫ RGR dt).
+pub fn plate_area_factor(hours: f64) -> f64 {
+    // Integrate in 6-minute steps: the RGR changes only at whole hours, so this is exact
+    // for the times the preset renders (multiples of 6 min).
+    let steps = (hours * 10.0).round() as i64;
+    let integral: f64 = (0..steps)
+        .map(|i| plate_rgr_percent_per_h((i as f64 + 0.5) / 10.0) / 100.0 * 0.1)
+        .sum();
+    integral.exp()
+}
+
+/// A 24-well plate (4 × 6 wells, pitch 19.3 mm) seen from above by a camera on a stage,
+/// every `step_h` hours for `duration_h` hours.
+pub fn plate(seed: u64, duration_h: f64, step_h: f64) -> Result<Vec<Shot>> {
+    let cam = Camera::new(
+        640,
+        480,
+        Intrinsics::new(1000.0, 1000.0, 319.5, 239.5),
+        Distortion::NONE,
+    )?;
+    let baseline_mm = 20.0;
+    let mut rng = Rng::new(seed);
+    let pitch = 19.3;
+    let wells: Vec<(usize, usize, f64, f64)> = (0..4)
+        .flat_map(|r| (0..6).map(move |c| (r, c)))
+        .map(|(r, c)| (r, c, (c as f64 - 2.5) * pitch, (1.5 - r as f64) * pitch))
+        .collect();
+    // Initial disc radius (mm), spin (°) and offset in the well (mm), per well.
+    let discs: Vec<(f64, f64, f64, f64)> = wells
+        .iter()
+        .map(|_| {
+            (
+                rng.range(3.6, 4.4),
+                rng.range(0.0, 360.0),
+                rng.range(-0.8, 0.8),
+                rng.range(-0.8, 0.8),
+            )
+        })
+        .collect();
+    let steps = (duration_h / step_h).round() as usize;
+    let mut shots = Vec::with_capacity(steps + 1);
+    for k in 0..=steps {
+        let hours = k as f64 * step_h;
+        let water_mm = 8.0 - 1.5 * hours / 72.0; // the water level sinks 1.5 mm in 72 h
+        let factor = plate_area_factor(hours);
+        let mut objects = vec![object(
+            1,
+            "plate".into(),
+            Kind::Background,
+            Shape::Rect {
+                width_mm: 127.8,
+                height_mm: 85.5,
+            },
+            noise([0.85, 0.85, 0.82], 0.05, 5.0, 0.8, seed ^ 0x9A7E),
+            Isometry3::identity(),
+        )];
+        let mut id = 2u16;
+        for (i, &(r, c, x, y)) in wells.iter().enumerate() {
+            // The water surface in the well (the plate is drawn as its white bottom).
             objects.push(object(
-                3,
-                "leaflet".into(),
-                Kind::Leaf,
-                Shape::Polygon {
-                    outline: leaf_outline(80.0, 42.0, false, 48),
+                id,
+                format!("water_{r}{c}"),
+                Kind::Background,
+                Shape::Disc { radius_mm: 8.0 },
+                Texture::Noise {
+                    rgb: [0.12, 0.14, 0.18],
+                    variation: 0.1,
+                    feature_mm: 2.0,
+                    nir: 0.05,
+                    seed: seed ^ u64::from(id),
                 },
-                leaf_texture(seed ^ 0x1EAF),
+                Isometry3::translation(x, y, water_mm),
+            ));
+            id += 1;
+            let (r0, spin, dx, dy) = discs[i];
+            let radius = r0 * factor.sqrt();
+            // Discs bend as they grow: radius of curvature from 200 mm toward 25 mm.
+            let bend = 200.0 / (1.0 + 7.0 * hours / 72.0);
+            let outline: Vec<[f64; 2]> = (0..64)
+                .map(|j| {
+                    let a = std::f64::consts::TAU * f64::from(j) / 64.0;
+                    [radius * a.cos(), radius * a.sin()]
+                })
+                .collect();
+            let pose = Isometry3::from_parts(
+                Translation3::new(x + dx, y + dy, water_mm + 0.05),
+                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), spin.to_radians()),
+            );
+            objects.push(object(
+                id,
+                format!("disc_{r}{c}"),
+                Kind::Disc,
+                Shape::BentPolygon {
+                    outline,
+                    radius_mm: bend,
+                },
+                leaf_texture(seed ^ 0xD15C ^ i as u64),
                 pose,
             ));
-            let e = elevation.to_radians();
-            let eye = centre + Vector3::new(0.0, -e.cos(), e.sin()) * 1000.0;
-            let (rig, left, right) = converging_rig(cam, eye, centre, 130.0, 7.6)?;
-            shots.push(Shot {
-                name: format!("zenith_{zenith:02.0}_elevation_{elevation:02.0}"),
-                scene: Scene::new(
-                    objects,
-                    Light {
-                        toward_light: [0.2, -0.6, 1.0],
-                        ambient: 0.4,
-                        shadows: true,
-                    },
-                    SKY,
-                ),
-                views: vec![("left".into(), left), ("right".into(), right)],
-                stereo: Some(rig),
-                rectified_baseline_mm: None,
-                board_corners_world: Vec::new(),
-            });
+            id += 1;
         }
+        let eye = Point3::new(-baseline_mm / 2.0, 0.0, 290.0);
+        let left = View::look_at(
+            cam,
+            eye,
+            Point3::new(-baseline_mm / 2.0, 0.0, 0.0),
+            Vector3::y(),
+        );
+        let x_axis = left.world_from_camera.rotation * Vector3::x();
+        let right = View {
+            camera: cam,
+            world_from_camera: Isometry3::from_parts(
+                (eye.coords + x_axis * baseline_mm).into(),
+                left.world_from_camera.rotation,
+            ),
+        };
+        let minutes = (hours * 60.0).round() as i64;
+        shots.push(Shot {
+            name: format!("t_{:03}h{:02}", minutes / 60, minutes % 60),
+            scene: Scene::new(
+                objects,
+                Light {
+                    toward_light: [0.1, 0.2, 1.0],
+                    ambient: 0.5,
+                    shadows: true,
+                },
+                SKY,
+            ),
+            views: vec![("left".into(), left), ("right".into(), right)],
+            stereo: Some(StereoRig::parallel(cam, baseline_mm)?),
+            rectified_baseline_mm: Some(baseline_mm),
+            board_corners_world: Vec::new(),
+        });
     }
     Ok(shots)
 }

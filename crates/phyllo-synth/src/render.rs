@@ -26,10 +26,9 @@ impl View {
         target: Point3<f64>,
         up: Vector3<f64>,
     ) -> Self {
-        // nalgebra's face_towards maps local +z to the viewing direction and local +y to `up`;
-        // the camera frame's y points down, so build it with −up and flip nothing else.
+        // Camera frame: z toward the target, y (image down) along −up, x = y × z (image right).
         let z = (target - eye).normalize();
-        let x = z.cross(&-up).normalize();
+        let x = (-up).cross(&z).normalize();
         let x = if x.norm().is_finite() {
             x
         } else {
@@ -136,9 +135,11 @@ pub fn render(scene: &Scene, view: &View, settings: &RenderSettings) -> Render {
     let vignette = |u: f64, v: f64| {
         1.0 - settings.vignetting * ((u - cx).powi(2) + (v - cy).powi(2)) / corner2
     };
-    let trace_px = |u: f64, v: f64| {
-        let dir = cam.ray(u, v)?;
-        let d = rot * dir;
+    // Rays through pixel coordinates; the undistortion of each sample starts from the pixel
+    // centre's solution (a few iterations instead of many).
+    let trace_px = |u: f64, v: f64, guess: (f64, f64)| {
+        let (x, y) = cam.pixel_to_normalized_near(u, v, guess)?;
+        let d = rot * Vector3::new(x, y, 1.0);
         scene
             .trace(&origin, &d, f64::INFINITY)
             .map(|hit| (hit, origin + d * hit.t))
@@ -152,13 +153,17 @@ pub fn render(scene: &Scene, view: &View, settings: &RenderSettings) -> Render {
             let mut labels = vec![0u16; w];
             let mut flat = vec![0u8; w];
             for x in 0..w {
+                let centre = cam.pixel_to_normalized(x as f64, y as f64).unwrap_or((
+                    (x as f64 - cx) / cam.intrinsics.fx_px,
+                    (y as f64 - cy) / cam.intrinsics.fy_px,
+                ));
                 let mut acc = [0.0f64; 3];
                 let mut acc_nir = 0.0f64;
                 for j in 0..n {
                     for i in 0..n {
                         let u = x as f64 + (i as f64 + 0.5) / n as f64 - 0.5;
                         let v = y as f64 + (j as f64 + 0.5) / n as f64 - 0.5;
-                        let (c, g) = match trace_px(u, v) {
+                        let (c, g) = match trace_px(u, v, centre) {
                             Some((hit, p)) => shade(scene, &hit, &p),
                             None => (scene.background.rgb, scene.background.nir),
                         };
@@ -192,7 +197,7 @@ pub fn render(scene: &Scene, view: &View, settings: &RenderSettings) -> Render {
                 flat[x] = (255.0 * settings.exposure * vignette(x as f64, y as f64))
                     .round()
                     .clamp(0.0, 255.0) as u8;
-                if let Some((hit, _)) = trace_px(x as f64, y as f64) {
+                if let Some((hit, _)) = trace_px(x as f64, y as f64, centre) {
                     depth[x] = hit.t as f32;
                     labels[x] = scene.objects[hit.object].id;
                 }

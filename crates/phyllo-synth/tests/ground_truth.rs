@@ -276,3 +276,33 @@ proptest! {
         prop_assert!((z2 - z).abs() < 1e-12 && (a2 - a).abs() < 1e-9);
     }
 }
+
+#[test]
+fn look_at_keeps_north_up_in_the_image() {
+    // A camera south of the origin looking north and down: east is image right, the far
+    // (north) side is image up.
+    let cam = Camera::new(
+        200,
+        200,
+        Intrinsics::new(200.0, 200.0, 99.5, 99.5),
+        Distortion::NONE,
+    )
+    .expect("camera");
+    let v = View::look_at(
+        cam,
+        Point3::new(0.0, -1000.0, 1000.0),
+        Point3::origin(),
+        Vector3::z(),
+    );
+    let inv = v.world_from_camera.inverse();
+    let (ue, _) = cam
+        .project(&(inv * Point3::new(100.0, 0.0, 0.0)).coords)
+        .expect("east point");
+    let (_, vn) = cam
+        .project(&(inv * Point3::new(0.0, 100.0, 0.0)).coords)
+        .expect("north point");
+    assert!(
+        ue > 99.5 && vn < 99.5,
+        "east at u = {ue}, north at v = {vn}"
+    );
+}
