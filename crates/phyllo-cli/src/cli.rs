@@ -40,7 +40,7 @@ pub struct SynthArgs {
     #[arg(required_unless_present = "preset", conflicts_with = "preset")]
     pub scene: Option<PathBuf>,
     /// Preset scene: chessboard, small-baseline, leaflet-pairs, canopy, drought,
-    /// leaf-movement, plate.
+    /// leaf-movement, plate, cylinder-target.
     #[arg(long)]
     pub preset: Option<String>,
     /// Output folder (created if missing).
@@ -69,6 +69,13 @@ pub struct SynthArgs {
     /// Write JPEG (quality 95) instead of PNG images.
     #[arg(long)]
     pub jpeg: bool,
+    /// canopy preset: mean leaflet zenith angle (°) of the normal distribution it is drawn
+    /// from (clipped to 0°..85°). Default 45.
+    #[arg(long, default_value_t = 45.0)]
+    pub zenith_mean_deg: f64,
+    /// canopy preset: standard deviation of the leaflet zenith (°). Default 15.
+    #[arg(long, default_value_t = 15.0)]
+    pub zenith_sd_deg: f64,
 }
 
 /// Colour maps for previews of float maps.

@@ -31,9 +31,13 @@ pub fn run(args: &SynthArgs, json: bool) -> Result<()> {
         }
         (None, Some(name)) => {
             let seed = args.seed.unwrap_or(1);
+            let options = presets::PresetOptions {
+                canopy_zenith_mean_deg: args.zenith_mean_deg,
+                canopy_zenith_sd_deg: args.zenith_sd_deg,
+            };
             (
                 name.clone(),
-                presets::preset(name, seed).context("cannot build the scene")?,
+                presets::preset_with(name, seed, &options).context("cannot build the scene")?,
                 seed,
             )
         }

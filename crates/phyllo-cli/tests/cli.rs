@@ -172,7 +172,16 @@ fn help_names_units_and_defaults() {
 #[test]
 fn every_synth_preset_renders_with_its_ground_truth() {
     let dir = scratch("synth_presets");
-    for preset in ["chessboard", "small-baseline", "leaflet-pairs", "canopy"] {
+    for preset in [
+        "chessboard",
+        "small-baseline",
+        "leaflet-pairs",
+        "canopy",
+        "drought",
+        "leaf-movement",
+        "plate",
+        "cylinder-target",
+    ] {
         let out = dir.join(preset);
         let o = phyllo(&[
             "--json",
@@ -258,4 +267,61 @@ fn every_synth_preset_renders_with_its_ground_truth() {
         again.to_str().expect("utf-8"),
     ]);
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("unknown preset"));
+}
+
+#[test]
+fn scene_files_render_and_bad_ones_name_the_key() {
+    let dir = scratch("scene_files");
+    let example =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../examples/scenes/leaflet.toml");
+    let out = dir.join("out");
+    let o = phyllo(&[
+        "synth",
+        example.to_str().expect("utf-8"),
+        "-o",
+        out.to_str().expect("utf-8"),
+        "--samples",
+        "1",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let objects: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("leaflet/objects.json")).expect("objects"),
+    )
+    .expect("JSON");
+    let leaflet = objects
+        .as_array()
+        .expect("list")
+        .iter()
+        .find(|o| o["name"] == "leaflet")
+        .expect("leaflet");
+    assert!((leaflet["zenith_deg"].as_f64().expect("zenith") - 40.0).abs() < 1e-9);
+    assert!(out.join("leaflet/rig.toml").is_file() && out.join("leaflet/rig.yml").is_file());
+
+    let text = std::fs::read_to_string(&example).expect("example");
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, text.replace("fx_px = 1500.0", "fx_px = nan")).expect("write");
+    let o = phyllo(&[
+        "synth",
+        bad.to_str().expect("utf-8"),
+        "-o",
+        out.to_str().expect("utf-8"),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("bad.toml") && err.contains("fx_px"),
+        "{err}"
+    );
+    std::fs::write(
+        &bad,
+        text.replace("baseline_mm = 130.0", "baseline_m = 0.13"),
+    )
+    .expect("write");
+    let o = phyllo(&[
+        "synth",
+        bad.to_str().expect("utf-8"),
+        "-o",
+        out.to_str().expect("utf-8"),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("baseline"), "{err}");
 }

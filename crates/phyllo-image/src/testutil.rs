@@ -64,3 +64,26 @@ pub(crate) fn assert_close(a: &GrayF32, b: &GrayF32, rel: f32) {
         );
     }
 }
+
+/// The non-NaN values of `image` under the disc of `radius` (dx² + dy² ≤ r²) around `(x, y)`,
+/// clipped to the image: what the naive disc filters reduce.
+pub(crate) fn disc_values(image: &GrayF32, x: usize, y: usize, radius: usize) -> Vec<f32> {
+    let (w, h) = image.size();
+    let r = radius as isize;
+    let mut v = Vec::new();
+    for dy in -r..=r {
+        for dx in -r..=r {
+            let (sx, sy) = (x as isize + dx, y as isize + dy);
+            if dx * dx + dy * dy <= r * r
+                && (0..w as isize).contains(&sx)
+                && (0..h as isize).contains(&sy)
+            {
+                let p = image[(sx as usize, sy as usize)];
+                if !p.is_nan() {
+                    v.push(p);
+                }
+            }
+        }
+    }
+    v
+}

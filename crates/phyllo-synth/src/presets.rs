@@ -8,6 +8,7 @@
 //! | `canopy` | 12 soybean-like plants (3 trifoliate leaves each) on soil, leaflet zenith ~ N(45°, 15°) clipped to [0°, 85°], azimuth uniform, parallel stereo rig (b = 200 mm) |
 //! | `drought` | two canopies: `control` with zenith ~ N(65.5°, 10°) and `drought` with steeper leaflets ~ N(75°, 7°) (the seed's medians, §5.1) |
 //! | `leaf-movement` | a leaflet every 15 min from 00:00 to 10:00 whose zenith oscillates 50° ± 15° with a 4 h period that shortens to 70 min after sunrise at 06:00 (§5.1) |
+//! | `cylinder-target` | the seed's disc-area calibration target (§5.4): paper discs glued onto a cylinder of radius 8.25 mm at inclinations −36°..+36°, seen from above by the plate's stage camera |
 //! | `plate` | a 24-well plate seen from above by a camera on a stage (b = 20 mm): leaf discs floating at a sinking water level, growing with a diel RGR (2.0 %/h by day, 0.8 %/h by night) and bending as they grow, every 1.5 h for 72 h (§5.4) |
 
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
@@ -32,13 +33,40 @@ pub const PRESETS: [&str; 7] = [
     "plate",
 ];
 
-/// The shots of preset `name` for `seed`.
+/// Options of the presets that have them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PresetOptions {
+    /// `canopy`: mean leaflet zenith (°) of the normal distribution. Default 45°.
+    pub canopy_zenith_mean_deg: f64,
+    /// `canopy`: standard deviation of the leaflet zenith (°). Default 15°.
+    pub canopy_zenith_sd_deg: f64,
+}
+
+impl Default for PresetOptions {
+    fn default() -> Self {
+        Self {
+            canopy_zenith_mean_deg: 45.0,
+            canopy_zenith_sd_deg: 15.0,
+        }
+    }
+}
+
+/// The shots of preset `name` for `seed`, with default options.
 pub fn preset(name: &str, seed: u64) -> Result<Vec<Shot>> {
+    preset_with(name, seed, &PresetOptions::default())
+}
+
+/// The shots of preset `name` for `seed` and `options`.
+pub fn preset_with(name: &str, seed: u64, options: &PresetOptions) -> Result<Vec<Shot>> {
     match name {
         "chessboard" => chessboard(seed, 9, 6, 25.0, 20),
         "small-baseline" => Ok(vec![small_baseline(seed, 5, 2.0)?]),
         "leaflet-pairs" => leaflet_pairs(seed),
-        "canopy" => Ok(vec![canopy(seed, 45.0, 15.0)?]),
+        "canopy" => Ok(vec![canopy(
+            seed,
+            options.canopy_zenith_mean_deg,
+            options.canopy_zenith_sd_deg,
+        )?]),
         "drought" => {
             let mut control = canopy(seed, 65.5, 10.0)?;
             control.name = "control".into();
@@ -48,6 +76,7 @@ pub fn preset(name: &str, seed: u64) -> Result<Vec<Shot>> {
         }
         "leaf-movement" => leaf_movement(seed),
         "plate" => plate(seed, 72.0, 1.5),
+        "cylinder-target" => Ok(vec![cylinder_target(seed)?]),
         _ => Err(SynthError::UnknownPreset {
             name: name.to_string(),
             available: PRESETS.join(", "),
@@ -716,6 +745,122 @@ pub fn canopy(seed: u64, zenith_mean_deg: f64, zenith_sd_deg: f64) -> Result<Sho
         views: vec![("left".into(), left), ("right".into(), right)],
         stereo: Some(rig),
         rectified_baseline_mm: Some(200.0),
+        board_corners_world: Vec::new(),
+    })
+}
+
+/// Paper discs (radius 3 mm) glued onto a cylinder of radius 8.25 mm whose axis runs
+/// east–west, at inclinations −36°, −24°, …, +36° around it, seen from above by the `plate`
+/// camera on its stage (b = 20 mm). A glued disc follows the cylinder: it is a disc bent
+/// with the cylinder's radius, so its true area stays π r².
+pub fn cylinder_target(seed: u64) -> Result<Shot> {
+    let cam = Camera::new(
+        640,
+        480,
+        Intrinsics::new(1000.0, 1000.0, 319.5, 239.5),
+        Distortion::NONE,
+    )?;
+    let (radius_cyl, radius_disc, baseline_mm) = (8.25, 3.0, 20.0);
+    let axis_height = 40.0;
+    let mut objects = vec![object(
+        1,
+        "table".into(),
+        Kind::Background,
+        Shape::Rect {
+            width_mm: 200.0,
+            height_mm: 200.0,
+        },
+        noise([0.2, 0.2, 0.22], 0.2, 4.0, 0.1, seed ^ 0x7AB),
+        Isometry3::identity(),
+    )];
+    // The cylinder itself: a sheet bent all the way round, drawn as two half sheets.
+    for (k, spin) in [0.0f64, 180.0].into_iter().enumerate() {
+        let half = std::f64::consts::PI * radius_cyl;
+        let outline = vec![
+            [-half / 2.0, -40.0],
+            [half / 2.0, -40.0],
+            [half / 2.0, 40.0],
+            [-half / 2.0, 40.0],
+        ];
+        // Bent about local y; local y along world x (the cylinder axis).
+        let rot = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), spin.to_radians())
+            * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::FRAC_PI_2);
+        let top = rot * Vector3::new(0.0, 0.0, -radius_cyl);
+        objects.push(object(
+            2 + k as u16,
+            format!("cylinder_{k}"),
+            Kind::Background,
+            Shape::BentPolygon {
+                outline,
+                radius_mm: -radius_cyl,
+            },
+            noise([0.35, 0.33, 0.3], 0.1, 3.0, 0.3, seed ^ 0xC71),
+            Isometry3::from_parts((Vector3::new(0.0, 0.0, axis_height) - top).into(), rot),
+        ));
+    }
+    let mut id = 4u16;
+    for (i, inclination) in [-36.0f64, -24.0, -12.0, 0.0, 12.0, 24.0, 36.0]
+        .into_iter()
+        .enumerate()
+    {
+        let outline: Vec<[f64; 2]> = (0..64)
+            .map(|j| {
+                let a = std::f64::consts::TAU * f64::from(j) / 64.0;
+                [radius_disc * a.cos(), radius_disc * a.sin()]
+            })
+            .collect();
+        // Each disc sits on the cylinder top turned by its inclination about the axis (x),
+        // spread along the axis 9 mm apart.
+        let turn = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), inclination.to_radians());
+        let rot =
+            turn * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::FRAC_PI_2);
+        let x = (i as f64 - 3.0) * 9.0;
+        let surface = turn * Vector3::new(0.0, 0.0, radius_cyl + 0.02);
+        objects.push(object(
+            id,
+            format!("disc_{inclination:+03.0}deg"),
+            Kind::Disc,
+            Shape::BentPolygon {
+                outline,
+                radius_mm: -(radius_cyl + 0.02),
+            },
+            Texture::Solid {
+                rgb: [0.9, 0.9, 0.88],
+                nir: 0.85,
+            },
+            Isometry3::from_parts((Vector3::new(x, 0.0, axis_height) + surface).into(), rot),
+        ));
+        id += 1;
+    }
+    let eye = Point3::new(-baseline_mm / 2.0, 0.0, 200.0);
+    let left = View::look_at(
+        cam,
+        eye,
+        Point3::new(-baseline_mm / 2.0, 0.0, 0.0),
+        Vector3::y(),
+    );
+    let x_axis = left.world_from_camera.rotation * Vector3::x();
+    let right = View {
+        camera: cam,
+        world_from_camera: Isometry3::from_parts(
+            (eye.coords + x_axis * baseline_mm).into(),
+            left.world_from_camera.rotation,
+        ),
+    };
+    Ok(Shot {
+        name: String::new(),
+        scene: Scene::new(
+            objects,
+            Light {
+                toward_light: [0.1, 0.2, 1.0],
+                ambient: 0.5,
+                shadows: true,
+            },
+            SKY,
+        ),
+        views: vec![("left".into(), left), ("right".into(), right)],
+        stereo: Some(StereoRig::parallel(cam, baseline_mm)?),
+        rectified_baseline_mm: Some(baseline_mm),
         board_corners_world: Vec::new(),
     })
 }

@@ -306,3 +306,81 @@ fn look_at_keeps_north_up_in_the_image() {
         "east at u = {ue}, north at v = {vn}"
     );
 }
+
+#[test]
+fn plate_discs_grow_at_the_stated_diel_rgr() {
+    use phyllo_synth::presets::{plate, plate_area_factor, plate_rgr_percent_per_h};
+    let shots = plate(4, 72.0, 1.5).expect("preset");
+    assert_eq!(shots.len(), 49);
+    let area = |shot: &phyllo_synth::output::Shot| -> f64 {
+        shot.scene
+            .objects
+            .iter()
+            .filter(|o| o.name == "disc_12")
+            .map(|o| o.shape.area_mm2())
+            .sum()
+    };
+    // RGR from the true areas, 100/Δt · ln(A2/A1) in %/h, over a day step and a night step.
+    let rgr = |k: usize| 100.0 / 1.5 * (area(&shots[k + 1]) / area(&shots[k])).ln();
+    assert!((rgr(8) - 2.0).abs() < 0.01, "day RGR {}", rgr(8)); // 12:00–13:30
+    assert!((rgr(16) - 0.8).abs() < 0.01, "night RGR {}", rgr(16)); // 24:00–25:30
+    assert!((area(&shots[48]) / area(&shots[0]) - plate_area_factor(72.0)).abs() < 1e-9);
+    assert_eq!(plate_rgr_percent_per_h(5.9), 0.8);
+    assert_eq!(plate_rgr_percent_per_h(6.1), 2.0);
+}
+
+#[test]
+fn leaf_movement_period_shortens_at_sunrise() {
+    use phyllo_synth::presets::leaf_movement_zenith_deg as z;
+    // Continuous at sunrise, 4 h period before, 70 min after.
+    assert!((z(6.0 - 1e-9) - z(6.0 + 1e-9)).abs() < 1e-6);
+    assert!((z(1.0) - z(5.0)).abs() < 1e-9);
+    assert!((z(7.0) - z(7.0 + 70.0 / 60.0)).abs() < 1e-9);
+    assert!((z(7.0) - z(7.5)).abs() > 1.0);
+}
+
+#[test]
+fn rendered_leaves_pass_the_seed_foliage_bounds_and_cylinder_discs_keep_their_area() {
+    use phyllo_image::color::rgb_to_hsv;
+    use phyllo_synth::presets::{canopy, cylinder_target};
+    let shot = canopy(2, 45.0, 15.0).expect("preset");
+    let r = render(&shot.scene, &shot.views[0].1, &settings(1));
+    let hsv = rgb_to_hsv(&r.rgb);
+    let leaf_ids: std::collections::HashSet<u16> = shot
+        .scene
+        .objects
+        .iter()
+        .filter(|o| o.kind == Kind::Leaf)
+        .map(|o| o.id)
+        .collect();
+    let (mut leaf, mut pass) = (0usize, 0usize);
+    for (l, [h, s, v]) in r.labels.as_slice().iter().zip(hsv.as_slice()) {
+        if leaf_ids.contains(l) {
+            leaf += 1;
+            // §5.1: H 49°–169°, S 19.6 %–100 %, V 13.7 %–100 %.
+            if (49.0..=169.0).contains(h) && *s >= 0.196 && *v >= 0.137 {
+                pass += 1;
+            }
+        }
+    }
+    assert!(
+        leaf > 10_000 && pass as f64 / leaf as f64 > 0.97,
+        "{pass} of {leaf} leaf pixels inside the HSV bounds"
+    );
+    let target = cylinder_target(1).expect("preset");
+    for o in target.scene.objects.iter().filter(|o| o.kind == Kind::Disc) {
+        assert!(
+            (o.shape.area_mm2() / (std::f64::consts::PI * 9.0) - 1.0).abs() < 0.002,
+            "{}",
+            o.name
+        );
+    }
+    let r = render(&target.scene, &target.views[0].1, &settings(1));
+    for o in target.scene.objects.iter().filter(|o| o.kind == Kind::Disc) {
+        assert!(
+            r.labels.as_slice().iter().any(|&l| l == o.id),
+            "{} is visible",
+            o.name
+        );
+    }
+}

@@ -123,33 +123,17 @@ fn add_segments(acc: &mut [f64], prefix: &[f64], hw: usize) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::testutil::{assert_close, random_f32_with_nan};
+    use crate::testutil::{assert_close, disc_values, random_f32_with_nan};
     use proptest::prelude::*;
 
     fn naive(image: &GrayF32, radius: usize) -> GrayF32 {
         let (w, h) = image.size();
-        let r = radius as isize;
         GrayF32::from_fn(w, h, |x, y| {
-            let (mut s, mut n) = (0.0f64, 0usize);
-            for dy in -r..=r {
-                for dx in -r..=r {
-                    let (sx, sy) = (x as isize + dx, y as isize + dy);
-                    if dx * dx + dy * dy <= r * r
-                        && (0..w as isize).contains(&sx)
-                        && (0..h as isize).contains(&sy)
-                    {
-                        let p = image[(sx as usize, sy as usize)];
-                        if !p.is_nan() {
-                            s += f64::from(p);
-                            n += 1;
-                        }
-                    }
-                }
-            }
-            if n == 0 {
+            let v = disc_values(image, x, y, radius);
+            if v.is_empty() {
                 f32::NAN
             } else {
-                (s / n as f64) as f32
+                (v.iter().map(|&p| f64::from(p)).sum::<f64>() / v.len() as f64) as f32
             }
         })
     }

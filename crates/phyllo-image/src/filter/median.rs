@@ -170,28 +170,13 @@ pub fn median_disc(image: &GrayF32, radius_px: usize) -> GrayF32 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::testutil::{assert_close, random_f32_with_nan};
+    use crate::testutil::{assert_close, disc_values, random_f32_with_nan};
     use proptest::prelude::*;
 
     fn naive(image: &GrayF32, radius: usize) -> GrayF32 {
         let (w, h) = image.size();
-        let r = radius as isize;
         GrayF32::from_fn(w, h, |x, y| {
-            let mut v = Vec::new();
-            for dy in -r..=r {
-                for dx in -r..=r {
-                    let (sx, sy) = (x as isize + dx, y as isize + dy);
-                    if dx * dx + dy * dy <= r * r
-                        && (0..w as isize).contains(&sx)
-                        && (0..h as isize).contains(&sy)
-                    {
-                        let p = image[(sx as usize, sy as usize)];
-                        if !p.is_nan() {
-                            v.push(p);
-                        }
-                    }
-                }
-            }
+            let mut v = disc_values(image, x, y, radius);
             v.sort_by(f32::total_cmp);
             match v.len() {
                 0 => f32::NAN,
