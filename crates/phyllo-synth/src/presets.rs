@@ -311,7 +311,7 @@ pub fn small_baseline(seed: u64, frames: usize, step_mm: f64) -> Result<Shot> {
             UnitQuaternion::from_euler_angles(
                 std::f64::consts::PI + rng.range(-0.6, 0.6),
                 rng.range(-0.6, 0.6),
-                rng.range(0.0, 6.28),
+                rng.range(0.0, std::f64::consts::TAU),
             ),
         );
         objects.push(object(
@@ -798,7 +798,6 @@ pub fn cylinder_target(seed: u64) -> Result<Shot> {
             Isometry3::from_parts((Vector3::new(0.0, 0.0, axis_height) - top).into(), rot),
         ));
     }
-    let mut id = 4u16;
     for (i, inclination) in [-36.0f64, -24.0, -12.0, 0.0, 12.0, 24.0, 36.0]
         .into_iter()
         .enumerate()
@@ -817,7 +816,7 @@ pub fn cylinder_target(seed: u64) -> Result<Shot> {
         let x = (i as f64 - 3.0) * 9.0;
         let surface = turn * Vector3::new(0.0, 0.0, radius_cyl + 0.02);
         objects.push(object(
-            id,
+            4 + i as u16,
             format!("disc_{inclination:+03.0}deg"),
             Kind::Disc,
             Shape::BentPolygon {
@@ -830,7 +829,6 @@ pub fn cylinder_target(seed: u64) -> Result<Shot> {
             },
             Isometry3::from_parts((Vector3::new(x, 0.0, axis_height) + surface).into(), rot),
         ));
-        id += 1;
     }
     let eye = Point3::new(-baseline_mm / 2.0, 0.0, 200.0);
     let left = View::look_at(

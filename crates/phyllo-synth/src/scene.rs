@@ -352,11 +352,11 @@ impl Scene {
                         _ => [(l, el), (r, er)],
                     };
                     for (n, e) in order {
-                        if let Some(e) = e {
-                            if top < stack.len() {
-                                stack[top] = (Some(n), e);
-                                top += 1;
-                            }
+                        if let Some(e) = e
+                            && top < stack.len()
+                        {
+                            stack[top] = (Some(n), e);
+                            top += 1;
                         }
                     }
                 }

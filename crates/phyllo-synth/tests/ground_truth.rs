@@ -377,10 +377,6 @@ fn rendered_leaves_pass_the_seed_foliage_bounds_and_cylinder_discs_keep_their_ar
     }
     let r = render(&target.scene, &target.views[0].1, &settings(1));
     for o in target.scene.objects.iter().filter(|o| o.kind == Kind::Disc) {
-        assert!(
-            r.labels.as_slice().iter().any(|&l| l == o.id),
-            "{} is visible",
-            o.name
-        );
+        assert!(r.labels.as_slice().contains(&o.id), "{} is visible", o.name);
     }
 }
