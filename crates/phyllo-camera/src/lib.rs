@@ -4,7 +4,8 @@
 //!   distortion (k1, k2, p1, p2, k3; OpenCV's definition) for an image of a given size;
 //!   projection, unprojection to rays, iterative undistortion.
 //! - [`StereoRig`]: two cameras and the pose `right_from_left` (rotation, translation in mm).
-//! - [`rigfile`]: phyllo's TOML rig format and OpenCV's FileStorage YAML (M1 D1 M2 D2 R T).
+//! - [`rigfile`]: phyllo's TOML rig format, OpenCV's FileStorage YAML/XML (M1 D1 M2 D2 R T,
+//!   or `camera_matrix`/`distortion_coefficients`), Middlebury `calib.txt` ([`middlebury`]).
 //!
 //! Frames follow OpenCV: x right, y down, z forward (optical axis), lengths in mm. Pixel
 //! `(u, v)` has its centre at image coordinates `(u, v)`.
@@ -21,7 +22,9 @@
 //! ```
 
 mod error;
+pub mod middlebury;
 mod model;
+pub mod opencv_storage;
 pub mod rigfile;
 mod stereo;
 

@@ -303,6 +303,152 @@ pub fn write_opencv_yaml(path: &Path, rig: &Rig) -> Result<()> {
     })
 }
 
+fn opencv_camera(
+    path: &Path,
+    nodes: &std::collections::BTreeMap<String, crate::opencv_storage::Node>,
+    m_key: &str,
+    d_key: &str,
+    size: (u32, u32),
+) -> Result<Camera> {
+    use crate::opencv_storage::Node;
+    let m = match nodes.get(m_key) {
+        Some(Node::Matrix {
+            rows: 3,
+            cols: 3,
+            data,
+        }) => data,
+        Some(_) => return Err(rig_err(path, format!("{m_key} is not a 3x3 matrix"))),
+        None => return Err(rig_err(path, format!("missing key {m_key}"))),
+    };
+    let d = match nodes.get(d_key) {
+        Some(Node::Matrix { data, .. }) if matches!(data.len(), 4 | 5 | 8 | 12 | 14) => data,
+        Some(_) => {
+            return Err(rig_err(
+                path,
+                format!("{d_key} must hold 4, 5, 8, 12 or 14 coefficients"),
+            ));
+        }
+        None => return Err(rig_err(path, format!("missing key {d_key}"))),
+    };
+    if d.len() > 5 && d[5..].iter().any(|&v| v != 0.0) {
+        return Err(rig_err(
+            path,
+            format!("{d_key}: the rational/thin-prism terms beyond k3 are not supported"),
+        ));
+    }
+    let cam = Camera {
+        width_px: size.0,
+        height_px: size.1,
+        intrinsics: Intrinsics {
+            fx_px: m[0],
+            fy_px: m[4],
+            cx_px: m[2],
+            cy_px: m[5],
+            skew_px: m[1],
+        },
+        distortion: Distortion {
+            k1: d[0],
+            k2: d[1],
+            p1: d[2],
+            p2: d[3],
+            k3: d.get(4).copied().unwrap_or(0.0),
+        },
+    };
+    cam.validate().map_err(|e| match e {
+        CameraError::InvalidParameter {
+            name,
+            value,
+            reason,
+        } => rig_err(path, format!("{m_key}/{d_key}: {name} = {value}: {reason}")),
+        other => other,
+    })?;
+    Ok(cam)
+}
+
+/// Reads an OpenCV FileStorage file (YAML or XML): `M1 D1 [M2 D2 R T]` as `stereo_calib`
+/// writes them, or `camera_matrix` + `distortion_coefficients` as `calibration` writes them.
+///
+/// The image size comes from `image_width`/`image_height` in the file, else from
+/// `image_size` (OpenCV's stereo sample does not store it).
+pub fn read_opencv(path: &Path, image_size: Option<(u32, u32)>) -> Result<Rig> {
+    use crate::opencv_storage::{self, Node};
+    let nodes = opencv_storage::read(path)?;
+    let scalar = |k: &str| match nodes.get(k) {
+        Some(Node::Scalar(v)) if *v >= 1.0 && *v <= f64::from(u32::MAX) => Some(*v as u32),
+        _ => None,
+    };
+    let size = match (scalar("image_width"), scalar("image_height"), image_size) {
+        (Some(w), Some(h), _) => (w, h),
+        (_, _, Some(s)) => s,
+        _ => {
+            return Err(rig_err(
+                path,
+                "no image_width/image_height in the file: give the image size",
+            ));
+        }
+    };
+    if nodes.contains_key("camera_matrix") {
+        return opencv_camera(
+            path,
+            &nodes,
+            "camera_matrix",
+            "distortion_coefficients",
+            size,
+        )
+        .map(Rig::Mono);
+    }
+    let left = opencv_camera(path, &nodes, "M1", "D1", size)?;
+    if !nodes.contains_key("M2") {
+        return Ok(Rig::Mono(left));
+    }
+    let right = opencv_camera(path, &nodes, "M2", "D2", size)?;
+    let (r, t) = match (nodes.get("R"), nodes.get("T")) {
+        (
+            Some(Node::Matrix {
+                rows: 3,
+                cols: 3,
+                data: r,
+            }),
+            Some(Node::Matrix { data: t, .. }),
+        ) if t.len() == 3 => (r, t),
+        (None, _) | (_, None) => {
+            return Err(rig_err(
+                path,
+                "has M2/D2 but no R and T (OpenCV's stereo_calib writes them to extrinsics.yml)",
+            ));
+        }
+        _ => return Err(rig_err(path, "R must be 3x3 and T must hold 3 values")),
+    };
+    let pose = pose_from(
+        &PoseEntry {
+            rotation: [[r[0], r[1], r[2]], [r[3], r[4], r[5]], [r[6], r[7], r[8]]],
+            translation_mm: [t[0], t[1], t[2]],
+        },
+        path,
+    )?;
+    StereoRig::new(left, right, pose)
+        .map(Rig::Stereo)
+        .map_err(|e| rig_err(path, e.to_string()))
+}
+
+/// Reads any rig file phyllo knows, by extension: `.toml` (phyllo), `.yml`/`.yaml`/`.xml`
+/// (OpenCV; `image_size` as in [`read_opencv`]), `.txt` (Middlebury `calib.txt`).
+pub fn read(path: &Path, image_size: Option<(u32, u32)>) -> Result<Rig> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    match ext.as_deref() {
+        Some("toml") => read_toml(path),
+        Some("yml" | "yaml" | "xml") => read_opencv(path, image_size),
+        Some("txt") => crate::middlebury::read(path).map(|m| Rig::Stereo(m.rig)),
+        _ => Err(rig_err(
+            path,
+            "unknown rig file extension (use .toml, .yml, .yaml, .xml or calib.txt)",
+        )),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
