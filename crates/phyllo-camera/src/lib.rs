@@ -3,6 +3,7 @@
 //! - [`Camera`]: pinhole intrinsics (fx, fy, cx, cy, skew, in px) with Brown–Conrady
 //!   distortion (k1, k2, p1, p2, k3; OpenCV's definition) for an image of a given size;
 //!   projection, unprojection to rays, iterative undistortion.
+//! - [`corners`]: sub-pixel refinement of chessboard corners.
 //! - [`StereoRig`]: two cameras and the pose `right_from_left` (rotation, translation in mm).
 //! - [`rigfile`]: phyllo's TOML rig format, OpenCV's FileStorage YAML/XML (M1 D1 M2 D2 R T,
 //!   or `camera_matrix`/`distortion_coefficients`), Middlebury `calib.txt` ([`middlebury`]).
@@ -21,6 +22,7 @@
 //! assert!((ray.x / ray.z - 0.01).abs() < 1e-12);
 //! ```
 
+pub mod corners;
 mod error;
 pub mod middlebury;
 mod model;
