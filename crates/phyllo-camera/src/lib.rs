@@ -4,6 +4,7 @@
 //!   distortion (k1, k2, p1, p2, k3; OpenCV's definition) for an image of a given size;
 //!   projection, unprojection to rays, iterative undistortion.
 //! - [`corners`]: sub-pixel refinement of chessboard corners.
+//! - [`zhang`]: homographies and Zhang's closed-form intrinsics and poses (calibration start).
 //! - [`StereoRig`]: two cameras and the pose `right_from_left` (rotation, translation in mm).
 //! - [`rigfile`]: phyllo's TOML rig format, OpenCV's FileStorage YAML/XML (M1 D1 M2 D2 R T,
 //!   or `camera_matrix`/`distortion_coefficients`), Middlebury `calib.txt` ([`middlebury`]).
@@ -29,6 +30,7 @@ mod model;
 pub mod opencv_storage;
 pub mod rigfile;
 mod stereo;
+pub mod zhang;
 
 pub use error::{CameraError, Result};
 pub use model::{Camera, Distortion, Intrinsics};
