@@ -641,14 +641,7 @@ pub fn plate(seed: u64, duration_h: f64, step_h: f64) -> Result<Vec<Shot>> {
             Point3::new(-baseline_mm / 2.0, 0.0, 0.0),
             Vector3::y(),
         );
-        let x_axis = left.world_from_camera.rotation * Vector3::x();
-        let right = View {
-            camera: cam,
-            world_from_camera: Isometry3::from_parts(
-                (eye.coords + x_axis * baseline_mm).into(),
-                left.world_from_camera.rotation,
-            ),
-        };
+        let right = left.moved_along_x(baseline_mm);
         let minutes = (hours * 60.0).round() as i64;
         shots.push(Shot {
             name: format!("t_{:03}h{:02}", minutes / 60, minutes % 60),
@@ -837,14 +830,7 @@ pub fn cylinder_target(seed: u64) -> Result<Shot> {
         Point3::new(-baseline_mm / 2.0, 0.0, 0.0),
         Vector3::y(),
     );
-    let x_axis = left.world_from_camera.rotation * Vector3::x();
-    let right = View {
-        camera: cam,
-        world_from_camera: Isometry3::from_parts(
-            (eye.coords + x_axis * baseline_mm).into(),
-            left.world_from_camera.rotation,
-        ),
-    };
+    let right = left.moved_along_x(baseline_mm);
     Ok(Shot {
         name: String::new(),
         scene: Scene::new(

@@ -46,6 +46,19 @@ impl View {
     }
 }
 
+impl View {
+    /// The same camera moved `distance_mm` along its own x axis (a stage step, or the
+    /// second camera of a parallel rig), orientation unchanged.
+    pub fn moved_along_x(&self, distance_mm: f64) -> Self {
+        let x = self.world_from_camera.rotation * Vector3::x();
+        let eye = self.world_from_camera.translation.vector + x * distance_mm;
+        Self {
+            camera: self.camera,
+            world_from_camera: Isometry3::from_parts(eye.into(), self.world_from_camera.rotation),
+        }
+    }
+}
+
 /// How to turn light into pixel values.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RenderSettings {

@@ -282,20 +282,11 @@ pub fn read(path: &Path) -> Result<(Shot, u64)> {
             frames,
         } => {
             let first = View::look_at(cam, pt(eye_mm), pt(target_mm), Vector3::z());
-            let x = first.world_from_camera.rotation * Vector3::x();
             let views = (0..frames.max(1))
                 .map(|k| {
-                    let eye =
-                        first.world_from_camera.translation.vector + x * (k as f64 * baseline_mm);
                     (
                         format!("frame_{k:03}"),
-                        View {
-                            camera: cam,
-                            world_from_camera: Isometry3::from_parts(
-                                eye.into(),
-                                first.world_from_camera.rotation,
-                            ),
-                        },
+                        first.moved_along_x(k as f64 * baseline_mm),
                     )
                 })
                 .collect();
