@@ -172,16 +172,7 @@ fn help_names_units_and_defaults() {
 #[test]
 fn every_synth_preset_renders_with_its_ground_truth() {
     let dir = scratch("synth_presets");
-    for preset in [
-        "chessboard",
-        "small-baseline",
-        "leaflet-pairs",
-        "canopy",
-        "drought",
-        "leaf-movement",
-        "plate",
-        "cylinder-target",
-    ] {
+    for preset in phyllo::synth::presets::PRESETS {
         let out = dir.join(preset);
         let o = phyllo(&[
             "--json",

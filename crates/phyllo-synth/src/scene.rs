@@ -164,14 +164,23 @@ struct Bvh {
     large: Vec<usize>,
 }
 
-fn world_bounds(o: &Object) -> Aabb {
+/// The object's local bounds, padded a little so the slab test never meets a
+/// zero-thickness box (a flat shape) edge-on.
+fn padded_local_bounds(o: &Object) -> Aabb {
     let (lo, hi) = o.shape.local_bounds();
-    // Pad flat shapes a little so the slab test never meets a zero-thickness box edge-on.
     let pad = 1e-6
         * (1.0
             + lo.iter()
                 .chain(hi.iter())
                 .fold(0.0f64, |m, v| m.max(v.abs())));
+    Aabb {
+        lo: lo.map(|v| v - pad),
+        hi: hi.map(|v| v + pad),
+    }
+}
+
+fn world_bounds(o: &Object) -> Aabb {
+    let Aabb { lo, hi } = padded_local_bounds(o);
     let mut b = Aabb {
         lo: [f64::INFINITY; 3],
         hi: [f64::NEG_INFINITY; 3],
@@ -184,8 +193,8 @@ fn world_bounds(o: &Object) -> Aabb {
         );
         let w = o.world_from_object * c;
         for k in 0..3 {
-            b.lo[k] = b.lo[k].min(w[k] - pad);
-            b.hi[k] = b.hi[k].max(w[k] + pad);
+            b.lo[k] = b.lo[k].min(w[k]);
+            b.hi[k] = b.hi[k].max(w[k]);
         }
     }
     b
@@ -245,21 +254,7 @@ impl Scene {
         let root = (!items.is_empty()).then(|| build(&mut items));
         let local = objects
             .iter()
-            .map(|o| {
-                let (lo, hi) = o.shape.local_bounds();
-                let pad = 1e-6
-                    * (1.0
-                        + lo.iter()
-                            .chain(hi.iter())
-                            .fold(0.0f64, |m, v| m.max(v.abs())));
-                (
-                    o.world_from_object.inverse(),
-                    Aabb {
-                        lo: lo.map(|v| v - pad),
-                        hi: hi.map(|v| v + pad),
-                    },
-                )
-            })
+            .map(|o| (o.world_from_object.inverse(), padded_local_bounds(o)))
             .collect();
         Self {
             objects,
