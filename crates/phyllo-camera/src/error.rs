@@ -33,6 +33,12 @@ pub enum CameraError {
         /// What is wrong, naming the key.
         reason: String,
     },
+    /// A calibration could not be computed from the views given.
+    #[error("{reason}")]
+    Calibration {
+        /// What is wrong with the views, naming the view.
+        reason: String,
+    },
 }
 
 /// Result alias of `phyllo-camera`.

@@ -23,11 +23,15 @@
 //! assert!((ray.x / ray.z - 0.01).abs() < 1e-12);
 //! ```
 
+pub mod board;
+pub mod calibrate;
 pub mod corners;
 mod error;
+mod lm;
 pub mod middlebury;
 mod model;
 pub mod opencv_storage;
+pub mod rectify;
 pub mod rigfile;
 mod stereo;
 pub mod zhang;
