@@ -360,7 +360,10 @@ fn fill_missing(
 }
 
 #[cfg(test)]
-#[allow(clippy::unwrap_used, reason = "test code: a failed unwrap is a failed test")]
+#[allow(
+    clippy::unwrap_used,
+    reason = "test code: a failed unwrap is a failed test"
+)]
 mod tests {
     use super::*;
 

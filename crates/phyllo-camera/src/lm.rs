@@ -208,7 +208,10 @@ pub(crate) fn solve(
 }
 
 #[cfg(test)]
-#[allow(clippy::unwrap_used, reason = "test code: a failed unwrap is a failed test")]
+#[allow(
+    clippy::unwrap_used,
+    reason = "test code: a failed unwrap is a failed test"
+)]
 mod tests {
     use super::*;
 

@@ -389,7 +389,10 @@ pub fn scanline_angle_deg(first: &[[f64; 2]], second: &[[f64; 2]]) -> Result<f64
 }
 
 #[cfg(test)]
-#[allow(clippy::unwrap_used, reason = "test code: a failed unwrap is a failed test")]
+#[allow(
+    clippy::unwrap_used,
+    reason = "test code: a failed unwrap is a failed test"
+)]
 mod tests {
     use super::*;
     use nalgebra::{Translation3, UnitQuaternion};

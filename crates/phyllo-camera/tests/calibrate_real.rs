@@ -12,7 +12,10 @@
 //! calibration itself is checked exactly by feeding OpenCV's own corners into phyllo's
 //! optimiser (`opencv_corners_give_opencv_intrinsics`).
 
-#![allow(clippy::unwrap_used, reason = "test code: a failed unwrap is a failed test")]
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: a failed unwrap is a failed test"
+)]
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
