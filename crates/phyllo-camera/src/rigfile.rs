@@ -303,6 +303,63 @@ pub fn write_opencv_yaml(path: &Path, rig: &Rig) -> Result<()> {
     })
 }
 
+/// Writes OpenCV FileStorage XML with the same nodes as [`write_opencv_yaml`].
+pub fn write_opencv_xml(path: &Path, rig: &Rig) -> Result<()> {
+    fn matrix(name: &str, rows: usize, cols: usize, data: &[f64]) -> String {
+        let values: Vec<String> = data.iter().map(|v| format!("{v:.17e}")).collect();
+        format!(
+            "<{name} type_id=\"opencv-matrix\">\n  <rows>{rows}</rows>\n  <cols>{cols}</cols>\n  \
+             <dt>d</dt>\n  <data>\n    {}</data></{name}>\n",
+            values.join(" ")
+        )
+    }
+    let mut s = String::from("<?xml version=\"1.0\"?>\n<opencv_storage>\n");
+    let left = match rig {
+        Rig::Mono(c) => c,
+        Rig::Stereo(r) => &r.left,
+    };
+    s += &format!(
+        "<image_width>{}</image_width>\n<image_height>{}</image_height>\n",
+        left.width_px, left.height_px
+    );
+    s += &matrix("M1", 3, 3, &camera_matrix(left));
+    s += &matrix("D1", 1, 5, &left.distortion.to_array());
+    if let Rig::Stereo(r) = rig {
+        s += &matrix("M2", 3, 3, &camera_matrix(&r.right));
+        s += &matrix("D2", 1, 5, &r.right.distortion.to_array());
+        let m = r.right_from_left.rotation.to_rotation_matrix().into_inner();
+        let rows: Vec<f64> = (0..3)
+            .flat_map(|i| (0..3).map(move |j| m[(i, j)]))
+            .collect();
+        s += &matrix("R", 3, 3, &rows);
+        let t: Vector3<f64> = r.right_from_left.translation.vector;
+        s += &matrix("T", 3, 1, &[t.x, t.y, t.z]);
+    }
+    s += "</opencv_storage>\n";
+    std::fs::write(path, s).map_err(|source| CameraError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// Writes a rig file in the format its extension names: `.toml` phyllo's, `.yml`/`.yaml`
+/// OpenCV YAML, `.xml` OpenCV XML.
+pub fn write(path: &Path, rig: &Rig) -> Result<()> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    match ext.as_deref() {
+        Some("toml") => write_toml(path, rig),
+        Some("yml" | "yaml") => write_opencv_yaml(path, rig),
+        Some("xml") => write_opencv_xml(path, rig),
+        _ => Err(rig_err(
+            path,
+            "unknown rig file extension to write (use .toml, .yml, .yaml or .xml)",
+        )),
+    }
+}
+
 fn opencv_camera(
     path: &Path,
     nodes: &std::collections::BTreeMap<String, crate::opencv_storage::Node>,
@@ -452,6 +509,32 @@ pub fn read(path: &Path, image_size: Option<(u32, u32)>) -> Result<Rig> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_written_format_reads_back() {
+        let dir = std::env::temp_dir().join(format!("phyllo-rigfile-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let r = Rig::Stereo(rig());
+        for ext in ["toml", "yml", "yaml", "xml"] {
+            let p = dir.join(format!("rig.{ext}"));
+            write(&p, &r).expect("write");
+            let Rig::Stereo(back) = read(&p, None).expect("read back") else {
+                panic!("{ext}: not a stereo rig");
+            };
+            let t = (back.right_from_left.translation.vector
+                - rig().right_from_left.translation.vector)
+                .norm();
+            assert!(t < 1e-9, "{ext}: translation differs by {t}");
+            assert!((back.left.intrinsics.fx_px - 536.07).abs() < 1e-9, "{ext}");
+            assert_eq!(
+                (back.left.width_px, back.left.height_px),
+                (640, 480),
+                "{ext}"
+            );
+        }
+        assert!(write(&dir.join("rig.json"), &r).is_err());
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     fn rig() -> StereoRig {
         let cam = Camera::new(

@@ -30,6 +30,106 @@ pub enum Command {
     /// Render a synthetic scene with exact ground truth (depth, disparity, labels, per-object
     /// normals, zenith, azimuth and 3D area) for validating every measurement.
     Synth(SynthArgs),
+    /// Calibrate a camera or a stereo rig from chessboard images; prints a report (views
+    /// used, per view RMS, parameters ± SD) and writes the rig file.
+    Calibrate(CalibrateArgs),
+    /// Rectify a stereo pair with a rig file (Bouguet's method) and write the rectified
+    /// images and the rectified rig.
+    Rectify(RectifyArgs),
+    /// Measure the angle between scan lines and the stage motion from a chessboard imaged
+    /// at two stage positions (the seed's single-camera stage set-up).
+    StageAngle(StageAngleArgs),
+}
+
+/// `phyllo calibrate`.
+#[derive(Debug, Args)]
+pub struct CalibrateArgs {
+    /// Inner corners of the chessboard, COLSxROWS (e.g. 9x6).
+    #[arg(long)]
+    pub board: String,
+    /// Side of one square (mm); sets the unit of the rig's translation.
+    #[arg(long)]
+    pub square_mm: f64,
+    /// Images of the (left) camera: a glob pattern in quotes, e.g. 'calib/left*.jpg'.
+    #[arg(long)]
+    pub left: String,
+    /// Images of the right camera, for a stereo rig (paired with --left by name,
+    /// leftNN ↔ rightNN, or by sorted order).
+    #[arg(long)]
+    pub right: Option<String>,
+    /// Rig file to write; the extension picks the format: .toml (phyllo), .yml/.yaml/.xml
+    /// (OpenCV FileStorage).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Folder for one image per view with the detected corners (green) and their
+    /// reprojections (red).
+    #[arg(long)]
+    pub draw: Option<PathBuf>,
+    /// Keep k3 at 0.
+    #[arg(long)]
+    pub fix_k3: bool,
+    /// Keep the tangential coefficients p1, p2 at 0.
+    #[arg(long)]
+    pub fix_tangential: bool,
+    /// Refine both cameras' intrinsics in the stereo step (default: fixed from the
+    /// single-camera calibrations, as OpenCV's CALIB_FIX_INTRINSIC).
+    #[arg(long)]
+    pub refine_intrinsics: bool,
+    /// Longest detection time per image (s). Default 10.
+    #[arg(long, default_value_t = 10.0)]
+    pub timeout_s: f64,
+    /// Förstner re-refinement radius of each corner (px); 0 keeps the detector's positions.
+    /// Default 5 (an 11 × 11 window, as OpenCV's cornerSubPix in its samples).
+    #[arg(long, default_value_t = 5)]
+    pub refine_radius_px: usize,
+}
+
+/// Which pixels a rectification keeps.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum KeepArg {
+    /// Every source pixel stays in view (black borders); OpenCV's alpha = 1.
+    All,
+    /// Only valid pixels (some source pixels are cut); OpenCV's alpha = 0.
+    Valid,
+}
+
+/// `phyllo rectify`.
+#[derive(Debug, Args)]
+pub struct RectifyArgs {
+    /// Rig file: phyllo TOML, OpenCV YAML/XML, or Middlebury calib.txt. A single-camera rig
+    /// needs --stage-baseline-mm.
+    #[arg(long)]
+    pub rig: PathBuf,
+    /// The left image.
+    pub left: PathBuf,
+    /// The right image.
+    pub right: PathBuf,
+    /// Output folder: left.png, right.png, rig.toml (the rectified rig), rectify.json.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Which pixels to keep. Default valid.
+    #[arg(long, value_enum, default_value_t = KeepArg::Valid)]
+    pub keep: KeepArg,
+    /// Single camera on a translation stage: the stage step (mm) between the two images
+    /// (R = I, t = (b, 0, 0)).
+    #[arg(long)]
+    pub stage_baseline_mm: Option<f64>,
+    /// Rotate both rectified images by this angle (degrees, counter-clockwise positive) so
+    /// that the stage motion runs along the scan lines; see `phyllo stage-angle`.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    pub scanline_angle_deg: f64,
+}
+
+/// `phyllo stage-angle`.
+#[derive(Debug, Args)]
+pub struct StageAngleArgs {
+    /// Inner corners of the chessboard, COLSxROWS.
+    #[arg(long)]
+    pub board: String,
+    /// The board at the first stage position.
+    pub first: PathBuf,
+    /// The board at the second stage position.
+    pub second: PathBuf,
 }
 
 /// `phyllo synth`.

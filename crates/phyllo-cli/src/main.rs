@@ -3,9 +3,11 @@
 //! Raw flags are parsed by clap in [`cli`] and turned into validated settings there; each
 //! subcommand lives in its own module and calls the `phyllo` facade.
 
+mod calibrate;
 mod cli;
 mod convert;
 mod info;
+mod rectify;
 mod synth;
 
 use std::process::ExitCode;
@@ -19,6 +21,9 @@ fn main() -> ExitCode {
         cli::Command::Convert(a) => convert::run(a, args.json),
         cli::Command::Info(a) => info::run(a, args.json),
         cli::Command::Synth(a) => synth::run(a, args.json),
+        cli::Command::Calibrate(a) => calibrate::run(a, args.json),
+        cli::Command::Rectify(a) => rectify::run(a, args.json),
+        cli::Command::StageAngle(a) => rectify::stage_angle(a, args.json),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

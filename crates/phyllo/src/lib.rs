@@ -8,6 +8,7 @@
 //! - [`image`]: the image layer ([`phyllo_image`]): types, I/O, colour, filters, resampling.
 //! - [`camera`]: camera model, stereo rigs, rig files ([`phyllo_camera`]).
 //! - [`synth`]: synthetic scenes with exact ground truth ([`phyllo_synth`]).
+//! - [`calibration`]: chessboard images → calibrated camera or stereo rig, with a report.
 //! - [`inspect`]: what is in an image file (size, type, value range, unknown pixels, hash).
 //! - [`preview`]: colour-mapped 8-bit previews of float maps (disparity, depth).
 //!
@@ -25,5 +26,6 @@ pub use phyllo_camera as camera;
 pub use phyllo_image as image;
 pub use phyllo_synth as synth;
 
+pub mod calibration;
 pub mod inspect;
 pub mod preview;
