@@ -166,59 +166,95 @@ pub fn detect(
     }
     // The detection runs on its own thread so that the caller never waits longer than the
     // time bound, whatever the image holds.
-    let data = image.as_slice().to_vec();
+    let image = image.clone();
+    let (board, refine) = (*board, options.refine_radius_px);
     let (tx, rx) = mpsc::channel();
     std::thread::Builder::new()
         .name("phyllo-board".into())
         .spawn(move || {
-            let _ = tx.send(labelled_grid(&data, w, h));
+            let _ = tx.send(detect_now(&image, &board, refine));
         })
         .map_err(|e| not_found(format!("could not start the detector: {e}")))?;
-    let grid = match rx.recv_timeout(options.timeout) {
-        Ok(grid) => grid,
-        Err(mpsc::RecvTimeoutError::Timeout) => {
-            return Err(not_found(format!(
-                "detection took longer than {:.1} s and was abandoned",
-                options.timeout.as_secs_f64()
-            )));
-        }
-        Err(mpsc::RecvTimeoutError::Disconnected) => {
-            return Err(not_found("the corner detector failed"));
-        }
-    };
-    let mut picked = pick_board(&grid, board)?;
-    let f = image.to_f32();
-    let found = picked.iter().filter(|p| p.is_some()).count();
-    if found < picked.len() && fill_missing(&mut picked, board, &f).is_none() {
-        return Err(not_found(format!(
-            "found {found} of {} corners",
-            picked.len()
-        )));
+    match rx.recv_timeout(options.timeout) {
+        Ok(result) => result,
+        Err(mpsc::RecvTimeoutError::Timeout) => Err(not_found(format!(
+            "detection took longer than {:.1} s and was abandoned",
+            options.timeout.as_secs_f64()
+        ))),
+        Err(mpsc::RecvTimeoutError::Disconnected) => Err(not_found("the corner detector failed")),
     }
-    let mut corners = BoardCorners {
-        image_px: picked.into_iter().flatten().collect(),
-    };
-    if let Some(radius) = options.refine_radius_px {
-        for p in &mut corners.image_px {
-            if let Some((u, v)) = crate::corners::refine_corner(&f, (p[0], p[1]), radius)
-                && (u - p[0]).hypot(v - p[1]) < radius as f64
-            {
-                *p = [u, v];
-            }
-        }
-    }
-    Ok(corners)
 }
 
-/// Labelled grid corners `(u, v) → position`, the richest of the detector's parameter sweep.
-fn labelled_grid(data: &[u8], w: usize, h: usize) -> HashMap<(i32, i32), [f64; 2]> {
+/// The detection strategies, cheapest first: a coarse-to-fine (pyramid) ChESS pass with the
+/// default grid parameters, the same corners with the three-configuration sweep, then a
+/// full-resolution pass with the sweep (which finds more corners on small or blurred
+/// cells).
+const STRATEGIES: [(bool, bool); 3] = [(true, false), (true, true), (false, true)];
+
+fn detect_now(
+    image: &GrayU8,
+    board: &Board,
+    refine: Option<usize>,
+) -> Result<BoardCorners, NotFound> {
+    let (w, h) = image.size();
+    let f = image.to_f32();
+    let mut last = not_found("no strategy ran");
+    for (pyramid, sweep) in STRATEGIES {
+        let grid = labelled_grid(image.as_slice(), w, h, pyramid, sweep);
+        let mut picked = match pick_board(&grid, board) {
+            Ok(p) => p,
+            Err(e) => {
+                last = e;
+                continue;
+            }
+        };
+        let found = picked.iter().filter(|p| p.is_some()).count();
+        if found < picked.len() && fill_missing(&mut picked, board, &f).is_none() {
+            last = not_found(format!("found {found} of {} corners", picked.len()));
+            continue;
+        }
+        let mut corners = BoardCorners {
+            image_px: picked.into_iter().flatten().collect(),
+        };
+        if let Some(radius) = refine {
+            for p in &mut corners.image_px {
+                if let Some((u, v)) = crate::corners::refine_corner(&f, (p[0], p[1]), radius)
+                    && (u - p[0]).hypot(v - p[1]) < radius as f64
+                {
+                    *p = [u, v];
+                }
+            }
+        }
+        return Ok(corners);
+    }
+    Err(last)
+}
+
+/// Labelled grid corners `(u, v) → position`: ChESS corners (single scale or pyramid) and
+/// the default grid parameters, or the richest result of the parameter sweep.
+fn labelled_grid(
+    data: &[u8],
+    w: usize,
+    h: usize,
+    pyramid: bool,
+    sweep: bool,
+) -> HashMap<(i32, i32), [f64; 2]> {
     let view = GrayImageView {
         width: w,
         height: h,
         data,
     };
-    let frame = detect_corner_frame(&view, &default_chess_config());
-    ChessboardParams::sweep_default()
+    let mut config = default_chess_config();
+    if pyramid {
+        config.multiscale = chess_corners::MultiscaleConfig::pyramid_default();
+    }
+    let frame = detect_corner_frame(&view, &config);
+    let params = if sweep {
+        ChessboardParams::sweep_default().to_vec()
+    } else {
+        vec![ChessboardParams::default()]
+    };
+    params
         .iter()
         .filter_map(|p| {
             ChessboardDetector::new(p.clone())

@@ -17,27 +17,68 @@ use phyllo_image::GrayF32;
 pub fn refine_corner(image: &GrayF32, guess: (f64, f64), radius_px: usize) -> Option<(f64, f64)> {
     let r = radius_px.max(2) as i64;
     let sigma = r as f64 / 2.0;
+    // The patch holds the window plus one pixel for the central differences.
+    let side = (2 * r + 3) as usize;
+    let weights: Vec<f64> = (-r..=r)
+        .flat_map(|dy| {
+            (-r..=r).map(move |dx| (-((dx * dx + dy * dy) as f64) / (2.0 * sigma * sigma)).exp())
+        })
+        .collect();
+    let mut patch = vec![0.0f64; side * side];
+    let (w, h) = image.size();
+    let (cols, rows) = (w as f64, h as f64);
+    let data = image.as_slice();
     let (mut cu, mut cv) = guess;
-    // Samples on a grid centred exactly on the current estimate (bilinear interpolation), so
-    // the window is symmetric about it and the estimate is unbiased.
-    let at = |x: f64, y: f64| {
-        phyllo_image::resample::sample_bilinear(image, x as f32, y as f32).map(f64::from)
-    };
     for _ in 0..30 {
-        let mut a = Matrix2::<f64>::zeros();
-        let mut rhs = Vector2::<f64>::zeros();
-        for dy in -r..=r {
-            for dx in -r..=r {
-                let (px, py) = (cu + dx as f64, cv + dy as f64);
-                let gx = (at(px + 1.0, py)? - at(px - 1.0, py)?) / 2.0;
-                let gy = (at(px, py + 1.0)? - at(px, py - 1.0)?) / 2.0;
-                let w = (-((dx * dx + dy * dy) as f64) / (2.0 * sigma * sigma)).exp();
-                let g = Vector2::new(gx, gy);
-                let ggt = g * g.transpose() * w;
-                a += ggt;
-                rhs += ggt * Vector2::new(px, py);
+        // Samples on a grid centred exactly on the current estimate (bilinear interpolation),
+        // so the window is symmetric about it and the estimate is unbiased.
+        let (x0, y0) = (cu - (r + 1) as f64, cv - (r + 1) as f64);
+        if x0 < 0.0
+            || y0 < 0.0
+            || x0 + (side - 1) as f64 >= cols - 1.0
+            || y0 + (side - 1) as f64 >= rows - 1.0
+        {
+            return None;
+        }
+        let (ix, iy) = (x0.floor() as usize, y0.floor() as usize);
+        let (fx, fy) = (x0 - ix as f64, y0 - iy as f64);
+        let (w00, w10, w01, w11) = (
+            (1.0 - fx) * (1.0 - fy),
+            fx * (1.0 - fy),
+            (1.0 - fx) * fy,
+            fx * fy,
+        );
+        for py in 0..side {
+            let top = &data[(iy + py) * w + ix..];
+            let bottom = &data[(iy + py + 1) * w + ix..];
+            for px in 0..side {
+                patch[py * side + px] = w00 * f64::from(top[px])
+                    + w10 * f64::from(top[px + 1])
+                    + w01 * f64::from(bottom[px])
+                    + w11 * f64::from(bottom[px + 1]);
             }
         }
+        let mut a = Matrix2::<f64>::zeros();
+        let mut rhs = Vector2::<f64>::zeros();
+        let mut k = 0;
+        for dy in -r..=r {
+            let py = (dy + r + 1) as usize;
+            for dx in -r..=r {
+                let px = (dx + r + 1) as usize;
+                let gx = (patch[py * side + px + 1] - patch[py * side + px - 1]) / 2.0;
+                let gy = (patch[(py + 1) * side + px] - patch[(py - 1) * side + px]) / 2.0;
+                let wgt = weights[k];
+                k += 1;
+                let (gxx, gxy, gyy) = (wgt * gx * gx, wgt * gx * gy, wgt * gy * gy);
+                let (qx, qy) = (cu + dx as f64, cv + dy as f64);
+                a[(0, 0)] += gxx;
+                a[(0, 1)] += gxy;
+                a[(1, 1)] += gyy;
+                rhs.x += gxx * qx + gxy * qy;
+                rhs.y += gxy * qx + gyy * qy;
+            }
+        }
+        a[(1, 0)] = a[(0, 1)];
         // A corner needs gradients in two directions: both eigenvalues well above zero.
         let det = a.determinant();
         let tr = a.trace();
