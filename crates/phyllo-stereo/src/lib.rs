@@ -1,0 +1,29 @@
+//! `phyllo-stereo`: correlation stereo on rectified pairs and triangulation.
+//!
+//! - [`matcher`]: block matching with the seed's C2 criterion (also ZNCC, SAD), parabola
+//!   sub-pixel refinement and the left-right check in one disparity space; disparity and
+//!   confidence maps.
+//! - [`reference`]: a deliberately direct implementation of the same matcher, the yardstick of
+//!   the fast one's tests.
+//! - [`triangulate`]: disparity → depth and point maps for rectified rigs (Z = f·b/(d + doffs)),
+//!   and the two-ray triangulation of a general rig (the seed's §1.2.4).
+//!
+//! ```
+//! use phyllo_image::GrayF32;
+//! use phyllo_stereo::matcher::{match_pair, MatchParams};
+//!
+//! // A textured image and its copy shifted 5 px to the left: disparity 5.
+//! let tex = |x: usize, y: usize| ((x * 7919 + y * 104729) % 251) as f32 + 1.0;
+//! let left = GrayF32::from_fn(96, 40, |x, y| tex(x, y));
+//! let right = GrayF32::from_fn(96, 40, |x, y| tex(x + 5, y));
+//! let params = MatchParams { max_disparity: 15, ..MatchParams::default() };
+//! let d = match_pair(&left, &right, &params).unwrap();
+//! assert!((d.disparity[(50, 20)] - 5.0).abs() < 1e-3);
+//! ```
+
+mod error;
+pub mod matcher;
+pub mod reference;
+pub mod triangulate;
+
+pub use error::{Result, StereoError};

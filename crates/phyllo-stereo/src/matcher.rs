@@ -1,0 +1,915 @@
+//! Area-based block matching on a rectified pair: the seed's C2 criterion (Faugeras et al.
+//! 1993; the seed's equation (1)), ZNCC and SAD, parabola sub-pixel refinement, and the
+//! left-right consistency check from the same disparity space (Mühlmann et al. 2002).
+//!
+//! # How it is computed
+//!
+//! Rows are processed in bands, in parallel (rayon). Within a band one buffer holds, for
+//! every column x and disparity d, the sum over the window's rows of `I_L(x, y)·I_R(x − d, y)`
+//! (|I_L − I_R| for SAD). Moving down one row adds the entering row and subtracts the leaving
+//! one; moving right along a row adds the entering column and subtracts the leaving one. So
+//! the cost per pixel and disparity is a handful of operations whatever the window size, and
+//! memory is O(W·D) per band, never the W·H·D volume. The loops run along the disparities,
+//! contiguous in memory (the right row is stored reversed), so they vectorise; they are
+//! compiled for AVX2+FMA and SSE4.2 besides the baseline and picked at run time.
+//!
+//! During the sweep of a row each pixel keeps its best disparity (left to right search), and
+//! each right pixel `x − d` keeps its best left match (right to left search), so the
+//! left-right check needs no second search.
+//!
+//! # Scores
+//!
+//! With window sums `S_LR = Σ I_L·I_R`, `S_L = Σ I_L`, `S_LL = Σ I_L²` (likewise for R) over
+//! N pixels:
+//! - C2 = S_LR / √(S_LL·S_RR): no mean subtraction, invariant to a gain per image;
+//! - ZNCC = (S_LR − S_L·S_R/N) / √((S_LL − S_L²/N)(S_RR − S_R²/N)): also invariant to an offset;
+//! - SAD = Σ |I_L − I_R| (minimised).
+//!
+//! Confidence: the peak score, and the *peak ratio* — for C2 and ZNCC (1 − second)/(1 − best),
+//! for SAD second/best, where "second" is the best score at least 2 disparities from the
+//! peak: 1 means ambiguous, larger is more distinct.
+
+use multiversion::multiversion;
+use phyllo_image::{GrayF32, Image};
+use rayon::prelude::*;
+
+use crate::error::{Result, StereoError};
+
+/// The matching criterion.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Criterion {
+    /// Normalised cross-correlation without mean subtraction (Faugeras et al. 1993), the
+    /// seed's choice.
+    C2,
+    /// Zero-mean normalised cross-correlation.
+    Zncc,
+    /// Sum of absolute differences.
+    Sad,
+}
+
+impl Criterion {
+    /// Parses `c2`, `zncc` or `sad`.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s.to_ascii_lowercase().as_str() {
+            "c2" => Some(Self::C2),
+            "zncc" => Some(Self::Zncc),
+            "sad" => Some(Self::Sad),
+            _ => None,
+        }
+    }
+}
+
+/// Matching parameters. Defaults are the seed's canopy settings: C2, a 17 × 7 window,
+/// parabola sub-pixel refinement, left-right check with 1 px tolerance.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MatchParams {
+    /// Window width (odd, px): 2n + 1.
+    pub window_width: usize,
+    /// Window height (odd, px): 2m + 1.
+    pub window_height: usize,
+    /// Smallest disparity searched (px; may be negative).
+    pub min_disparity: i32,
+    /// Largest disparity searched (px).
+    pub max_disparity: i32,
+    /// The criterion.
+    pub criterion: Criterion,
+    /// Left-right check: reject pixels whose left-to-right and right-to-left disparities
+    /// differ by more than this (px). `None` switches the check off.
+    pub lr_tolerance_px: Option<f32>,
+    /// Reject pixels whose peak ratio is below this (see the module docs). `None`: off.
+    pub min_peak_ratio: Option<f32>,
+    /// Reject pixels whose left window has a standard deviation below this (gray levels).
+    /// `None`: off.
+    pub min_texture: Option<f32>,
+    /// Refine the disparity by a three-point parabola through the peak.
+    pub subpixel: bool,
+    /// Rows per parallel band (0: chosen from the image height).
+    pub band_rows: usize,
+    /// Match the pixels of the top and bottom `m` rows too, with the window cut to the rows
+    /// inside the image. Both windows lose the same rows, so (by zero padding) this is exactly
+    /// C2 over the part of the window inside the image. Columns are not cut: at the left and
+    /// right borders the two windows would lose different pixels, which biases the peak.
+    /// Only for C2 (a cut window changes ZNCC's and SAD's meaning); default on.
+    pub truncate_border_windows: bool,
+}
+
+impl Default for MatchParams {
+    fn default() -> Self {
+        Self {
+            window_width: 17,
+            window_height: 7,
+            min_disparity: 0,
+            max_disparity: 63,
+            criterion: Criterion::C2,
+            lr_tolerance_px: Some(1.0),
+            min_peak_ratio: None,
+            min_texture: None,
+            subpixel: true,
+            band_rows: 0,
+            truncate_border_windows: true,
+        }
+    }
+}
+
+/// The result of matching.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Disparity {
+    /// Disparity `d = x_left − x_right` (px), NaN where invalid (image border, failed checks).
+    pub disparity: GrayF32,
+    /// The peak score (C2 or ZNCC in [−1, 1]; −SAD), NaN where no disparity was searched.
+    pub peak: GrayF32,
+    /// The peak ratio (≥ 1; larger is more distinct), NaN where not defined.
+    pub peak_ratio: GrayF32,
+}
+
+fn invalid(name: &str, value: f64, reason: &'static str) -> StereoError {
+    StereoError::InvalidParameter {
+        name: name.into(),
+        value,
+        reason,
+    }
+}
+
+impl MatchParams {
+    /// Checks the parameters against an image size.
+    pub fn validate(&self, width: usize, height: usize) -> Result<()> {
+        for (name, v) in [
+            ("window width", self.window_width),
+            ("window height", self.window_height),
+        ] {
+            if v % 2 == 0 || v == 0 {
+                return Err(invalid(name, v as f64, "must be odd (2n + 1)"));
+            }
+        }
+        if self.window_width > width || self.window_height > height {
+            return Err(StereoError::WindowTooLarge {
+                window: (self.window_width, self.window_height),
+                image: (width, height),
+            });
+        }
+        if self.min_disparity > self.max_disparity {
+            return Err(invalid(
+                "disparity range",
+                f64::from(self.min_disparity),
+                "the minimum must not exceed the maximum",
+            ));
+        }
+        let span = i64::from(self.max_disparity) - i64::from(self.min_disparity) + 1;
+        let widest = i64::from(
+            self.min_disparity
+                .unsigned_abs()
+                .max(self.max_disparity.unsigned_abs()),
+        );
+        if widest + self.window_width as i64 / 2 >= width as i64 || span > width as i64 {
+            return Err(StereoError::RangeTooWide {
+                min: self.min_disparity,
+                max: self.max_disparity,
+                width,
+            });
+        }
+        for (name, v) in [
+            ("lr tolerance", self.lr_tolerance_px),
+            ("min peak ratio", self.min_peak_ratio),
+            ("min texture", self.min_texture),
+        ] {
+            if let Some(v) = v
+                && !(v.is_finite() && v >= 0.0)
+            {
+                return Err(invalid(name, f64::from(v), "must be a finite number ≥ 0"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Per-row window statistics of one image: Σ I and Σ I² over the window around each pixel.
+struct RowStats {
+    sum: Vec<f32>,
+    sum_sq: Vec<f32>,
+}
+
+/// Box sums along a row of per-column sums: `out[x] = Σ_{|k| ≤ n} col[x + k]` for
+/// `x ∈ [n, w − n)`, 0 elsewhere. In f64 so that long rows do not drift.
+fn box_row(col: &[f64], n: usize, out: &mut [f32]) {
+    let w = col.len();
+    out.fill(0.0);
+    if w < 2 * n + 1 {
+        return;
+    }
+    let mut s: f64 = col[..2 * n + 1].iter().sum();
+    out[n] = s as f32;
+    for x in n + 1..w - n {
+        s += col[x + n] - col[x - n - 1];
+        out[x] = s as f32;
+    }
+}
+
+fn row_stats(img: &GrayF32, y: usize, n: usize, m: usize) -> RowStats {
+    let w = img.width();
+    let mut c1 = vec![0.0f64; w];
+    let mut c2 = vec![0.0f64; w];
+    for yy in y - m..=y + m {
+        for (x, &v) in img.row(yy).iter().enumerate() {
+            let v = f64::from(v);
+            c1[x] += v;
+            c2[x] += v * v;
+        }
+    }
+    let mut sum = vec![0.0f32; w];
+    let mut sum_sq = vec![0.0f32; w];
+    box_row(&c1, n, &mut sum);
+    box_row(&c2, n, &mut sum_sq);
+    RowStats { sum, sum_sq }
+}
+
+/// Geometry of the padded, reversed right rows: `R(x − d)` for disparity index `di` is at
+/// `pad + (w − 1 − x) + d_min + di` in the padded reversed row.
+#[derive(Clone, Copy)]
+struct Layout {
+    w: usize,
+    nd: usize,
+    n: usize,
+    d_min: i32,
+    pad: usize,
+    /// `nd` rounded up to a multiple of 8: the row length of every per-disparity buffer.
+    stride: usize,
+}
+
+impl Layout {
+    fn base(&self, x: usize) -> usize {
+        (self.pad as i64 + (self.w - 1 - x) as i64 + i64::from(self.d_min)) as usize
+    }
+}
+
+fn reversed_padded(row: &[f32], pad: usize) -> Vec<f32> {
+    let mut out = vec![0.0f32; row.len() + 2 * pad];
+    for (j, &v) in row.iter().rev().enumerate() {
+        out[pad + j] = v;
+    }
+    out
+}
+
+/// `col[x·D + di] += sign · p(l[x], r(x − d))` for every x and disparity.
+#[multiversion(targets("x86_64+avx2+fma", "x86_64+sse4.2"))]
+fn update_columns(col: &mut [f32], lay: Layout, l: &[f32], r_rev: &[f32], sign: f32, sad: bool) {
+    for (x, (cx, &lv)) in col.chunks_exact_mut(lay.stride).zip(l).enumerate() {
+        let b = lay.base(x);
+        let rr = &r_rev[b..b + lay.stride];
+        if sad {
+            for (c, &rv) in cx.iter_mut().zip(rr) {
+                *c += sign * (lv - rv).abs();
+            }
+        } else {
+            let k = sign * lv;
+            for (c, &rv) in cx.iter_mut().zip(rr) {
+                *c += k * rv;
+            }
+        }
+    }
+}
+
+/// The per-row outputs of the sweep.
+struct RowOut<'a> {
+    /// Best disparity index per x (−1: none).
+    best_i: &'a mut [i32],
+    best: &'a mut [f32],
+    left_nb: &'a mut [f32],
+    right_nb: &'a mut [f32],
+    second: &'a mut [f32],
+    /// Right-to-left search: per reversed right index `w − 1 − xr`, the best score.
+    rb: &'a mut [f32],
+    /// Per left pixel: the best score of its right pixel within the tolerance of its peak.
+    lr: &'a mut [f32],
+}
+
+/// The rows entering and leaving the window when it moves down one row.
+struct RowDelta<'a> {
+    l_new: &'a [f32],
+    r_new: &'a [f32],
+    l_old: &'a [f32],
+    r_old: &'a [f32],
+    sad: bool,
+}
+
+/// Per-pixel factors of the score `(S − a_L·s_R) · b_L · i_R`.
+struct ScoreTerms<'a> {
+    a_left: &'a [f32],
+    b_left: &'a [f32],
+    s_right_rev: &'a [f32],
+    i_right_rev: &'a [f32],
+    /// ZNCC: the score subtracts the means.
+    centred: bool,
+}
+
+/// Sweeps one row: moves every column's window down one row (when `delta` is given), runs
+/// the horizontal window sums, scores, the right-to-left maxima, the left peak with its
+/// neighbours and second best, and for the left-right check the best score among the right
+/// pixel's candidates within `t` disparities of the left peak.
+///
+/// Per pixel there are two passes over the disparities: one fused loop for sums, scores and
+/// right maxima, and one for the peak. `ring` holds the score rows of the last 2t + 1 pixels
+/// (slot `x mod (2t + 1)`), so the left-right check needs no per-disparity index tracking.
+#[allow(clippy::too_many_arguments, reason = "one row's buffers")]
+#[multiversion(targets("x86_64+avx2+fma", "x86_64+sse4.2"))]
+fn sweep_row(
+    col: &mut [f32],
+    delta: Option<&RowDelta<'_>>,
+    lay: Layout,
+    terms: &ScoreTerms<'_>,
+    s: &mut [f32],
+    ring: &mut [f32],
+    t: usize,
+    out: &mut RowOut<'_>,
+) {
+    let (w, nd, n) = (lay.w, lay.nd, lay.n);
+    let slots = 2 * t + 1;
+    let stride = lay.stride;
+    let sad = delta.is_some_and(|d| d.sad);
+    s.fill(0.0);
+    ring.fill(f32::NEG_INFINITY);
+    out.rb.fill(f32::NEG_INFINITY);
+    out.lr.fill(f32::NEG_INFINITY);
+    out.best_i.fill(-1);
+    let zeros = vec![0.0f32; stride];
+    let mut last_xc = None;
+    let mut slot = n % slots;
+    for x in 0..w {
+        // Column x's window moves down one row (the entering row added, the leaving one
+        // dropped); column x − 2n − 1 leaves the horizontal window.
+        let rbase = lay.base(x);
+        let (ln, lo_v, rn, ro) = match delta {
+            Some(dl) => (
+                dl.l_new[x],
+                dl.l_old[x],
+                &dl.r_new[rbase..rbase + stride],
+                &dl.r_old[rbase..rbase + stride],
+            ),
+            None => (0.0, 0.0, &zeros[..], &zeros[..]),
+        };
+        let (head, tail) = col.split_at_mut(x * stride);
+        let cx = &mut tail[..stride];
+        let leave: &[f32] = if x > 2 * n {
+            &head[(x - 2 * n - 1) * stride..(x - 2 * n) * stride]
+        } else {
+            &zeros
+        };
+        if x < 2 * n {
+            move_columns(cx, s, leave, rn, ro, ln, lo_v, sad);
+            continue;
+        }
+        let xc = x - n;
+        last_xc = Some(xc);
+        let row = &mut ring[slot * stride..(slot + 1) * stride];
+        // Valid disparities: the right window [xc − d − n, xc − d + n] inside the image.
+        let d_hi = (xc as i64 - n as i64).min(i64::from(lay.d_min) + nd as i64 - 1);
+        let d_lo = (xc as i64 - (w - 1 - n) as i64).max(i64::from(lay.d_min));
+        if d_lo > d_hi {
+            row.fill(f32::NEG_INFINITY);
+            move_columns(cx, s, leave, rn, ro, ln, lo_v, sad);
+        } else {
+            let lo = (d_lo - i64::from(lay.d_min)) as usize;
+            let hi = (d_hi - i64::from(lay.d_min)) as usize;
+            row[..lo].fill(f32::NEG_INFINITY);
+            row[hi + 1..].fill(f32::NEG_INFINITY);
+            let b = lay.base(xc);
+            move_columns(
+                &mut cx[..lo],
+                &mut s[..lo],
+                &leave[..lo],
+                &rn[..lo],
+                &ro[..lo],
+                ln,
+                lo_v,
+                sad,
+            );
+            move_columns(
+                &mut cx[hi + 1..],
+                &mut s[hi + 1..],
+                &leave[hi + 1..],
+                &rn[hi + 1..],
+                &ro[hi + 1..],
+                ln,
+                lo_v,
+                sad,
+            );
+            let (a_l, b_l) = (terms.a_left[xc], terms.b_left[xc]);
+            let r = lo..hi + 1;
+            let st = Streams {
+                leave: &leave[r.clone()],
+                rn: &rn[r.clone()],
+                ro: &ro[r.clone()],
+                sr: &terms.s_right_rev[b + lo..b + hi + 1],
+                ir: &terms.i_right_rev[b + lo..b + hi + 1],
+            };
+            // Right to left: the entry of right pixel xr = xc − d is at pad + w − 1 − xr = b + di.
+            let rbs = &mut out.rb[b + lo..b + hi + 1];
+            let (cr, sr_, rr) = (&mut cx[r.clone()], &mut s[r.clone()], &mut row[r.clone()]);
+            match (sad, terms.centred) {
+                (true, _) => fused::<true, false>(cr, sr_, rr, rbs, &st, ln, lo_v, a_l, b_l),
+                (false, true) => fused::<false, true>(cr, sr_, rr, rbs, &st, ln, lo_v, a_l, b_l),
+                (false, false) => fused::<false, false>(cr, sr_, rr, rbs, &st, ln, lo_v, a_l, b_l),
+            }
+            if let Some(peak) = row_peak(row) {
+                record_peak(out, xc, row, &peak, lo, hi);
+            }
+        }
+        if xc >= t {
+            lr_candidates(ring, stride, nd, t, xc - t, (slot + slots - t) % slots, out);
+        }
+        slot = if slot + 1 == slots { 0 } else { slot + 1 };
+    }
+    // The last t pixels: their right neighbours were never scored.
+    if let Some(last) = last_xc {
+        for k in 1..=t {
+            let sl = (last + k) % slots;
+            ring[sl * stride..(sl + 1) * stride].fill(f32::NEG_INFINITY);
+        }
+        for x0 in (last + 1).saturating_sub(t)..=last {
+            lr_candidates(ring, stride, nd, t, x0, x0 % slots, out);
+        }
+    }
+}
+
+/// The read-only streams of the fused loop, all of one length.
+struct Streams<'a> {
+    leave: &'a [f32],
+    rn: &'a [f32],
+    ro: &'a [f32],
+    sr: &'a [f32],
+    ir: &'a [f32],
+}
+
+/// Column and horizontal window updates only (disparities that are not scored here).
+#[allow(clippy::too_many_arguments, reason = "the loop's streams")]
+#[inline(always)]
+fn move_columns(
+    cx: &mut [f32],
+    s: &mut [f32],
+    leave: &[f32],
+    rn: &[f32],
+    ro: &[f32],
+    ln: f32,
+    lo: f32,
+    sad: bool,
+) {
+    let len = cx.len();
+    let (s, leave, rn, ro) = (&mut s[..len], &leave[..len], &rn[..len], &ro[..len]);
+    for k in 0..len {
+        let c = cx[k]
+            + if sad {
+                (ln - rn[k]).abs() - (lo - ro[k]).abs()
+            } else {
+                ln * rn[k] - lo * ro[k]
+            };
+        cx[k] = c;
+        s[k] += c - leave[k];
+    }
+}
+
+/// The fused loop: column update, horizontal window sum, score, right-to-left maximum.
+#[allow(clippy::too_many_arguments, reason = "the loop's streams")]
+#[inline(always)]
+fn fused<const SAD: bool, const CENTRED: bool>(
+    cx: &mut [f32],
+    s: &mut [f32],
+    row: &mut [f32],
+    rb: &mut [f32],
+    st: &Streams<'_>,
+    ln: f32,
+    lo: f32,
+    a_l: f32,
+    b_l: f32,
+) {
+    let len = cx.len();
+    let (s, row, rb) = (&mut s[..len], &mut row[..len], &mut rb[..len]);
+    let (leave, rn, ro, sr, ir) = (
+        &st.leave[..len],
+        &st.rn[..len],
+        &st.ro[..len],
+        &st.sr[..len],
+        &st.ir[..len],
+    );
+    for k in 0..len {
+        let c = cx[k]
+            + if SAD {
+                (ln - rn[k]).abs() - (lo - ro[k]).abs()
+            } else {
+                ln * rn[k] - lo * ro[k]
+            };
+        cx[k] = c;
+        let sv = s[k] + c - leave[k];
+        s[k] = sv;
+        let v = if CENTRED {
+            (sv - a_l * sr[k]) * b_l * ir[k]
+        } else {
+            sv * b_l * ir[k]
+        };
+        row[k] = v;
+        // f32::max, not a select: a select becomes a masked store, slow on AMD CPUs.
+        rb[k] = rb[k].max(v);
+    }
+}
+
+/// For pixel `x0` with left peak `d0`: the best score of its right pixel `x0 − d0` among the
+/// candidates `(x0 + k, d0 + k)`, |k| ≤ t.
+#[inline(always)]
+fn lr_candidates(
+    ring: &[f32],
+    stride: usize,
+    nd: usize,
+    t: usize,
+    x0: usize,
+    slot0: usize,
+    out: &mut RowOut<'_>,
+) {
+    let d0 = out.best_i[x0];
+    if d0 < 0 {
+        return;
+    }
+    let slots = 2 * t + 1;
+    let mut v = f32::NEG_INFINITY;
+    for k in 0..slots {
+        // Candidate (x0 + k − t, d0 + k − t), in slot (slot0 + k − t) mod slots.
+        let (x, d) = (x0 + k, d0 as usize + k);
+        if x < t || d < t || d - t >= nd {
+            continue;
+        }
+        let mut slot = slot0 + slots + k - t;
+        while slot >= slots {
+            slot -= slots;
+        }
+        let r = ring[slot * stride + d - t];
+        v = if r > v { r } else { v };
+    }
+    out.lr[x0] = v;
+}
+
+/// A score row's peak.
+struct Peak {
+    best: f32,
+    index: usize,
+    /// The best score at least 2 indices from the peak.
+    second: f32,
+}
+
+/// Eight values from a slice of at least eight.
+#[inline(always)]
+fn f8(v: &[f32]) -> [f32; 8] {
+    let mut a = [0.0f32; 8];
+    a.copy_from_slice(&v[..8]);
+    a
+}
+
+/// Peak and second best of a score row (length a multiple of 8, −∞ where invalid).
+///
+/// Eight lanes keep their best and second best values (float max/min only, so they stay in
+/// vector registers). The peak is the first index holding the best lane value. The row's
+/// second best — the best score at least 2 indices from the peak — is the best lane value
+/// over all lanes, except that a lane whose best sits at the peak or next to it contributes
+/// its second best instead (which then lies ≥ 7 indices from the peak, or ties its best).
+#[inline(always)]
+fn row_peak(row: &[f32]) -> Option<Peak> {
+    let mut b1 = [f32::NEG_INFINITY; 8];
+    let mut b2 = [f32::NEG_INFINITY; 8];
+    for c in row.chunks_exact(8) {
+        let x = f8(c);
+        for k in 0..8 {
+            let lower = if x[k] < b1[k] { x[k] } else { b1[k] };
+            b2[k] = if lower > b2[k] { lower } else { b2[k] };
+            b1[k] = if x[k] > b1[k] { x[k] } else { b1[k] };
+        }
+    }
+    let best = b1
+        .iter()
+        .copied()
+        .fold(f32::NEG_INFINITY, |a, v| if v > a { v } else { a });
+    if !best.is_finite() {
+        return None;
+    }
+    // The first index holding the best value: scan the lanes that hold it.
+    let mut index = usize::MAX;
+    for k in 0..8 {
+        if b1[k] == best
+            && let Some(j) = row[k..].iter().step_by(8).position(|&v| v == best)
+        {
+            index = index.min(k + 8 * j);
+        }
+    }
+    // Lanes whose best sits at the peak or next to it contribute their second best.
+    let mut near = [false; 8];
+    for i in [index.wrapping_sub(1), index, index + 1] {
+        if i < row.len() && row[i] == b1[i % 8] {
+            near[i % 8] = true;
+        }
+    }
+    let mut second = f32::NEG_INFINITY;
+    for k in 0..8 {
+        let v = if near[k] { b2[k] } else { b1[k] };
+        second = if v > second { v } else { second };
+    }
+    Some(Peak {
+        best,
+        index,
+        second,
+    })
+}
+
+#[inline(always)]
+fn record_peak(out: &mut RowOut<'_>, xc: usize, row: &[f32], peak: &Peak, lo: usize, hi: usize) {
+    let bi = peak.index;
+    out.best_i[xc] = bi as i32;
+    out.best[xc] = peak.best;
+    out.left_nb[xc] = if bi > lo { row[bi - 1] } else { f32::NAN };
+    out.right_nb[xc] = if bi < hi { row[bi + 1] } else { f32::NAN };
+    out.second[xc] = peak.second;
+}
+
+/// Zero-pads an image by `px` columns and `py` rows on every side.
+pub(crate) fn zero_pad(img: &GrayF32, px: usize, py: usize) -> GrayF32 {
+    let (w, h) = img.size();
+    let mut out = GrayF32::new(w + 2 * px, h + 2 * py, 0.0);
+    for y in 0..h {
+        out.row_mut(y + py)[px..px + w].copy_from_slice(img.row(y));
+    }
+    out
+}
+
+/// Crops the padding of [`zero_pad`] off every map of a result.
+pub(crate) fn crop(d: Disparity, px: usize, py: usize, w: usize, h: usize) -> Disparity {
+    let cut = |m: &GrayF32| GrayF32::from_fn(w, h, |x, y| m[(x + px, y + py)]);
+    Disparity {
+        disparity: cut(&d.disparity),
+        peak: cut(&d.peak),
+        peak_ratio: cut(&d.peak_ratio),
+    }
+}
+
+/// Matches a rectified pair (gray, same size): `d = x_left − x_right`.
+pub fn match_pair(left: &GrayF32, right: &GrayF32, params: &MatchParams) -> Result<Disparity> {
+    if params.truncate_border_windows && params.criterion == Criterion::C2 {
+        if left.size() != right.size() {
+            return Err(StereoError::SizeMismatch {
+                left: left.size(),
+                right: right.size(),
+            });
+        }
+        let (w, h) = left.size();
+        params.validate(w, h)?;
+        let (px, py) = (0, params.window_height / 2);
+        let inner = MatchParams {
+            truncate_border_windows: false,
+            ..*params
+        };
+        let d = match_interior(&zero_pad(left, px, py), &zero_pad(right, px, py), &inner)?;
+        return Ok(crop(d, px, py, w, h));
+    }
+    if params.criterion == Criterion::Zncc {
+        // ZNCC ignores an offset per image; removing each image's mean first keeps the
+        // window sums small, so that Σ L·R − Σ L·Σ R / N does not cancel in f32.
+        let centre = |img: &GrayF32| {
+            let mean =
+                img.as_slice().iter().map(|&v| f64::from(v)).sum::<f64>() / img.len().max(1) as f64;
+            img.map(|v| (f64::from(v) - mean) as f32)
+        };
+        return match_interior(&centre(left), &centre(right), params);
+    }
+    match_interior(left, right, params)
+}
+
+/// [`match_pair`] for pixels whose window lies inside both images.
+fn match_interior(left: &GrayF32, right: &GrayF32, params: &MatchParams) -> Result<Disparity> {
+    if left.size() != right.size() {
+        return Err(StereoError::SizeMismatch {
+            left: left.size(),
+            right: right.size(),
+        });
+    }
+    let (w, h) = left.size();
+    params.validate(w, h)?;
+    for (what, img) in [("left", left), ("right", right)] {
+        if img.as_slice().iter().any(|v| !v.is_finite()) {
+            return Err(StereoError::NonFinite { image: what });
+        }
+    }
+    let (n, m) = (params.window_width / 2, params.window_height / 2);
+    let nd = (params.max_disparity - params.min_disparity + 1) as usize;
+    let pad = params
+        .min_disparity
+        .unsigned_abs()
+        .max(params.max_disparity.unsigned_abs()) as usize
+        + n
+        + 10;
+    let lay = Layout {
+        w,
+        nd,
+        n,
+        d_min: params.min_disparity,
+        pad,
+        stride: nd.div_ceil(8) * 8,
+    };
+    let mut disparity = GrayF32::new(w, h, f32::NAN);
+    let mut peak = GrayF32::new(w, h, f32::NAN);
+    let mut peak_ratio = GrayF32::new(w, h, f32::NAN);
+    let threads = rayon::current_num_threads().max(1);
+    let band = if params.band_rows > 0 {
+        params.band_rows
+    } else {
+        // Enough bands to balance the threads; each band re-reads 2m rows to start.
+        (h / (4 * threads)).max(8 * m + 16).max(16)
+    };
+    disparity
+        .as_mut_slice()
+        .par_chunks_mut(band * w)
+        .zip(peak.as_mut_slice().par_chunks_mut(band * w))
+        .zip(peak_ratio.as_mut_slice().par_chunks_mut(band * w))
+        .enumerate()
+        .for_each(|(bidx, ((d_out, p_out), r_out))| {
+            let y0 = bidx * band;
+            let y1 = (y0 + band).min(h);
+            match_band(left, right, params, lay, m, y0, y1, d_out, p_out, r_out);
+        });
+    Ok(Disparity {
+        disparity,
+        peak,
+        peak_ratio,
+    })
+}
+
+#[allow(
+    clippy::too_many_arguments,
+    reason = "one band's inputs and output slices"
+)]
+fn match_band(
+    left: &GrayF32,
+    right: &GrayF32,
+    params: &MatchParams,
+    lay: Layout,
+    m: usize,
+    y0: usize,
+    y1: usize,
+    d_out: &mut [f32],
+    p_out: &mut [f32],
+    r_out: &mut [f32],
+) {
+    let (w, h, n) = (lay.w, left.height(), lay.n);
+    let first = y0.max(m);
+    let last = y1.min(h - m); // exclusive
+    if first >= last {
+        return;
+    }
+    let sad = params.criterion == Criterion::Sad;
+    let area = (params.window_width * params.window_height) as f32;
+    let r_rev_of = |y: usize| reversed_padded(right.row(y), lay.pad);
+    let mut col = vec![0.0f32; w * lay.stride];
+    for yy in first - m..=first + m {
+        update_columns(&mut col, lay, left.row(yy), &r_rev_of(yy), 1.0, sad);
+    }
+    let mut s = vec![0.0f32; lay.stride];
+    let t = params.lr_tolerance_px.map_or(0, |v| v.floor() as usize);
+    let mut ring = vec![0.0f32; (2 * t + 1) * lay.stride];
+    let (mut best_i, mut best, mut lnb, mut rnb, mut second) = (
+        vec![-1i32; w],
+        vec![0.0f32; w],
+        vec![0.0f32; w],
+        vec![0.0f32; w],
+        vec![0.0f32; w],
+    );
+    let (mut rb, mut lr) = (
+        vec![f32::NEG_INFINITY; w + 2 * lay.pad + lay.stride],
+        vec![f32::NEG_INFINITY; w],
+    );
+    let (mut a_left, mut b_left) = (vec![0.0f32; w], vec![0.0f32; w]);
+    let (mut s_right, mut i_right) = (vec![0.0f32; w], vec![0.0f32; w]);
+    for y in first..last {
+        let (r_new, r_old) = if y > first {
+            (r_rev_of(y + m), r_rev_of(y - m - 1))
+        } else {
+            (Vec::new(), Vec::new())
+        };
+        let delta = (y > first).then(|| RowDelta {
+            l_new: left.row(y + m),
+            r_new: &r_new,
+            l_old: left.row(y - m - 1),
+            r_old: &r_old,
+            sad,
+        });
+        let ls = row_stats(left, y, n, m);
+        let rs = row_stats(right, y, n, m);
+        // Score factors per criterion: (S − a_L·s_R)·b_L·i_R.
+        let norm = |sum: f32, sq: f32, centred: bool| {
+            let v = if centred { sq - sum * sum / area } else { sq };
+            if v > 1e-6 * area { 1.0 / v.sqrt() } else { 0.0 }
+        };
+        for x in 0..w {
+            match params.criterion {
+                Criterion::C2 => {
+                    a_left[x] = 0.0;
+                    b_left[x] = norm(ls.sum[x], ls.sum_sq[x], false);
+                    s_right[x] = 0.0;
+                    i_right[x] = norm(rs.sum[x], rs.sum_sq[x], false);
+                }
+                Criterion::Zncc => {
+                    a_left[x] = ls.sum[x] / area;
+                    b_left[x] = norm(ls.sum[x], ls.sum_sq[x], true);
+                    s_right[x] = rs.sum[x];
+                    i_right[x] = norm(rs.sum[x], rs.sum_sq[x], true);
+                }
+                Criterion::Sad => {
+                    a_left[x] = 0.0;
+                    b_left[x] = -1.0;
+                    s_right[x] = 0.0;
+                    i_right[x] = 1.0;
+                }
+            }
+        }
+        let terms = ScoreTerms {
+            a_left: &a_left,
+            b_left: &b_left,
+            s_right_rev: &reversed_padded(&s_right, lay.pad),
+            i_right_rev: &reversed_padded(&i_right, lay.pad),
+            centred: params.criterion == Criterion::Zncc,
+        };
+        let mut out = RowOut {
+            best_i: &mut best_i,
+            best: &mut best,
+            left_nb: &mut lnb,
+            right_nb: &mut rnb,
+            second: &mut second,
+            rb: &mut rb,
+            lr: &mut lr,
+        };
+        sweep_row(
+            &mut col,
+            delta.as_ref(),
+            lay,
+            &terms,
+            &mut s,
+            &mut ring,
+            t,
+            &mut out,
+        );
+        let row = (y - y0) * w;
+        for x in n..w - n {
+            let bi = best_i[x];
+            if bi < 0 {
+                continue;
+            }
+            let d_int = lay.d_min + bi;
+            p_out[row + x] = best[x];
+            let ratio = if sad {
+                if best[x] < 0.0 {
+                    second[x] / best[x]
+                } else {
+                    f32::INFINITY
+                }
+            } else {
+                (1.0 - second[x]) / (1.0 - best[x]).max(1e-9)
+            };
+            r_out[row + x] = if second[x].is_finite() {
+                ratio
+            } else {
+                f32::NAN
+            };
+            // Left-right check: the right pixel's own best match lies within the tolerance.
+            if params.lr_tolerance_px.is_some() {
+                let xr = x as i64 - i64::from(d_int);
+                let back = usize::try_from(lay.pad as i64 + w as i64 - 1 - xr)
+                    .ok()
+                    .and_then(|j| rb.get(j).copied());
+                if back.is_none_or(|b| lr[x] < b) {
+                    continue;
+                }
+            }
+            if let Some(t) = params.min_texture {
+                let mean = ls.sum[x] / area;
+                let sd = (ls.sum_sq[x] / area - mean * mean).max(0.0).sqrt();
+                if sd < t {
+                    continue;
+                }
+            }
+            if let Some(u) = params.min_peak_ratio
+                && (r_out[row + x].is_nan() || r_out[row + x] < u)
+            {
+                continue;
+            }
+            let mut d = d_int as f32;
+            if params.subpixel {
+                let (a, c) = (lnb[x], rnb[x]);
+                if !(a.is_finite() && c.is_finite()) {
+                    // A peak at the end of the searched range is not a located maximum.
+                    continue;
+                }
+                let denom = a - 2.0 * best[x] + c;
+                if denom < 0.0 {
+                    d += (0.5 * (a - c) / denom).clamp(-0.5, 0.5);
+                }
+            }
+            d_out[row + x] = d;
+        }
+    }
+}
+
+/// Converts any gray image to f32 for matching.
+pub fn to_f32<T: phyllo_image::Pixel + Into<f32>>(img: &Image<T>) -> GrayF32 {
+    img.map(Into::into)
+}
