@@ -39,6 +39,117 @@ pub enum Command {
     /// Measure the angle between scan lines and the stage motion from a chessboard imaged
     /// at two stage positions (the seed's single-camera stage set-up).
     StageAngle(StageAngleArgs),
+    /// Match a stereo pair (the seed's C2 correlation, 17×7 window, parabola sub-pixel,
+    /// left-right check) into a disparity map (d = x_left − x_right, NaN where invalid).
+    Disparity(DisparityArgs),
+    /// Match a stereo pair and triangulate it into a point cloud (PLY, mm, left camera frame).
+    Reconstruct(ReconstructArgs),
+    /// Benchmarks with the images already loaded; one JSON line per run set.
+    #[command(subcommand)]
+    Bench(BenchCommand),
+}
+
+/// What a stereo command matches and how.
+#[derive(Debug, Args)]
+pub struct StereoArgs {
+    /// Left image.
+    pub left: PathBuf,
+    /// Right image.
+    pub right: PathBuf,
+    /// Disparity range MIN:MAX in pixels (d = x_left − x_right; may be negative).
+    #[arg(long, allow_hyphen_values = true)]
+    pub disparities: String,
+    /// Correlation window WxH in pixels (odd). Default 17x7, the seed's canopy window
+    /// (35x15 for leaf discs).
+    #[arg(long, default_value = "17x7")]
+    pub window: String,
+    /// Rig file (phyllo TOML, OpenCV YAML/XML or Middlebury calib.txt). Without
+    /// --rectified the pair is rectified with it first.
+    #[arg(long)]
+    pub rig: Option<PathBuf>,
+    /// The pair is already rectified (a rig, if given, must then be a rectified one, e.g.
+    /// Middlebury's calib.txt).
+    #[arg(long)]
+    pub rectified: bool,
+    /// Matching criterion: c2 (the seed's), zncc or sad. Default c2.
+    #[arg(long, default_value = "c2")]
+    pub criterion: String,
+    /// Left-right check tolerance (px, applied to integer disparities); 'off' disables it.
+    /// Default 1.
+    #[arg(long, default_value = "1")]
+    pub lr_tolerance: String,
+    /// Reject pixels whose peak ratio is below this (C2/ZNCC: (1 − second)/(1 − best)).
+    #[arg(long)]
+    pub min_peak_ratio: Option<f32>,
+    /// Reject pixels whose left window's standard deviation is below this (gray levels).
+    #[arg(long)]
+    pub min_texture: Option<f32>,
+}
+
+/// `phyllo disparity`.
+#[derive(Debug, Args)]
+pub struct DisparityArgs {
+    /// The pair and the matching settings.
+    #[command(flatten)]
+    pub stereo: StereoArgs,
+    /// Disparity map to write (PFM, f32, NaN = invalid; or TIFF).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Confidence map to write: the peak correlation per pixel (PFM).
+    #[arg(long)]
+    pub confidence: Option<PathBuf>,
+    /// Peak-ratio map to write (PFM; 1 = ambiguous, larger = more distinct).
+    #[arg(long)]
+    pub peak_ratio: Option<PathBuf>,
+    /// Colour-mapped preview with a legend (PNG; unknown pixels black).
+    #[arg(long)]
+    pub preview: Option<PathBuf>,
+}
+
+/// `phyllo reconstruct`.
+#[derive(Debug, Args)]
+pub struct ReconstructArgs {
+    /// The pair and the matching settings (a rig is required for triangulation).
+    #[command(flatten)]
+    pub stereo: StereoArgs,
+    /// Point cloud to write (binary little-endian PLY: x y z in mm, colour, confidence).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Depth map to write (Z in mm, PFM, NaN = unknown).
+    #[arg(long)]
+    pub depth: Option<PathBuf>,
+    /// Disparity map to write too (PFM).
+    #[arg(long)]
+    pub disparity: Option<PathBuf>,
+}
+
+/// `phyllo bench …`.
+#[derive(Debug, Subcommand)]
+pub enum BenchCommand {
+    /// Median matching time over --runs runs (images loaded first), as one JSON line, to set
+    /// beside ../shared/bench/stereo_peers.py.
+    Stereo(BenchStereoArgs),
+}
+
+/// `phyllo bench stereo`.
+#[derive(Debug, Args)]
+pub struct BenchStereoArgs {
+    /// Left image (rectified).
+    pub left: PathBuf,
+    /// Right image (rectified).
+    pub right: PathBuf,
+    /// Disparity range MIN:MAX (px).
+    #[arg(long, allow_hyphen_values = true)]
+    pub disparities: String,
+    /// Window WxH (px). Default 17x7.
+    #[arg(long, default_value = "17x7")]
+    pub window: String,
+    /// Criterion: c2, zncc or sad. Default c2.
+    #[arg(long, default_value = "c2")]
+    pub criterion: String,
+    /// Timed runs after one warm-up run. Default 5.
+    #[arg(long, default_value_t = 5)]
+    pub runs: usize,
 }
 
 /// `phyllo calibrate`.

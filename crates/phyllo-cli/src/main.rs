@@ -8,6 +8,7 @@ mod cli;
 mod convert;
 mod info;
 mod rectify;
+mod stereo;
 mod synth;
 
 use std::process::ExitCode;
@@ -24,6 +25,9 @@ fn main() -> ExitCode {
         cli::Command::Calibrate(a) => calibrate::run(a, args.json),
         cli::Command::Rectify(a) => rectify::run(a, args.json),
         cli::Command::StageAngle(a) => rectify::stage_angle(a, args.json),
+        cli::Command::Disparity(a) => stereo::disparity(a, args.json),
+        cli::Command::Reconstruct(a) => stereo::reconstruct(a, args.json),
+        cli::Command::Bench(cli::BenchCommand::Stereo(a)) => stereo::bench(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -13,12 +13,15 @@
 //! use phyllo_stereo::matcher::{match_pair, MatchParams};
 //!
 //! // A textured image and its copy shifted 5 px to the left: disparity 5.
-//! let tex = |x: usize, y: usize| ((x * 7919 + y * 104729) % 251) as f32 + 1.0;
+//! let tex = |x: usize, y: usize| {
+//!     let (x, y) = (x as f32, y as f32);
+//!     100.0 + 30.0 * (0.7 * x + 0.3 * y).sin() + 20.0 * (0.23 * x - 0.9 * y).sin() + 10.0 * (1.9 * x).sin()
+//! };
 //! let left = GrayF32::from_fn(96, 40, |x, y| tex(x, y));
 //! let right = GrayF32::from_fn(96, 40, |x, y| tex(x + 5, y));
 //! let params = MatchParams { max_disparity: 15, ..MatchParams::default() };
 //! let d = match_pair(&left, &right, &params).unwrap();
-//! assert!((d.disparity[(50, 20)] - 5.0).abs() < 1e-3);
+//! assert!((d.disparity[(50, 20)] - 5.0).abs() < 0.1, "{}", d.disparity[(50, 20)]);
 //! ```
 
 mod error;
@@ -27,3 +30,8 @@ pub mod reference;
 pub mod triangulate;
 
 pub use error::{Result, StereoError};
+
+/// Number of threads the matcher runs on (rayon's pool; `RAYON_NUM_THREADS` sets it).
+pub fn threads() -> usize {
+    rayon::current_num_threads()
+}

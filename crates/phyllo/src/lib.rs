@@ -9,6 +9,9 @@
 //! - [`camera`]: camera model, stereo rigs, rig files ([`phyllo_camera`]).
 //! - [`synth`]: synthetic scenes with exact ground truth ([`phyllo_synth`]).
 //! - [`calibration`]: chessboard images → calibrated camera or stereo rig, with a report.
+//! - [`stereo`]: a pair (and a rig) → rectified pair → disparity, confidence, depth, points.
+//! - [`stereo_match`], [`geometry`]: the matcher and triangulation ([`phyllo_stereo`]), point
+//!   clouds ([`phyllo_geometry`]).
 //! - [`inspect`]: what is in an image file (size, type, value range, unknown pixels, hash).
 //! - [`preview`]: colour-mapped 8-bit previews of float maps (disparity, depth).
 //!
@@ -23,9 +26,12 @@
 //! ```
 
 pub use phyllo_camera as camera;
+pub use phyllo_geometry as geometry;
 pub use phyllo_image as image;
+pub use phyllo_stereo as stereo_match;
 pub use phyllo_synth as synth;
 
 pub mod calibration;
 pub mod inspect;
 pub mod preview;
+pub mod stereo;

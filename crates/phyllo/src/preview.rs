@@ -84,6 +84,90 @@ pub fn to_gray_u8(map: &GrayF32, range: Option<(f32, f32)>) -> (GrayU8, Option<(
     (gray, range)
 }
 
+/// 3 × 5 pixel glyphs of `0-9 . - e +` (one bit per pixel, rows top to bottom).
+fn glyph(c: char) -> Option<[u8; 5]> {
+    Some(match c {
+        '0' => [0b111, 0b101, 0b101, 0b101, 0b111],
+        '1' => [0b010, 0b110, 0b010, 0b010, 0b111],
+        '2' => [0b111, 0b001, 0b111, 0b100, 0b111],
+        '3' => [0b111, 0b001, 0b111, 0b001, 0b111],
+        '4' => [0b101, 0b101, 0b111, 0b001, 0b001],
+        '5' => [0b111, 0b100, 0b111, 0b001, 0b111],
+        '6' => [0b111, 0b100, 0b111, 0b101, 0b111],
+        '7' => [0b111, 0b001, 0b010, 0b010, 0b010],
+        '8' => [0b111, 0b101, 0b111, 0b101, 0b111],
+        '9' => [0b111, 0b101, 0b111, 0b001, 0b111],
+        '.' => [0b000, 0b000, 0b000, 0b000, 0b010],
+        '-' => [0b000, 0b000, 0b111, 0b000, 0b000],
+        '+' => [0b000, 0b010, 0b111, 0b010, 0b000],
+        'e' => [0b000, 0b111, 0b111, 0b100, 0b111],
+        _ => return None,
+    })
+}
+
+fn draw_text(img: &mut RgbU8, text: &str, x0: usize, y0: usize, scale: usize, color: [u8; 3]) {
+    let (w, h) = img.size();
+    for (k, c) in text.chars().enumerate() {
+        let Some(g) = glyph(c) else { continue };
+        for (row, bits) in g.iter().enumerate() {
+            for col in 0..3 {
+                if bits & (0b100 >> col) == 0 {
+                    continue;
+                }
+                for dy in 0..scale {
+                    for dx in 0..scale {
+                        let (x, y) = (x0 + (k * 4 + col) * scale + dx, y0 + row * scale + dy);
+                        if x < w && y < h {
+                            img[(x, y)] = color;
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Appends a legend below a preview: the colour bar from `range.0` (left) to `range.1`
+/// (right) with both values printed, so the colours can be read back as numbers.
+pub fn with_legend(preview: &RgbU8, colormap: Colormap, range: (f32, f32)) -> RgbU8 {
+    let (w, h) = preview.size();
+    let scale = if w >= 600 { 2 } else { 1 };
+    let bar_h = 8 * scale;
+    let text_h = 7 * scale;
+    let mut out = RgbU8::new(w, h + bar_h + text_h + 2 * scale, [255, 255, 255]);
+    for y in 0..h {
+        out.row_mut(y).copy_from_slice(preview.row(y));
+    }
+    let margin = 4 * scale;
+    let bar_w = w.saturating_sub(2 * margin).max(1);
+    for y in h + scale..h + scale + bar_h {
+        for x in 0..bar_w {
+            let t = x as f32 / (bar_w.max(2) - 1) as f32;
+            out[(margin + x, y)] = colormap.color(t);
+        }
+    }
+    let fmt = |v: f32| {
+        if v.abs() >= 1e5 || (v != 0.0 && v.abs() < 1e-2) {
+            format!("{v:.2e}")
+        } else {
+            format!("{v:.2}")
+        }
+    };
+    let (lo, hi) = (fmt(range.0), fmt(range.1));
+    let ty = h + 2 * scale + bar_h;
+    draw_text(&mut out, &lo, margin, ty, scale, [0, 0, 0]);
+    let hi_w = hi.chars().count() * 4 * scale;
+    draw_text(
+        &mut out,
+        &hi,
+        (margin + bar_w).saturating_sub(hi_w),
+        ty,
+        scale,
+        [0, 0, 0],
+    );
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -99,5 +183,21 @@ mod tests {
         assert_eq!((g.as_slice(), r), (&[0u8, 255, 0][..], Some((10.0, 20.0))));
         let (g, _) = to_gray_u8(&map, Some((0.0, 40.0)));
         assert_eq!(g.as_slice(), &[64, 128, 0]);
+    }
+
+    #[test]
+    fn legend_adds_a_colour_bar_and_numbers() {
+        let map = GrayF32::from_fn(64, 20, |x, _| x as f32);
+        let (rgb, r) = preview(&map, Colormap::Viridis, None);
+        let out = with_legend(&rgb, Colormap::Viridis, r.expect("range"));
+        assert_eq!(out.width(), 64);
+        assert!(out.height() > 20 + 8);
+        // The bar runs from the colour of the minimum to that of the maximum.
+        let bar_y = 20 + 4;
+        assert_eq!(out[(4, bar_y)], Colormap::Viridis.color(0.0));
+        assert_eq!(out[(59, bar_y)], Colormap::Viridis.color(1.0));
+        // Some text pixels are black under the bar.
+        let text = (bar_y + 6..out.height()).flat_map(|y| (0..64).map(move |x| (x, y)));
+        assert!(text.into_iter().any(|(x, y)| out[(x, y)] == [0, 0, 0]));
     }
 }

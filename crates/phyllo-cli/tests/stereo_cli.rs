@@ -1,0 +1,297 @@
+//! `phyllo disparity`, `phyllo reconstruct` and `phyllo bench stereo`, run as a user would.
+
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: a failed unwrap is a failed test"
+)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use phyllo::image::io;
+
+fn phyllo(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_phyllo"))
+        .args(args)
+        .output()
+        .expect("run phyllo")
+}
+
+fn data(rel: &str) -> String {
+    std::env::var_os("PHYLLO_DATA_DIR")
+        .map_or_else(
+            || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"),
+            PathBuf::from,
+        )
+        .join(rel)
+        .display()
+        .to_string()
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn s(p: &Path) -> String {
+    p.display().to_string()
+}
+
+fn ok(o: &Output) {
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+fn peer_python() -> PathBuf {
+    std::env::var_os("PHYLLO_PEER_PYTHON").map_or_else(
+        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../target/peers-venv/bin/python"),
+        PathBuf::from,
+    )
+}
+
+#[test]
+fn middlebury_disparity_and_point_cloud() {
+    let dir = scratch("stereo_middlebury");
+    let (l, r) = (
+        data("middlebury2014_Q_Jadeplant/im0.png"),
+        data("middlebury2014_Q_Jadeplant/im1.png"),
+    );
+    let disp = dir.join("out/disp.pfm");
+    let o = phyllo(&[
+        "--json",
+        "disparity",
+        &l,
+        &r,
+        "--disparities",
+        "0:159",
+        "--rectified",
+        "-o",
+        &s(&disp),
+        "--confidence",
+        &s(&dir.join("conf.pfm")),
+        "--preview",
+        &s(&dir.join("disp.png")),
+    ]);
+    ok(&o);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["record"]["left"][1].as_str().map(str::len), Some(64));
+    let d = io::read_pfm(&disp).unwrap();
+    assert_eq!(d.size(), (659, 497));
+    let valid = d.as_slice().iter().filter(|x| x.is_finite()).count() as f64 / d.len() as f64;
+    assert!(valid > 0.5 && valid < 0.8, "valid share {valid}");
+    // The preview carries a legend below the map.
+    assert!(io::read(dir.join("disp.png")).unwrap().size().1 > 497);
+
+    // Triangulation with Middlebury's calib.txt (doffs honoured); the PLY opens in plyfile.
+    let ply = dir.join("cloud.ply");
+    let o = phyllo(&[
+        "--json",
+        "reconstruct",
+        &l,
+        &r,
+        "--disparities",
+        "0:159",
+        "--rectified",
+        "--rig",
+        &data("middlebury2014_Q_Jadeplant/calib.txt"),
+        "-o",
+        &s(&ply),
+        "--depth",
+        &s(&dir.join("z.pfm")),
+    ]);
+    ok(&o);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let n = v["points"].as_u64().unwrap();
+    let script = format!(
+        "import plyfile, numpy as np, json\np = plyfile.PlyData.read({:?})\nv = p['vertex']\n\
+         print(json.dumps(dict(n=int(v.count), names=list(v.data.dtype.names), z=float(np.median(v['z'])))))",
+        s(&ply)
+    );
+    let o = Command::new(peer_python())
+        .arg("-c")
+        .arg(script)
+        .output()
+        .unwrap();
+    ok(&o);
+    let p: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(p["n"].as_u64(), Some(n));
+    assert_eq!(
+        p["names"],
+        serde_json::json!(["x", "y", "z", "red", "green", "blue", "confidence"])
+    );
+    // Depth from the ground truth's median disparity: Z = f·b/(d + doffs), 1.5 m – 4 m here.
+    let z = p["z"].as_f64().unwrap();
+    assert!(z > 1500.0 && z < 4000.0, "median depth {z} mm");
+    let depth = io::read_pfm(dir.join("z.pfm")).unwrap();
+    let (x, y) = (330, 250);
+    if d[(x, y)].is_finite() {
+        let expect = 1823.297 * 380.135 / (f64::from(d[(x, y)]) + 201.044);
+        assert!((f64::from(depth[(x, y)]) - expect).abs() < 1e-3 * expect);
+    }
+}
+
+#[test]
+fn unrectified_pair_is_rectified_with_the_rig() {
+    let dir = scratch("stereo_rig");
+    let set = |n: &str| data(&format!("opencv_stereo_chessboard_9x6/{n}"));
+    let rig = dir.join("rig.yml");
+    ok(&phyllo(&[
+        "calibrate",
+        "--board",
+        "9x6",
+        "--square-mm",
+        "25",
+        "--left",
+        &set("left*.jpg"),
+        "--right",
+        &set("right*.jpg"),
+        "-o",
+        &s(&rig),
+    ]));
+    let ply = dir.join("board.ply");
+    let o = phyllo(&[
+        "--json",
+        "reconstruct",
+        &set("left01.jpg"),
+        &set("right01.jpg"),
+        "--disparities",
+        "0:63",
+        "--rig",
+        &s(&rig),
+        "-o",
+        &s(&ply),
+    ]);
+    ok(&o);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["record"]["rectified_here"], true);
+    let cloud = phyllo::geometry::ply::read(&ply).unwrap();
+    // A room scene: the board about 0.5 m away, the wall behind within a few metres (with
+    // 25 mm squares the baseline is 83 mm).
+    let mut z: Vec<f32> = cloud.points_mm.iter().map(|p| p[2]).collect();
+    z.sort_by(f32::total_cmp);
+    let med = z[z.len() / 2];
+    assert!(
+        cloud.points_mm.len() > 10_000 && med > 300.0 && med < 3000.0,
+        "{} points, median Z {med}",
+        z.len()
+    );
+}
+
+#[test]
+fn bench_prints_one_json_line() {
+    let o = phyllo(&[
+        "bench",
+        "stereo",
+        &data("middlebury2006_third_Aloe_Flowerpots/Aloe/view1.png"),
+        &data("middlebury2006_third_Aloe_Flowerpots/Aloe/view5.png"),
+        "--disparities",
+        "0:95",
+        "--runs",
+        "2",
+    ]);
+    ok(&o);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(text.lines().count(), 1);
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    assert!(v["median_ms"].as_f64().unwrap() > 0.0 && v["num_disp"] == 96);
+}
+
+#[test]
+fn stereo_errors_are_clear() {
+    let dir = scratch("stereo_errors");
+    let (l, r) = (
+        data("middlebury2014_Q_Jadeplant/im0.png"),
+        data("middlebury2014_Q_Jadeplant/im1.png"),
+    );
+    let out = s(&dir.join("d.pfm"));
+    let fail = |args: &[&str]| {
+        let o = phyllo(args);
+        assert!(!o.status.success(), "{args:?} should fail");
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let e = fail(&["disparity", &l, &r, "--disparities", "0:159", "-o", &out]);
+    assert!(e.contains("--rig") && e.contains("--rectified"), "{e}");
+    let other = data("middlebury2006_third_Aloe_Flowerpots/Aloe/view5.png");
+    let e = fail(&[
+        "disparity",
+        &l,
+        &other,
+        "--disparities",
+        "0:159",
+        "--rectified",
+        "-o",
+        &out,
+    ]);
+    assert!(e.contains("one size") && e.contains("view5.png"), "{e}");
+    let e = fail(&[
+        "disparity",
+        &l,
+        &r,
+        "--disparities",
+        "0:900",
+        "--rectified",
+        "-o",
+        &out,
+    ]);
+    assert!(e.contains("disparity range"), "{e}");
+    let e = fail(&[
+        "disparity",
+        &l,
+        &r,
+        "--disparities",
+        "0:15",
+        "--window",
+        "701x7",
+        "--rectified",
+        "-o",
+        &out,
+    ]);
+    assert!(e.contains("window"), "{e}");
+    let e = fail(&[
+        "disparity",
+        &l,
+        &r,
+        "--disparities",
+        "0-15",
+        "--rectified",
+        "-o",
+        &out,
+    ]);
+    assert!(e.contains("MIN:MAX"), "{e}");
+    let e = fail(&[
+        "disparity",
+        &l,
+        &r,
+        "--disparities",
+        "0:15",
+        "--criterion",
+        "ncc",
+        "--rectified",
+        "-o",
+        &out,
+    ]);
+    assert!(e.contains("c2, zncc or sad"), "{e}");
+    let e = fail(&[
+        "reconstruct",
+        &l,
+        &r,
+        "--disparities",
+        "0:15",
+        "--rectified",
+        "-o",
+        &out,
+    ]);
+    assert!(e.contains("--rig"), "{e}");
+    let e = fail(&[
+        "disparity",
+        &l,
+        &s(&dir.join("missing.png")),
+        "--disparities",
+        "0:15",
+        "--rectified",
+        "-o",
+        &out,
+    ]);
+    assert!(e.contains("missing.png"), "{e}");
+}
