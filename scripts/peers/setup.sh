@@ -5,7 +5,7 @@
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
 venv=${PHYLLO_PEERS_VENV:-$root/target/peers-venv}
-if [ -x "$venv/bin/python" ] && "$venv/bin/python" -c 'import numpy, scipy, cv2, plyfile' 2>/dev/null; then
+if [ -x "$venv/bin/python" ] && "$venv/bin/python" -c 'import numpy, scipy, cv2, plyfile, skimage' 2>/dev/null; then
   echo "peers: $venv ready"
   exit 0
 fi

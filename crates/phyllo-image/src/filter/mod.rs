@@ -29,6 +29,9 @@ pub enum Border {
     Replicate,
     /// Zeros outside the image.
     Zero,
+    /// Mirror repeating the edge pixel: `c b a | a b c d | d c b` (OpenCV's `BORDER_REFLECT`;
+    /// scipy's and scikit-image's `mode="reflect"`).
+    Reflect,
 }
 
 impl Border {
@@ -42,6 +45,14 @@ impl Border {
         match self {
             Self::Zero => None,
             Self::Replicate => Some(i.clamp(0, n_i - 1) as usize),
+            Self::Reflect => {
+                let j = i.rem_euclid(2 * n_i);
+                Some(if j >= n_i {
+                    (2 * n_i - 1 - j) as usize
+                } else {
+                    j as usize
+                })
+            }
             Self::Reflect101 => {
                 if n == 1 {
                     return Some(0);
@@ -105,6 +116,11 @@ mod tests {
         assert_eq!(Border::Replicate.map(-2, 4), Some(0));
         assert_eq!(Border::Replicate.map(9, 4), Some(3));
         assert_eq!(Border::Zero.map(4, 4), None);
+        let f = |i| Border::Reflect.map(i, 4);
+        assert_eq!(
+            [f(-3), f(-1), f(4), f(6), f(8)],
+            [Some(2), Some(0), Some(3), Some(1), Some(0)]
+        );
     }
 
     #[test]
