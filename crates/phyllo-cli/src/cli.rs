@@ -129,6 +129,28 @@ pub enum BenchCommand {
     /// Median matching time over --runs runs (images loaded first), as one JSON line, to set
     /// beside ../shared/bench/stereo_peers.py.
     Stereo(BenchStereoArgs),
+    /// Median time of the Felzenszwalb segmentation over --runs runs (image loaded first), as
+    /// one JSON line, to set beside scikit-image's felzenszwalb.
+    Segment(BenchSegmentArgs),
+}
+
+/// `phyllo bench segment`.
+#[derive(Debug, Args)]
+pub struct BenchSegmentArgs {
+    /// The image (RGB or gray).
+    pub image: PathBuf,
+    /// Gaussian smoothing (px). Default 0.5 (the seed's).
+    #[arg(long, default_value_t = 0.5)]
+    pub sigma: f32,
+    /// Scale k (gray levels). Default 100 (the seed's).
+    #[arg(long, default_value_t = 100.0)]
+    pub k: f32,
+    /// Smallest segment (px). Default 100 (the seed's).
+    #[arg(long, default_value_t = 100)]
+    pub min_size: usize,
+    /// Timed runs after one warm-up run. Default 5.
+    #[arg(long, default_value_t = 5)]
+    pub runs: usize,
 }
 
 /// `phyllo bench stereo`.

@@ -28,6 +28,7 @@ fn main() -> ExitCode {
         cli::Command::Disparity(a) => stereo::disparity(a, args.json),
         cli::Command::Reconstruct(a) => stereo::reconstruct(a, args.json),
         cli::Command::Bench(cli::BenchCommand::Stereo(a)) => stereo::bench(a),
+        cli::Command::Bench(cli::BenchCommand::Segment(a)) => stereo::bench_segment(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

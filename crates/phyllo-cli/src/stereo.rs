@@ -11,7 +11,7 @@ use phyllo::stereo::{self, StereoInput};
 use phyllo::stereo_match::matcher::{Criterion, MatchParams, match_pair};
 use serde::Serialize;
 
-use crate::cli::{BenchStereoArgs, DisparityArgs, ReconstructArgs, StereoArgs};
+use crate::cli::{BenchSegmentArgs, BenchStereoArgs, DisparityArgs, ReconstructArgs, StereoArgs};
 use crate::info::emit;
 
 fn range(spec: &str) -> Result<(i32, i32)> {
@@ -218,6 +218,42 @@ pub fn bench(a: &BenchStereoArgs) -> Result<()> {
         median_ms: times[times.len() / 2],
         min_ms: times[0],
     };
+    println!("{}", serde_json::to_string(&line).context("cannot encode")?);
+    Ok(())
+}
+
+#[derive(Serialize)]
+struct SegmentLine {
+    tool: &'static str,
+    width: usize,
+    height: usize,
+    segments: usize,
+    runs: usize,
+    median_ms: f64,
+}
+
+#[expect(clippy::print_stdout, reason = "the benchmark's one JSON line is its output")]
+pub fn bench_segment(a: &BenchSegmentArgs) -> Result<()> {
+    use phyllo::segment::felzenszwalb::{FhParams, segment_gray, segment_rgb};
+    if a.runs == 0 {
+        bail!("--runs must be at least 1");
+    }
+    let img = io::read(&a.image).with_context(|| format!("cannot read {}", a.image.display()))?;
+    let p = FhParams { sigma: a.sigma, k: a.k, min_size: a.min_size };
+    let run = || match &img {
+        DynImage::RgbU8(c) => segment_rgb(c, &p),
+        other => segment_gray(&other.to_gray_f32(), &p),
+    };
+    let first = run();
+    let mut times = Vec::with_capacity(a.runs);
+    for _ in 0..a.runs {
+        let t = Instant::now();
+        std::hint::black_box(run());
+        times.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    times.sort_by(f64::total_cmp);
+    let (width, height) = img.size();
+    let line = SegmentLine { tool: "phyllo", width, height, segments: first.count, runs: a.runs, median_ms: times[times.len() / 2] };
     println!("{}", serde_json::to_string(&line).context("cannot encode")?);
     Ok(())
 }

@@ -12,6 +12,7 @@
 //! - [`stereo`]: a pair (and a rig) → rectified pair → disparity, confidence, depth, points.
 //! - [`stereo_match`], [`geometry`]: the matcher and triangulation ([`phyllo_stereo`]), point
 //!   clouds ([`phyllo_geometry`]).
+//! - [`segment`]: foliage masks and Felzenszwalb segmentation ([`phyllo_segment`]).
 //! - [`inspect`]: what is in an image file (size, type, value range, unknown pixels, hash).
 //! - [`preview`]: colour-mapped 8-bit previews of float maps (disparity, depth).
 //!
@@ -28,6 +29,7 @@
 pub use phyllo_camera as camera;
 pub use phyllo_geometry as geometry;
 pub use phyllo_image as image;
+pub use phyllo_segment as segment;
 pub use phyllo_stereo as stereo_match;
 pub use phyllo_synth as synth;
 
