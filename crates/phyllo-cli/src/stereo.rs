@@ -232,14 +232,21 @@ struct SegmentLine {
     median_ms: f64,
 }
 
-#[expect(clippy::print_stdout, reason = "the benchmark's one JSON line is its output")]
+#[expect(
+    clippy::print_stdout,
+    reason = "the benchmark's one JSON line is its output"
+)]
 pub fn bench_segment(a: &BenchSegmentArgs) -> Result<()> {
     use phyllo::segment::felzenszwalb::{FhParams, segment_gray, segment_rgb};
     if a.runs == 0 {
         bail!("--runs must be at least 1");
     }
     let img = io::read(&a.image).with_context(|| format!("cannot read {}", a.image.display()))?;
-    let p = FhParams { sigma: a.sigma, k: a.k, min_size: a.min_size };
+    let p = FhParams {
+        sigma: a.sigma,
+        k: a.k,
+        min_size: a.min_size,
+    };
     let run = || match &img {
         DynImage::RgbU8(c) => segment_rgb(c, &p),
         other => segment_gray(&other.to_gray_f32(), &p),
@@ -253,7 +260,14 @@ pub fn bench_segment(a: &BenchSegmentArgs) -> Result<()> {
     }
     times.sort_by(f64::total_cmp);
     let (width, height) = img.size();
-    let line = SegmentLine { tool: "phyllo", width, height, segments: first.count, runs: a.runs, median_ms: times[times.len() / 2] };
+    let line = SegmentLine {
+        tool: "phyllo",
+        width,
+        height,
+        segments: first.count,
+        runs: a.runs,
+        median_ms: times[times.len() / 2],
+    };
     println!("{}", serde_json::to_string(&line).context("cannot encode")?);
     Ok(())
 }
