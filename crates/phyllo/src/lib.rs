@@ -13,6 +13,7 @@
 //! - [`stereo_match`], [`geometry`]: the matcher and triangulation ([`phyllo_stereo`]), point
 //!   clouds ([`phyllo_geometry`]).
 //! - [`segment`]: foliage masks and Felzenszwalb segmentation ([`phyllo_segment`]).
+//! - [`leaf`]: planes, angles and 3D areas of labelled leaf patches.
 //! - [`inspect`]: what is in an image file (size, type, value range, unknown pixels, hash).
 //! - [`preview`]: colour-mapped 8-bit previews of float maps (disparity, depth).
 //!
@@ -35,5 +36,6 @@ pub use phyllo_synth as synth;
 
 pub mod calibration;
 pub mod inspect;
+pub mod leaf;
 pub mod preview;
 pub mod stereo;
