@@ -14,6 +14,7 @@
 //!   clouds ([`phyllo_geometry`]).
 //! - [`segment`]: foliage masks and Felzenszwalb segmentation ([`phyllo_segment`]).
 //! - [`leaf`]: planes, angles and 3D areas of labelled leaf patches.
+//! - [`analysis`]: leaf-angle distributions, KS tests, periods ([`phyllo_analysis`]).
 //! - [`inspect`]: what is in an image file (size, type, value range, unknown pixels, hash).
 //! - [`preview`]: colour-mapped 8-bit previews of float maps (disparity, depth).
 //!
@@ -27,6 +28,7 @@
 //! assert_eq!(rgb[(0, 0)], [0, 0, 0]); // unknown pixels are black
 //! ```
 
+pub use phyllo_analysis as analysis;
 pub use phyllo_camera as camera;
 pub use phyllo_geometry as geometry;
 pub use phyllo_image as image;

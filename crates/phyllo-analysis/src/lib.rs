@@ -1,0 +1,13 @@
+//! `phyllo-analysis`: what leaf angles say, as numbers. So far:
+//!
+//! - [`angles`]: area-weighted zenith and azimuth histograms, mean tilt angle (MTA), the
+//!   FWHM of the zenith distribution, the circular mean azimuth and mean resultant length
+//!   (Batschelet 1981).
+//! - [`ks`]: the two-sample Kolmogorov–Smirnov test, D and its exact P (lattice paths, as
+//!   scipy's `ks_2samp(method="exact")`) or the asymptotic P for large samples.
+//! - [`series`]: running means over a time window and the dominant period of an unevenly
+//!   sampled series (Lomb–Scargle periodogram).
+
+pub mod angles;
+pub mod ks;
+pub mod series;
