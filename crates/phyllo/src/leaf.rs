@@ -22,15 +22,61 @@ pub struct Patch {
     pub pixels: usize,
     /// The plane, when at least 3 points were found.
     pub plane: Option<PlaneFit>,
-    /// 3D area of the patch surface (mm²), full-resolution grid.
+    /// 3D area of the patch surface (mm²): every pixel of the patch (with or without a
+    /// disparity) projected along its ray onto the fitted plane; NaN without a plane.
     pub area_mm2: f64,
+    /// 3D area from the point map's own triangles (mm²; holes where the disparity is
+    /// missing do not count).
+    pub mesh_area_mm2: f64,
 }
 
-/// Fits a plane to every labelled patch of a point map (label 0 = none).
+/// The area (mm²) the pixels of `mask` cover on the plane `n·P = n·c` of a pinhole camera
+/// with focal length `f_px` and principal point `(cx, cy)`: each pixel's footprint is the
+/// parallelogram spanned by the plane points of the rays through its corners.
+pub fn plane_area_mm2(
+    mask: &Image<bool>,
+    normal: &Vector3<f64>,
+    centroid: &Vector3<f64>,
+    f_px: f64,
+    cx: f64,
+    cy: f64,
+) -> f64 {
+    let d = normal.dot(centroid);
+    let hit = |x: f64, y: f64| {
+        let r = Vector3::new((x - cx) / f_px, (y - cy) / f_px, 1.0);
+        let den = normal.dot(&r);
+        (den.abs() > 1e-9).then(|| r * (d / den))
+    };
+    let (w, h) = mask.size();
+    let mut area = 0.0;
+    for y in 0..h {
+        for x in 0..w {
+            if !mask[(x, y)] {
+                continue;
+            }
+            let (xf, yf) = (x as f64, y as f64);
+            if let (Some(a), Some(b), Some(c)) = (
+                hit(xf - 0.5, yf - 0.5),
+                hit(xf + 0.5, yf - 0.5),
+                hit(xf - 0.5, yf + 0.5),
+            ) {
+                area += (b - a).cross(&(c - a)).norm();
+            }
+        }
+    }
+    area
+}
+
+/// Pinhole constants of the point map's camera for [`plane_area_mm2`]: (f, cx, cy) in px.
+pub type PinholePx = (f64, f64, f64);
+
+/// Fits a plane to every labelled patch of a point map (label 0 = none); `camera` gives the
+/// plane-projected area.
 pub fn fit_patches(
     points: &Image<[f32; 3]>,
     labels: &Image<u32>,
     ransac: &RansacParams,
+    camera: PinholePx,
 ) -> Vec<Patch> {
     let (w, h) = points.size();
     let mut groups: BTreeMap<u32, (usize, Vec<Vector3<f64>>)> = BTreeMap::new();
@@ -56,20 +102,165 @@ pub fn fit_patches(
         .into_iter()
         .map(|(id, (pixels, pts))| {
             let mask = labels.map(|l| l == id);
-            let (area_mm2, _) = phyllo_geometry::area::surface_area_mm2(points, &mask, 1);
+            let (mesh_area_mm2, _) = phyllo_geometry::area::surface_area_mm2(points, &mask, 1);
+            let params = RansacParams {
+                seed: ransac.seed ^ u64::from(id),
+                ..*ransac
+            };
+            let plane = fit_plane(&pts, &params);
+            let area_mm2 = plane.as_ref().map_or(f64::NAN, |f| {
+                plane_area_mm2(
+                    &mask,
+                    &f.normal,
+                    &f.centroid_mm,
+                    camera.0,
+                    camera.1,
+                    camera.2,
+                )
+            });
             Patch {
                 id,
                 pixels_with_points: pts.len(),
                 pixels,
-                plane: fit_plane(
-                    &pts,
-                    &RansacParams {
-                        seed: ransac.seed ^ u64::from(id),
-                        ..*ransac
-                    },
-                ),
+                plane,
                 area_mm2,
+                mesh_area_mm2,
             }
         })
         .collect()
+}
+
+/// The seed's automatic patch filters (Fig. 2 legend), all configurable.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct PatchFilters {
+    /// Largest plane-fit variance (mm²). Seed: 1.
+    pub max_variance_mm2: f64,
+    /// Allowed 3D area (mm²). Seed: 200–5000.
+    pub area_mm2: (f64, f64),
+    /// Largest zenith (degrees). Seed: 80.
+    pub max_zenith_deg: f64,
+    /// Allowed segment size (px) at 691 × 461 px; scaled with the image area. Seed: 100–1000.
+    pub pixels_at_691x461: (f64, f64),
+    /// Smallest share of RANSAC inliers. Seed: 0.2.
+    pub min_inlier_share: f64,
+    /// Zenith range (degrees) of the patches that give azimuths. Seed: 20–70.
+    pub azimuth_zenith_deg: (f64, f64),
+}
+
+impl Default for PatchFilters {
+    fn default() -> Self {
+        Self {
+            max_variance_mm2: 1.0,
+            area_mm2: (200.0, 5000.0),
+            max_zenith_deg: 80.0,
+            pixels_at_691x461: (100.0, 1000.0),
+            min_inlier_share: 0.2,
+            azimuth_zenith_deg: (20.0, 70.0),
+        }
+    }
+}
+
+/// One patch in the leaf-angle table.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct PatchRow {
+    /// Segment label (or ROI number).
+    pub id: u32,
+    /// Pixels of the segment.
+    pub pixels: usize,
+    /// Pixels with a 3D point.
+    pub pixels_with_points: usize,
+    /// 3D area (mm²).
+    pub area_mm2: f64,
+    /// Zenith φ (degrees), NaN without a plane.
+    pub zenith_deg: f64,
+    /// Azimuth ψ (degrees), when defined and φ is within the azimuth range.
+    pub azimuth_deg: Option<f64>,
+    /// Plane-fit variance (mm²).
+    pub variance_mm2: f64,
+    /// Share of RANSAC inliers.
+    pub inlier_share: f64,
+    /// Whether the patch passed every filter.
+    pub kept: bool,
+    /// The first filter it failed.
+    pub rejected_by: Option<&'static str>,
+}
+
+/// Applies the angles and filters to fitted patches, for an image of `size` px.
+pub fn patch_table(
+    patches: &[Patch],
+    frame: &phyllo_geometry::plane::ReferenceFrame,
+    filters: &PatchFilters,
+    size: (usize, usize),
+) -> Vec<PatchRow> {
+    let scale = (size.0 * size.1) as f64 / (691.0 * 461.0);
+    let (pmin, pmax) = (
+        filters.pixels_at_691x461.0 * scale,
+        filters.pixels_at_691x461.1 * scale,
+    );
+    patches
+        .iter()
+        .map(|p| {
+            let (zenith, variance, share, normal) = match &p.plane {
+                Some(f) => (
+                    frame.zenith_deg(&f.normal),
+                    f.variance_mm2,
+                    f.inlier_share,
+                    Some(f.normal),
+                ),
+                None => (f64::NAN, f64::NAN, 0.0, None),
+            };
+            let checks: [(&'static str, bool); 6] = [
+                ("plane", normal.is_some()),
+                ("variance", variance < filters.max_variance_mm2),
+                (
+                    "area",
+                    p.area_mm2 >= filters.area_mm2.0 && p.area_mm2 <= filters.area_mm2.1,
+                ),
+                ("zenith", zenith <= filters.max_zenith_deg),
+                (
+                    "pixels",
+                    (p.pixels as f64) >= pmin && (p.pixels as f64) <= pmax,
+                ),
+                ("inliers", share >= filters.min_inlier_share),
+            ];
+            let rejected_by = checks.iter().find(|c| !c.1).map(|c| c.0);
+            let azimuth = normal
+                .filter(|_| {
+                    zenith >= filters.azimuth_zenith_deg.0 && zenith <= filters.azimuth_zenith_deg.1
+                })
+                .and_then(|n| frame.azimuth_deg(&n));
+            PatchRow {
+                id: p.id,
+                pixels: p.pixels,
+                pixels_with_points: p.pixels_with_points,
+                area_mm2: p.area_mm2,
+                zenith_deg: zenith,
+                azimuth_deg: azimuth,
+                variance_mm2: variance,
+                inlier_share: share,
+                kept: rejected_by.is_none(),
+                rejected_by,
+            }
+        })
+        .collect()
+}
+
+/// Segments the left image automatically (the seed's §5.1): Felzenszwalb labels, with the
+/// pixels outside the foliage mask or without a valid disparity removed.
+pub fn automatic_labels(
+    left_rgb: &phyllo_image::RgbU8,
+    disparity: &phyllo_image::GrayF32,
+    foliage: &phyllo_segment::foliage::FoliageParams,
+    fh: &phyllo_segment::felzenszwalb::FhParams,
+) -> Image<u32> {
+    let mask = phyllo_segment::foliage::foliage_mask(left_rgb, foliage);
+    let seg = phyllo_segment::felzenszwalb::segment_rgb(left_rgb, fh);
+    let (w, h) = left_rgb.size();
+    Image::from_fn(w, h, |x, y| {
+        if mask[(x, y)] && disparity[(x, y)].is_finite() {
+            seg.labels[(x, y)] + 1
+        } else {
+            0
+        }
+    })
 }

@@ -41,6 +41,10 @@ pub struct StereoRun {
     pub left_rgb: RgbU8,
     /// Triangulation constants, where a rig was given.
     pub rectified: Option<Rectified>,
+    /// Rotation from the left camera's frame to the frame of the point map (identity when
+    /// the pair came rectified): vectors given in the left camera frame (a reference normal,
+    /// north) are turned by it before they are compared with the points.
+    pub rectified_from_left: nalgebra::Rotation3<f64>,
     /// The record of the run.
     pub record: StereoRecord,
 }
@@ -130,6 +134,7 @@ pub fn run(input: &StereoInput) -> Result<StereoRun, Error> {
         )));
     }
     let (mut lg, mut rg, mut left_rgb) = (l.to_gray_f32(), r.to_gray_f32(), rgb_of(&l));
+    let mut rectified_from_left = nalgebra::Rotation3::identity();
     let (rectified, rectified_here) = match (&rig, input.rectified) {
         (None, false) => {
             return Err(Error::Input(
@@ -145,6 +150,7 @@ pub fn run(input: &StereoInput) -> Result<StereoRun, Error> {
             let (a, b) = rect.apply(&lg, &rg, 0.0)?;
             let (c, _) = rect.apply(&left_rgb, &rgb_of(&r), [0, 0, 0])?;
             (lg, rg, left_rgb) = (a, b, c);
+            rectified_from_left = rect.rectified_from_left;
             (
                 Some(Rectified::from_rig(&rect.rig).map_err(stereo_err)?),
                 true,
@@ -178,6 +184,7 @@ pub fn run(input: &StereoInput) -> Result<StereoRun, Error> {
         result,
         left_rgb,
         rectified,
+        rectified_from_left,
         record,
     })
 }

@@ -74,7 +74,12 @@ fn dihedral_angles_follow_the_inclination() {
         };
         let d = match_pair(&lr, &rr, &p).unwrap();
         let points = rc.point_map(&d.disparity);
-        let patches = phyllo::leaf::fit_patches(&points, &labels, &RansacParams::default());
+        let patches = phyllo::leaf::fit_patches(
+            &points,
+            &labels,
+            &RansacParams::default(),
+            (rc.f_px, rc.cx_px, rc.cy_px),
+        );
         let object = |kind: Kind| shot.scene.objects.iter().find(|o| o.kind == kind).unwrap();
         let (plate, leaf) = (object(Kind::Reference), object(Kind::Leaf));
         let normal = |id: u16| {
