@@ -44,9 +44,23 @@ pub enum Command {
     Disparity(DisparityArgs),
     /// Match a stereo pair and triangulate it into a point cloud (PLY, mm, left camera frame).
     Reconstruct(ReconstructArgs),
+    /// Leaf angles of two synthetic canopies (control, drought) measured end to end and
+    /// compared with the truth in a self-contained HTML report.
+    Demo(DemoArgs),
     /// Benchmarks with the images already loaded; one JSON line per run set.
     #[command(subcommand)]
     Bench(BenchCommand),
+}
+
+/// `phyllo demo`.
+#[derive(Debug, Args)]
+pub struct DemoArgs {
+    /// Output folder (created): report.html, and per canopy its images and patches.csv.
+    #[arg(short, long, default_value = "out/demo")]
+    pub output: PathBuf,
+    /// Seed of the scenes, the rendering noise and RANSAC. Default 1.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
 }
 
 /// What a stereo command matches and how.

@@ -6,6 +6,7 @@
 mod calibrate;
 mod cli;
 mod convert;
+mod demo;
 mod info;
 mod rectify;
 mod stereo;
@@ -25,6 +26,7 @@ fn main() -> ExitCode {
         cli::Command::Calibrate(a) => calibrate::run(a, args.json),
         cli::Command::Rectify(a) => rectify::run(a, args.json),
         cli::Command::StageAngle(a) => rectify::stage_angle(a, args.json),
+        cli::Command::Demo(a) => demo::run(a, args.json),
         cli::Command::Disparity(a) => stereo::disparity(a, args.json),
         cli::Command::Reconstruct(a) => stereo::reconstruct(a, args.json),
         cli::Command::Bench(cli::BenchCommand::Stereo(a)) => stereo::bench(a),

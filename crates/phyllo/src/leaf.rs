@@ -264,3 +264,107 @@ pub fn automatic_labels(
         }
     })
 }
+
+/// Settings of the automatic leaf-angle analysis of one stereo pair.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LeafAngleConfig {
+    /// Matching (the disparity range must suit the scene).
+    pub matching: phyllo_stereo::matcher::MatchParams,
+    /// Foliage mask.
+    pub foliage: phyllo_segment::foliage::FoliageParams,
+    /// Segmentation.
+    pub segmentation: phyllo_segment::felzenszwalb::FhParams,
+    /// Plane fits.
+    pub ransac: RansacParams,
+    /// Patch filters.
+    pub filters: PatchFilters,
+}
+
+/// What the analysis of one pair produced (in the rectified left image).
+#[derive(Clone, Debug)]
+pub struct LeafAngles {
+    /// The rectified left image.
+    pub left_rgb: phyllo_image::RgbU8,
+    /// Disparity (px, NaN invalid).
+    pub disparity: phyllo_image::GrayF32,
+    /// Segment labels (0 = not foliage or no disparity).
+    pub labels: Image<u32>,
+    /// One row per segment.
+    pub rows: Vec<PatchRow>,
+    /// Seconds per stage: rectify, match, segment, planes.
+    pub timings_s: [f64; 4],
+}
+
+/// Rectifies, matches, segments and measures one pair. `up` and `north` are given in the
+/// left camera's frame (x right, y down, z forward) and turned into the rectified frame.
+pub fn analyze_pair(
+    left: &phyllo_image::RgbU8,
+    right: &phyllo_image::RgbU8,
+    rig: &phyllo_camera::StereoRig,
+    up_in_left: Vector3<f64>,
+    north_in_left: Vector3<f64>,
+    config: &LeafAngleConfig,
+) -> Result<LeafAngles, crate::calibration::Error> {
+    use crate::calibration::Error;
+    let t0 = std::time::Instant::now();
+    let rect = phyllo_camera::rectify::rectify(rig, phyllo_camera::rectify::Keep::ValidOnly)?;
+    let gray = |c: &phyllo_image::RgbU8| phyllo_image::color::rgb_to_gray(c).to_f32();
+    let (lg, rg) = rect.apply(&gray(left), &gray(right), 0.0)?;
+    let (lrgb, _) = rect.apply(left, right, [0, 0, 0])?;
+    let t1 = std::time::Instant::now();
+    let d = phyllo_stereo::matcher::match_pair(&lg, &rg, &config.matching)
+        .map_err(|e| Error::Input(e.to_string()))?;
+    let rc = phyllo_stereo::triangulate::Rectified::from_rig(&rect.rig)
+        .map_err(|e| Error::Input(e.to_string()))?;
+    let points = rc.point_map(&d.disparity);
+    let t2 = std::time::Instant::now();
+    let labels = automatic_labels(&lrgb, &d.disparity, &config.foliage, &config.segmentation);
+    let t3 = std::time::Instant::now();
+    let patches = fit_patches(
+        &points,
+        &labels,
+        &config.ransac,
+        (rc.f_px, rc.cx_px, rc.cy_px),
+    );
+    let frame = phyllo_geometry::plane::ReferenceFrame::new(
+        rect.rectified_from_left * up_in_left,
+        rect.rectified_from_left * north_in_left,
+    )
+    .ok_or_else(|| Error::Input("the reference normal and north are parallel or zero".into()))?;
+    let rows = patch_table(&patches, &frame, &config.filters, lg.size());
+    let t4 = std::time::Instant::now();
+    Ok(LeafAngles {
+        left_rgb: lrgb,
+        disparity: d.disparity,
+        labels,
+        rows,
+        timings_s: [
+            (t1 - t0).as_secs_f64(),
+            (t2 - t1).as_secs_f64(),
+            (t3 - t2).as_secs_f64(),
+            (t4 - t3).as_secs_f64(),
+        ],
+    })
+}
+
+/// The left image with every kept patch coloured by its zenith (viridis over 0°–90°,
+/// half-transparent) and the rest dimmed.
+pub fn overlay(result: &LeafAngles) -> phyllo_image::RgbU8 {
+    let zen: BTreeMap<u32, f64> = result
+        .rows
+        .iter()
+        .filter(|r| r.kept)
+        .map(|r| (r.id, r.zenith_deg))
+        .collect();
+    let (w, h) = result.left_rgb.size();
+    Image::from_fn(w, h, |x, y| {
+        let p = result.left_rgb[(x, y)];
+        match zen.get(&result.labels[(x, y)]) {
+            Some(&z) => {
+                let c = crate::preview::Colormap::Viridis.color((z / 90.0) as f32);
+                [0, 1, 2].map(|k| ((u16::from(p[k]) + 3 * u16::from(c[k])) / 4) as u8)
+            }
+            None => p.map(|v| v / 3),
+        }
+    })
+}
