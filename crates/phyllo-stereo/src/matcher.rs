@@ -489,15 +489,17 @@ fn fused<const SAD: bool, const CENTRED: bool>(
         &st.sr[..len],
         &st.ir[..len],
     );
+    // Two loops with few streams each, so that every pointer stays in a register.
     for k in 0..len {
-        let c = cx[k]
-            + if SAD {
-                (ln - rn[k]).abs() - (lo - ro[k]).abs()
-            } else {
-                ln * rn[k] - lo * ro[k]
-            };
-        cx[k] = c;
-        let sv = s[k] + c - leave[k];
+        cx[k] += if SAD {
+            (ln - rn[k]).abs() - (lo - ro[k]).abs()
+        } else {
+            ln * rn[k] - lo * ro[k]
+        };
+    }
+    let cx: &[f32] = cx;
+    for k in 0..len {
+        let sv = s[k] + cx[k] - leave[k];
         s[k] = sv;
         let v = if CENTRED {
             (sv - a_l * sr[k]) * b_l * ir[k]
@@ -636,7 +638,13 @@ pub(crate) fn zero_pad(img: &GrayF32, px: usize, py: usize) -> GrayF32 {
 
 /// Crops the padding of [`zero_pad`] off every map of a result.
 pub(crate) fn crop(d: Disparity, px: usize, py: usize, w: usize, h: usize) -> Disparity {
-    let cut = |m: &GrayF32| GrayF32::from_fn(w, h, |x, y| m[(x + px, y + py)]);
+    let cut = |m: &GrayF32| {
+        let mut out = GrayF32::new(w, h, 0.0);
+        for y in 0..h {
+            out.row_mut(y).copy_from_slice(&m.row(y + py)[px..px + w]);
+        }
+        out
+    };
     Disparity {
         disparity: cut(&d.disparity),
         peak: cut(&d.peak),
