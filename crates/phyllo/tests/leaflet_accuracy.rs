@@ -13,13 +13,9 @@
     reason = "test code: a failed unwrap is a failed test"
 )]
 
-use phyllo::camera::rectify::{Keep, rectify};
-use phyllo::geometry::plane::{RansacParams, dihedral_deg};
-use phyllo::image::{GrayF32, Image};
-use phyllo::stereo_match::matcher::{MatchParams, match_pair};
-use phyllo::stereo_match::triangulate::Rectified;
-use phyllo::synth::render::{RenderSettings, render};
-use phyllo::synth::scene::Kind;
+mod common;
+
+use phyllo::synth::render::RenderSettings;
 
 #[test]
 fn dihedral_angles_follow_the_inclination() {
@@ -36,65 +32,9 @@ fn dihedral_angles_follow_the_inclination() {
             || s.name == "zenith_60_elevation_70"
     });
     for shot in chosen {
-        let rig = shot.stereo.unwrap();
-        let views: Vec<_> = shot
-            .views
-            .iter()
-            .map(|(_, v)| render(&shot.scene, v, &settings))
-            .collect();
-        let (l, r) = (&views[0], &views[1]);
-        let rect = rectify(&rig, Keep::ValidOnly).unwrap();
-        let lg: GrayF32 = l.gray.map(f32::from);
-        let rg: GrayF32 = r.gray.map(f32::from);
-        let (lr, rr) = rect.apply(&lg, &rg, 0.0).unwrap();
-        // Labels into the rectified left image, nearest neighbour.
-        let (mx, my) = rect.maps(false);
-        let labels = Image::from_fn(lr.width(), lr.height(), |x, y| {
-            let (u, v) = (mx[(x, y)].round(), my[(x, y)].round());
-            if u >= 0.0 && v >= 0.0 {
-                l.labels.get(u as usize, v as usize).map_or(0, u32::from)
-            } else {
-                0
-            }
-        });
-        // Disparity range from the scene depth (rectified f·b/Z), with a margin.
-        let rc = Rectified::from_rig(&rect.rig).unwrap();
-        let (z0, z1) = l
-            .depth_mm
-            .as_slice()
-            .iter()
-            .filter(|v| v.is_finite())
-            .fold((f32::MAX, 0.0f32), |a, &v| (a.0.min(v), a.1.max(v)));
-        let d_hi = (rc.f_px * rc.baseline_mm / f64::from(z0) * 1.15) as i32 + 8;
-        let d_lo = ((rc.f_px * rc.baseline_mm / f64::from(z1) * 0.85) as i32 - 8).max(0);
-        let p = MatchParams {
-            min_disparity: d_lo,
-            max_disparity: d_hi,
-            ..MatchParams::default()
-        };
-        let d = match_pair(&lr, &rr, &p).unwrap();
-        let points = rc.point_map(&d.disparity);
-        let patches = phyllo::leaf::fit_patches(
-            &points,
-            &labels,
-            &RansacParams::default(),
-            (rc.f_px, rc.cx_px, rc.cy_px),
-        );
-        let object = |kind: Kind| shot.scene.objects.iter().find(|o| o.kind == kind).unwrap();
-        let (plate, leaf) = (object(Kind::Reference), object(Kind::Leaf));
-        let normal = |id: u16| {
-            patches
-                .iter()
-                .find(|p| p.id == u32::from(id))
-                .and_then(|p| p.plane.as_ref())
-                .unwrap()
-                .normal
-        };
-        measured.push(dihedral_deg(&normal(plate.id), &normal(leaf.id)));
-        truth.push(dihedral_deg(
-            &(leaf.world_from_object.rotation * nalgebra::Vector3::z()),
-            &(plate.world_from_object.rotation * nalgebra::Vector3::z()),
-        ));
+        let (m, t) = common::plate_leaf_dihedral(shot, &settings);
+        measured.push(m);
+        truth.push(t);
     }
     // Least-squares slope, and the mean absolute deviation.
     let n = truth.len() as f64;
