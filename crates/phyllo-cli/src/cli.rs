@@ -44,12 +44,61 @@ pub enum Command {
     Disparity(DisparityArgs),
     /// Match a stereo pair and triangulate it into a point cloud (PLY, mm, left camera frame).
     Reconstruct(ReconstructArgs),
+    /// Leaf angles of stereo pairs: per leaf patch (automatic segments or manual regions) its
+    /// zenith, azimuth, 3D area and fit quality, and the area-weighted distributions.
+    LeafAngles(LeafAnglesArgs),
     /// Leaf angles of two synthetic canopies (control, drought) measured end to end and
     /// compared with the truth in a self-contained HTML report.
     Demo(DemoArgs),
     /// Benchmarks with the images already loaded; one JSON line per run set.
     #[command(subcommand)]
     Bench(BenchCommand),
+}
+
+/// `phyllo leaf-angles`.
+#[derive(Debug, Args)]
+pub struct LeafAnglesArgs {
+    /// Rig file (phyllo TOML, OpenCV YAML/XML, Middlebury calib.txt); pairs are rectified
+    /// with it.
+    #[arg(long)]
+    pub rig: PathBuf,
+    /// Image pairs: LEFT RIGHT [LEFT RIGHT ...].
+    #[arg(required = true, num_args = 2..)]
+    pub pairs: Vec<PathBuf>,
+    /// Disparity range MIN:MAX (px, rectified).
+    #[arg(long, allow_hyphen_values = true)]
+    pub disparities: String,
+    /// Correlation window WxH. Default 17x7 (the seed's).
+    #[arg(long, default_value = "17x7")]
+    pub window: String,
+    /// Manual regions: JSON list of {"id": "...", "polygon": [[x, y], ...]} in left-image
+    /// pixels; one patch per region (instead of the automatic segmentation).
+    #[arg(long)]
+    pub rois: Option<PathBuf>,
+    /// Reference plane: the plane through the 3D points of this left-image rectangle
+    /// X0,Y0,X1,Y1 (the seed's horizontal board).
+    #[arg(long, conflicts_with = "reference_normal", allow_hyphen_values = true)]
+    pub reference_roi: Option<String>,
+    /// Reference plane normal NX,NY,NZ (up) in the left camera's frame (x right, y down,
+    /// z forward).
+    #[arg(long, allow_hyphen_values = true)]
+    pub reference_normal: Option<String>,
+    /// North as a vector NX,NY,NZ in the left camera's frame.
+    #[arg(long, conflicts_with = "north_points", allow_hyphen_values = true)]
+    pub north: Option<String>,
+    /// North from the first to the second of two left-image points X0,Y0,X1,Y1 on the
+    /// reference plane.
+    #[arg(long, allow_hyphen_values = true)]
+    pub north_points: Option<String>,
+    /// RANSAC inliers within this distance (mm) instead of the seed's ±1 SD rule.
+    #[arg(long)]
+    pub inlier_mm: Option<f64>,
+    /// Print the time of every stage.
+    #[arg(long)]
+    pub timings: bool,
+    /// Output folder: patches.csv, summary.json, one overlay PNG per pair.
+    #[arg(short, long)]
+    pub output: PathBuf,
 }
 
 /// `phyllo demo`.

@@ -13,7 +13,7 @@ use phyllo::analysis::ks::ks_2samp;
 use phyllo::geometry::plane::{InlierRule, RansacParams};
 use phyllo::image::RgbU8;
 use phyllo::image::io::{self, DynImage};
-use phyllo::leaf::{LeafAngleConfig, PatchFilters, analyze_pair, overlay};
+use phyllo::leaf::{LeafAngleConfig, North, PatchFilters, Reference, analyze_pair, overlay};
 use phyllo::preview::{Colormap, preview, with_legend};
 use phyllo::segment::felzenszwalb::FhParams;
 use phyllo::segment::foliage::FoliageParams;
@@ -180,8 +180,9 @@ pub fn run(args: &DemoArgs, json: bool) -> Result<()> {
             &l.rgb,
             &r.rgb,
             &rig,
-            camera_from_world * Vector3::z(),
-            camera_from_world * Vector3::y(),
+            Reference::Normal(camera_from_world * Vector3::z()),
+            North::Vector(camera_from_world * Vector3::y()),
+            None,
             &cfg,
         )
         .with_context(|| format!("leaf angles of {}", shot.name))?;

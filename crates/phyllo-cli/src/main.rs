@@ -8,6 +8,7 @@ mod cli;
 mod convert;
 mod demo;
 mod info;
+mod leaf;
 mod rectify;
 mod stereo;
 mod synth;
@@ -27,6 +28,7 @@ fn main() -> ExitCode {
         cli::Command::Rectify(a) => rectify::run(a, args.json),
         cli::Command::StageAngle(a) => rectify::stage_angle(a, args.json),
         cli::Command::Demo(a) => demo::run(a, args.json),
+        cli::Command::LeafAngles(a) => leaf::run(a, args.json),
         cli::Command::Disparity(a) => stereo::disparity(a, args.json),
         cli::Command::Reconstruct(a) => stereo::reconstruct(a, args.json),
         cli::Command::Bench(cli::BenchCommand::Stereo(a)) => stereo::bench(a),

@@ -14,7 +14,7 @@ use serde::Serialize;
 use crate::cli::{BenchSegmentArgs, BenchStereoArgs, DisparityArgs, ReconstructArgs, StereoArgs};
 use crate::info::emit;
 
-fn range(spec: &str) -> Result<(i32, i32)> {
+pub fn range(spec: &str) -> Result<(i32, i32)> {
     let bad = || anyhow!("--disparities '{spec}': expected MIN:MAX in pixels, e.g. 0:159");
     let (a, b) = spec.split_once(':').ok_or_else(bad)?;
     Ok((
@@ -23,7 +23,7 @@ fn range(spec: &str) -> Result<(i32, i32)> {
     ))
 }
 
-fn window(spec: &str) -> Result<(usize, usize)> {
+pub fn window(spec: &str) -> Result<(usize, usize)> {
     let bad = || anyhow!("--window '{spec}': expected WxH in pixels, both odd, e.g. 17x7");
     let lower = spec.to_ascii_lowercase();
     let (a, b) = lower.split_once('x').ok_or_else(bad)?;

@@ -318,3 +318,111 @@ fn demo_writes_a_report_and_separates_drought() {
     }
     assert!(dir.join("control/patches.csv").is_file() && dir.join("drought/overlay.png").is_file());
 }
+
+#[test]
+fn leaf_angles_of_a_manual_region_against_a_reference_board() {
+    use phyllo::synth::scene::Kind;
+    use phyllo::synth::shape::Shape;
+    let dir = scratch("leaf_angles");
+    let shots = phyllo::synth::presets::leaflet_pairs(3).unwrap();
+    let shot = shots
+        .iter()
+        .find(|s| s.name == "zenith_60_elevation_45")
+        .unwrap();
+    let settings = phyllo::synth::render::RenderSettings {
+        samples_per_axis: 2,
+        ..Default::default()
+    };
+    phyllo::synth::output::write_shot(&dir, shot, &settings, false).unwrap();
+    let sd = dir.join(&shot.name);
+    // The leaflet's outline projected into the left image, shrunk by 15 % towards its centre.
+    let leaf = shot
+        .scene
+        .objects
+        .iter()
+        .find(|o| o.kind == Kind::Leaf)
+        .unwrap();
+    let Shape::Polygon { outline } = &leaf.shape else {
+        panic!("polygon leaflet expected")
+    };
+    let view = &shot.views[0].1;
+    let cam_from_world = view.world_from_camera.inverse();
+    let px: Vec<(f64, f64)> = outline
+        .iter()
+        .map(|p| {
+            let w = leaf.world_from_object * nalgebra::Point3::new(p[0] * 0.85, p[1] * 0.85, 0.0);
+            view.camera.project(&(cam_from_world * w).coords).unwrap()
+        })
+        .collect();
+    let rois = serde_json::json!([{"id": "leaflet-1", "polygon": px.iter().map(|p| [p.0, p.1]).collect::<Vec<_>>()}]);
+    std::fs::write(dir.join("rois.json"), rois.to_string()).unwrap();
+    // A rectangle of the reference board away from the leaflet: a band across its lower part.
+    let labels = io::read(sd.join("left_labels.png")).unwrap().to_gray_f32();
+    let plate = shot
+        .scene
+        .objects
+        .iter()
+        .find(|o| o.kind == Kind::Reference)
+        .unwrap()
+        .id;
+    let (mut x0, mut x1, mut y0, mut y1) = (usize::MAX, 0, usize::MAX, 0);
+    for y in 0..labels.height() {
+        for x in 0..labels.width() {
+            if labels[(x, y)] as u16 == plate {
+                (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
+            }
+        }
+    }
+    let roi = format!(
+        "{},{},{},{}",
+        x0 + (x1 - x0) / 4,
+        y1 - (y1 - y0) / 3,
+        x1 - (x1 - x0) / 4,
+        y1 - (y1 - y0) / 6
+    );
+    let o = phyllo(&[
+        "--json",
+        "leaf-angles",
+        "--rig",
+        &s(&sd.join("rig.toml")),
+        &s(&sd.join("left.png")),
+        &s(&sd.join("right.png")),
+        "--disparities",
+        "150:450",
+        "--rois",
+        &s(&dir.join("rois.json")),
+        "--reference-roi",
+        &roi,
+        "--north",
+        "0,-1,0",
+        "-o",
+        &s(&dir.join("out")),
+    ]);
+    ok(&o);
+    let csv = std::fs::read_to_string(dir.join("out/patches.csv")).unwrap();
+    let row: Vec<&str> = csv.lines().nth(1).unwrap().split(',').collect();
+    assert_eq!(row[3], "leaflet-1");
+    let zenith: f64 = row[7].parse().unwrap();
+    assert!(
+        (zenith - 60.0).abs() < 1.0,
+        "zenith {zenith} (true 60°): {csv}"
+    );
+    // A reference region without 3D points is a clear error.
+    let o = phyllo(&[
+        "leaf-angles",
+        "--rig",
+        &s(&sd.join("rig.toml")),
+        &s(&sd.join("left.png")),
+        &s(&sd.join("right.png")),
+        "--disparities",
+        "150:450",
+        "--reference-roi",
+        "0,0,3,3",
+        "--north",
+        "0,-1,0",
+        "-o",
+        &s(&dir.join("out2")),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("reference region"));
+}

@@ -165,6 +165,8 @@ impl Default for PatchFilters {
 pub struct PatchRow {
     /// Segment label (or ROI number).
     pub id: u32,
+    /// The region's own id, for manual regions.
+    pub name: Option<String>,
     /// Pixels of the segment.
     pub pixels: usize,
     /// Pixels with a 3D point.
@@ -231,6 +233,7 @@ pub fn patch_table(
                 .and_then(|n| frame.azimuth_deg(&n));
             PatchRow {
                 id: p.id,
+                name: None,
                 pixels: p.pixels,
                 pixels_with_points: p.pixels_with_points,
                 area_mm2: p.area_mm2,
@@ -295,14 +298,119 @@ pub struct LeafAngles {
     pub timings_s: [f64; 4],
 }
 
-/// Rectifies, matches, segments and measures one pair. `up` and `north` are given in the
-/// left camera's frame (x right, y down, z forward) and turned into the rectified frame.
+/// A manual region: a polygon in left-image pixels (the seed's manual ROIs), with an id that
+/// names the same leaf across a time series.
+#[derive(Clone, Debug, PartialEq, serde::Deserialize)]
+pub struct Region {
+    /// The region's id.
+    pub id: String,
+    /// Vertices `[x, y]` in left-image pixels.
+    pub polygon: Vec<[f64; 2]>,
+}
+
+/// Where "up" comes from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Reference {
+    /// A unit-free normal in the left camera's frame (x right, y down, z forward).
+    Normal(Vector3<f64>),
+    /// The plane fitted to the 3D points in this rectangle `[x0, y0, x1, y1]` of the left
+    /// image (the seed's horizontal board); up is its normal towards the camera.
+    Roi([f64; 4]),
+}
+
+/// Where north comes from.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum North {
+    /// A direction in the left camera's frame.
+    Vector(Vector3<f64>),
+    /// From the first to the second of two points `[x0, y0, x1, y1]` of the left image on the
+    /// reference plane (e.g. marks on the board).
+    Points([f64; 4]),
+}
+
+/// Even-odd point-in-polygon test.
+fn inside(poly: &[(f64, f64)], x: f64, y: f64) -> bool {
+    let mut c = false;
+    let n = poly.len();
+    for i in 0..n {
+        let (a, b) = (poly[i], poly[(i + n - 1) % n]);
+        if (a.1 > y) != (b.1 > y) && x < (b.0 - a.0) * (y - a.1) / (b.1 - a.1) + a.0 {
+            c = !c;
+        }
+    }
+    c
+}
+
+/// Labels (1 + index) of the regions, rasterised in the rectified left image.
+fn region_labels(
+    regions: &[Region],
+    rect: &phyllo_camera::rectify::Rectification,
+    size: (usize, usize),
+) -> Image<u32> {
+    let mut labels = Image::new(size.0, size.1, 0u32);
+    for (k, r) in regions.iter().enumerate() {
+        let poly: Vec<(f64, f64)> = r
+            .polygon
+            .iter()
+            .filter_map(|p| rect.left_point(p[0], p[1]))
+            .collect();
+        if poly.len() < 3 {
+            continue;
+        }
+        let (x0, x1) = poly
+            .iter()
+            .fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p.0), a.1.max(p.0)));
+        let (y0, y1) = poly
+            .iter()
+            .fold((f64::MAX, f64::MIN), |a, p| (a.0.min(p.1), a.1.max(p.1)));
+        for y in (y0.floor().max(0.0) as usize)
+            ..=(y1.ceil().max(0.0) as usize).min(size.1.saturating_sub(1))
+        {
+            for x in (x0.floor().max(0.0) as usize)
+                ..=(x1.ceil().max(0.0) as usize).min(size.0.saturating_sub(1))
+            {
+                if inside(&poly, x as f64, y as f64) {
+                    labels[(x, y)] = k as u32 + 1;
+                }
+            }
+        }
+    }
+    labels
+}
+
+/// The finite 3D point nearest to rectified pixel `(u, v)` within 5 px.
+fn point_near(points: &Image<[f32; 3]>, u: f64, v: f64) -> Option<Vector3<f64>> {
+    let (w, h) = points.size();
+    let mut best: Option<(f64, Vector3<f64>)> = None;
+    for dy in -5i64..=5 {
+        for dx in -5i64..=5 {
+            let (x, y) = (u.round() as i64 + dx, v.round() as i64 + dy);
+            if x < 0 || y < 0 || x >= w as i64 || y >= h as i64 {
+                continue;
+            }
+            let p = points[(x as usize, y as usize)];
+            let d2 = (dx * dx + dy * dy) as f64;
+            if p.iter().all(|c| c.is_finite()) && best.as_ref().is_none_or(|b| d2 < b.0) {
+                best = Some((
+                    d2,
+                    Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2])),
+                ));
+            }
+        }
+    }
+    best.map(|b| b.1)
+}
+
+/// Rectifies, matches, segments (automatically, or by the given regions) and measures one
+/// pair. The reference and north are turned into the rectified frame.
+#[allow(clippy::too_many_arguments, reason = "the pair, its rig and the frame")]
 pub fn analyze_pair(
     left: &phyllo_image::RgbU8,
     right: &phyllo_image::RgbU8,
     rig: &phyllo_camera::StereoRig,
-    up_in_left: Vector3<f64>,
-    north_in_left: Vector3<f64>,
+    reference: Reference,
+    north: North,
+    regions: Option<&[Region]>,
     config: &LeafAngleConfig,
 ) -> Result<LeafAngles, crate::calibration::Error> {
     use crate::calibration::Error;
@@ -318,7 +426,10 @@ pub fn analyze_pair(
         .map_err(|e| Error::Input(e.to_string()))?;
     let points = rc.point_map(&d.disparity);
     let t2 = std::time::Instant::now();
-    let labels = automatic_labels(&lrgb, &d.disparity, &config.foliage, &config.segmentation);
+    let labels = match regions {
+        Some(r) => region_labels(r, &rect, lg.size()),
+        None => automatic_labels(&lrgb, &d.disparity, &config.foliage, &config.segmentation),
+    };
     let t3 = std::time::Instant::now();
     let patches = fit_patches(
         &points,
@@ -326,12 +437,69 @@ pub fn analyze_pair(
         &config.ransac,
         (rc.f_px, rc.cx_px, rc.cy_px),
     );
-    let frame = phyllo_geometry::plane::ReferenceFrame::new(
-        rect.rectified_from_left * up_in_left,
-        rect.rectified_from_left * north_in_left,
-    )
-    .ok_or_else(|| Error::Input("the reference normal and north are parallel or zero".into()))?;
-    let rows = patch_table(&patches, &frame, &config.filters, lg.size());
+    let up = match reference {
+        Reference::Normal(n) => rect.rectified_from_left * n,
+        Reference::Roi([x0, y0, x1, y1]) => {
+            let (a, b) = (rect.left_point(x0, y0), rect.left_point(x1, y1));
+            let (Some(a), Some(b)) = (a, b) else {
+                return Err(Error::Input(
+                    "the reference region lies outside the rectified image".into(),
+                ));
+            };
+            let (w, h) = lg.size();
+            let mut pts = Vec::new();
+            for y in (a.1.min(b.1).max(0.0) as usize)..(a.1.max(b.1).min(h as f64) as usize) {
+                for x in (a.0.min(b.0).max(0.0) as usize)..(a.0.max(b.0).min(w as f64) as usize) {
+                    let p = points[(x, y)];
+                    if p.iter().all(|v| v.is_finite()) {
+                        pts.push(Vector3::new(
+                            f64::from(p[0]),
+                            f64::from(p[1]),
+                            f64::from(p[2]),
+                        ));
+                    }
+                }
+            }
+            if pts.len() < 10 {
+                return Err(Error::Input(format!(
+                    "the reference region [{x0}, {y0}, {x1}, {y1}] has {} valid 3D points; it needs at least 10 (is it on the textured board, inside the disparity range?)",
+                    pts.len()
+                )));
+            }
+            fit_plane(&pts, &config.ransac)
+                .ok_or_else(|| Error::Input("no plane fits the reference region".into()))?
+                .normal
+        }
+    };
+    let north_v = match north {
+        North::Vector(v) => rect.rectified_from_left * v,
+        North::Points([x0, y0, x1, y1]) => {
+            let p = |x: f64, y: f64| {
+                rect.left_point(x, y)
+                    .and_then(|(u, v)| point_near(&points, u, v))
+                    .ok_or_else(|| {
+                        Error::Input(format!(
+                            "the north point ({x}, {y}) has no valid 3D point within 5 px"
+                        ))
+                    })
+            };
+            p(x1, y1)? - p(x0, y0)?
+        }
+    };
+    let frame = phyllo_geometry::plane::ReferenceFrame::new(up, north_v).ok_or_else(|| {
+        Error::Input("the reference normal and north are parallel or zero".into())
+    })?;
+    let mut rows = patch_table(&patches, &frame, &config.filters, lg.size());
+    if let Some(r) = regions {
+        // Manual regions are the user's choice: keep them whatever their size.
+        for row in &mut rows {
+            row.name = r.get(row.id as usize - 1).map(|g| g.id.clone());
+            if matches!(row.rejected_by, Some("pixels" | "area")) {
+                row.rejected_by = None;
+                row.kept = true;
+            }
+        }
+    }
     let t4 = std::time::Instant::now();
     Ok(LeafAngles {
         left_rgb: lrgb,

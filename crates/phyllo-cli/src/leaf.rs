@@ -1,0 +1,236 @@
+//! `phyllo leaf-angles`: per-patch leaf angles of stereo pairs, and their distributions.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use anyhow::{Context, Result, anyhow, bail};
+use nalgebra::Vector3;
+use phyllo::analysis::angles::{circular_mean_deg, fwhm_deg, histogram, mean_tilt_deg};
+use phyllo::camera::rigfile::{self, Rig};
+use phyllo::geometry::plane::{InlierRule, RansacParams};
+use phyllo::image::io::{self, DynImage};
+use phyllo::leaf::{
+    LeafAngleConfig, North, PatchFilters, Reference, Region, analyze_pair, overlay,
+};
+use phyllo::segment::felzenszwalb::FhParams;
+use phyllo::segment::foliage::FoliageParams;
+use phyllo::stereo_match::matcher::MatchParams;
+use serde::Serialize;
+
+use crate::cli::LeafAnglesArgs;
+use crate::info::emit;
+use crate::stereo::{range, window};
+
+fn numbers<const N: usize>(spec: &str, flag: &str) -> Result<[f64; N]> {
+    let v: Vec<f64> = spec
+        .split(',')
+        .map(|t| t.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| anyhow!("{flag} '{spec}': expected {N} comma-separated numbers"))?;
+    let arr: [f64; N] = v
+        .try_into()
+        .map_err(|_| anyhow!("{flag} '{spec}': expected {N} comma-separated numbers"))?;
+    if arr.iter().any(|x| !x.is_finite()) {
+        bail!("{flag} '{spec}': the numbers must be finite");
+    }
+    Ok(arr)
+}
+
+fn rgb(path: &Path) -> Result<phyllo::image::RgbU8> {
+    Ok(
+        match io::read(path).with_context(|| format!("cannot read {}", path.display()))? {
+            DynImage::RgbU8(c) => c,
+            _ => phyllo::calibration::read_gray_u8(path)?.map(|v| [v, v, v]),
+        },
+    )
+}
+
+#[derive(Serialize)]
+struct PairSummary {
+    left: String,
+    right: String,
+    patches: usize,
+    kept: usize,
+    mta_deg: Option<f64>,
+    fwhm_deg: Option<f64>,
+    zenith_share_10deg: Vec<f64>,
+    azimuth_circular_mean_deg: Option<f64>,
+    azimuth_resultant_length: Option<f64>,
+    timings_s: [f64; 4],
+}
+
+pub fn run(a: &LeafAnglesArgs, json: bool) -> Result<()> {
+    if !a.pairs.len().is_multiple_of(2) {
+        bail!(
+            "give the images as pairs: LEFT RIGHT [LEFT RIGHT ...] ({} images given)",
+            a.pairs.len()
+        );
+    }
+    let (min_disparity, max_disparity) = range(&a.disparities)?;
+    let (window_width, window_height) = window(&a.window)?;
+    let reference = match (&a.reference_roi, &a.reference_normal) {
+        (Some(r), _) => Reference::Roi(numbers::<4>(r, "--reference-roi")?),
+        (None, Some(n)) => Reference::Normal(Vector3::from(numbers::<3>(n, "--reference-normal")?)),
+        (None, None) => bail!(
+            "give the reference plane: --reference-roi X0,Y0,X1,Y1 or --reference-normal NX,NY,NZ"
+        ),
+    };
+    let north = match (&a.north, &a.north_points) {
+        (Some(v), _) => North::Vector(Vector3::from(numbers::<3>(v, "--north")?)),
+        (None, Some(p)) => North::Points(numbers::<4>(p, "--north-points")?),
+        (None, None) => bail!("give north: --north NX,NY,NZ or --north-points X0,Y0,X1,Y1"),
+    };
+    let regions: Option<Vec<Region>> = a
+        .rois
+        .as_ref()
+        .map(|p| {
+            let text = std::fs::read_to_string(p)
+                .with_context(|| format!("cannot read {}", p.display()))?;
+            let r: Vec<Region> = serde_json::from_str(&text).with_context(|| {
+                format!(
+                    "{}: expected a list of {{\"id\": \"...\", \"polygon\": [[x, y], ...]}}",
+                    p.display()
+                )
+            })?;
+            if let Some(bad) = r.iter().find(|g| g.polygon.len() < 3) {
+                bail!(
+                    "{}: region '{}' has {} vertices; a polygon needs at least 3",
+                    p.display(),
+                    bad.id,
+                    bad.polygon.len()
+                );
+            }
+            Ok(r)
+        })
+        .transpose()?;
+    let config = LeafAngleConfig {
+        matching: MatchParams {
+            window_width,
+            window_height,
+            min_disparity,
+            max_disparity,
+            ..MatchParams::default()
+        },
+        foliage: FoliageParams::default(),
+        segmentation: FhParams::default(),
+        ransac: RansacParams {
+            rule: a
+                .inlier_mm
+                .map_or(InlierRule::OneSd, InlierRule::ThresholdMm),
+            ..RansacParams::default()
+        },
+        filters: PatchFilters::default(),
+    };
+    std::fs::create_dir_all(&a.output)
+        .with_context(|| format!("cannot create {}", a.output.display()))?;
+    let mut csv = String::from(
+        "left,right,id,region,pixels,pixels_with_points,area_mm2,zenith_deg,azimuth_deg,variance_mm2,inlier_share,kept,rejected_by\n",
+    );
+    let mut summaries = Vec::new();
+    let mut warnings = Vec::new();
+    for (k, pair) in a.pairs.chunks(2).enumerate() {
+        let (lp, rp) = (&pair[0], &pair[1]);
+        let (l, r) = (rgb(lp)?, rgb(rp)?);
+        if l.size() != r.size() {
+            bail!("{} and {} differ in size", lp.display(), rp.display());
+        }
+        let size = (l.width() as u32, l.height() as u32);
+        let rig = match rigfile::read(&a.rig, Some(size)).context("cannot read the rig")? {
+            Rig::Stereo(s) => s,
+            Rig::Mono(_) => bail!(
+                "{} holds one camera; leaf angles need a stereo rig",
+                a.rig.display()
+            ),
+        };
+        let res = analyze_pair(&l, &r, &rig, reference, north, regions.as_deref(), &config)
+            .with_context(|| format!("leaf angles of {}", lp.display()))?;
+        if res.rows.is_empty() {
+            warnings.push(format!(
+                "{}: no foliage patches (no green pixels with a valid disparity)",
+                lp.display()
+            ));
+        }
+        for row in &res.rows {
+            let _ = writeln!(
+                csv,
+                "{},{},{},{},{},{},{:.1},{:.2},{},{:.4},{:.3},{},{}",
+                lp.display(),
+                rp.display(),
+                row.id,
+                row.name.as_deref().unwrap_or(""),
+                row.pixels,
+                row.pixels_with_points,
+                row.area_mm2,
+                row.zenith_deg,
+                row.azimuth_deg.map_or(String::new(), |v| format!("{v:.2}")),
+                row.variance_mm2,
+                row.inlier_share,
+                row.kept,
+                row.rejected_by.unwrap_or("")
+            );
+        }
+        let kept: Vec<_> = res.rows.iter().filter(|r| r.kept).collect();
+        let zen: Vec<f64> = kept.iter().map(|r| r.zenith_deg).collect();
+        let area: Vec<f64> = kept.iter().map(|r| r.area_mm2).collect();
+        let h = histogram(&zen, &area, 0.0, 90.0, 10.0);
+        let az: Vec<(f64, f64)> = kept
+            .iter()
+            .filter_map(|r| r.azimuth_deg.map(|v| (v, r.area_mm2)))
+            .collect();
+        let circ = circular_mean_deg(
+            &az.iter().map(|p| p.0).collect::<Vec<_>>(),
+            &az.iter().map(|p| p.1).collect::<Vec<_>>(),
+        );
+        let out = a.output.join(format!("overlay_{k:03}.png"));
+        io::write(&out, &DynImage::RgbU8(overlay(&res)))
+            .with_context(|| format!("cannot write {}", out.display()))?;
+        summaries.push(PairSummary {
+            left: lp.display().to_string(),
+            right: rp.display().to_string(),
+            patches: res.rows.len(),
+            kept: kept.len(),
+            mta_deg: mean_tilt_deg(&zen, &area),
+            fwhm_deg: fwhm_deg(&h),
+            zenith_share_10deg: h.share,
+            azimuth_circular_mean_deg: circ.map(|c| c.0),
+            azimuth_resultant_length: circ.map(|c| c.1),
+            timings_s: res.timings_s,
+        });
+    }
+    std::fs::write(a.output.join("patches.csv"), csv).context("cannot write patches.csv")?;
+    let summary = serde_json::json!({ "pairs": summaries, "warnings": warnings });
+    std::fs::write(
+        a.output.join("summary.json"),
+        serde_json::to_string_pretty(&summary)?,
+    )
+    .context("cannot write summary.json")?;
+    for w in &warnings {
+        tracing::warn!("{w}");
+    }
+    emit(&summary, json, || {
+        let mut t = String::new();
+        for s in &summaries {
+            let _ = writeln!(
+                t,
+                "{}: {} of {} patches kept, MTA {}",
+                s.left,
+                s.kept,
+                s.patches,
+                s.mta_deg.map_or("n/a".into(), |m| format!("{m:.1}°"))
+            );
+            if a.timings {
+                let ts = s.timings_s;
+                let _ = writeln!(
+                    t,
+                    "  rectify {:.3} s, match {:.3} s, segment {:.3} s, planes {:.3} s",
+                    ts[0], ts[1], ts[2], ts[3]
+                );
+            }
+        }
+        for w in &warnings {
+            let _ = writeln!(t, "warning: {w}");
+        }
+        let _ = write!(t, "wrote {}", a.output.join("patches.csv").display());
+        t
+    })
+}
