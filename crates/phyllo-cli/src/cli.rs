@@ -47,6 +47,9 @@ pub enum Command {
     /// Leaf angles of stereo pairs: per leaf patch (automatic segments or manual regions) its
     /// zenith, azimuth, 3D area and fit quality, and the area-weighted distributions.
     LeafAngles(LeafAnglesArgs),
+    /// Distributions, group tests and time series of leaf-angle tables (patches.csv of
+    /// `phyllo leaf-angles`).
+    Analyze(AnalyzeArgs),
     /// Leaf angles of two synthetic canopies (control, drought) measured end to end and
     /// compared with the truth in a self-contained HTML report.
     Demo(DemoArgs),
@@ -97,6 +100,30 @@ pub struct LeafAnglesArgs {
     #[arg(long)]
     pub timings: bool,
     /// Output folder: patches.csv, summary.json, one overlay PNG per pair.
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+/// `phyllo analyze`.
+#[derive(Debug, Args)]
+pub struct AnalyzeArgs {
+    /// patches.csv files of `phyllo leaf-angles` (only kept patches are used).
+    #[arg(required = true)]
+    pub tables: Vec<PathBuf>,
+    /// CSV `left,group`: the treatment of each pair (by its left image). Default: one group.
+    #[arg(long)]
+    pub groups: Option<PathBuf>,
+    /// CSV `left,hours`: the capture time of each pair (hours). Enables the time series.
+    #[arg(long)]
+    pub times: Option<PathBuf>,
+    /// Running-mean window of the MTA series (hours). Default 1 (the seed's).
+    #[arg(long, default_value_t = 1.0)]
+    pub window_h: f64,
+    /// Split time (hours) for the oscillation periods of tracked regions (e.g. sunrise):
+    /// one period before, one after.
+    #[arg(long)]
+    pub split_h: Option<f64>,
+    /// Output folder: summary.json, series.csv.
     #[arg(short, long)]
     pub output: PathBuf,
 }

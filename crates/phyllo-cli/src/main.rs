@@ -3,6 +3,7 @@
 //! Raw flags are parsed by clap in [`cli`] and turned into validated settings there; each
 //! subcommand lives in its own module and calls the `phyllo` facade.
 
+mod analyze;
 mod calibrate;
 mod cli;
 mod convert;
@@ -27,6 +28,7 @@ fn main() -> ExitCode {
         cli::Command::Calibrate(a) => calibrate::run(a, args.json),
         cli::Command::Rectify(a) => rectify::run(a, args.json),
         cli::Command::StageAngle(a) => rectify::stage_angle(a, args.json),
+        cli::Command::Analyze(a) => analyze::run(a, args.json),
         cli::Command::Demo(a) => demo::run(a, args.json),
         cli::Command::LeafAngles(a) => leaf::run(a, args.json),
         cli::Command::Disparity(a) => stereo::disparity(a, args.json),

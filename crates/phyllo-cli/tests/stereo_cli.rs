@@ -426,3 +426,106 @@ fn leaf_angles_of_a_manual_region_against_a_reference_board() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("reference region"));
 }
+
+#[test]
+fn analyze_groups_and_time_series() {
+    let dir = scratch("analyze");
+    let header = "left,right,id,region,pixels,pixels_with_points,area_mm2,zenith_deg,azimuth_deg,variance_mm2,inlier_share,kept,rejected_by\n";
+    // Two treatments: zenith quantiles of N(65.5°, 10°) and N(75°, 7°) (the seed's medians),
+    // 40 patches each, equal areas; plus a rejected row that must be ignored.
+    let probit = |p: f64| {
+        // A logistic approximation of the normal quantile is enough for test data.
+        (p / (1.0 - p)).ln() * 0.5513
+    };
+    let mut groups_csv = String::from("left,group\n");
+    let mut csv = String::from(header);
+    for (name, mean, sd) in [("control.png", 65.5, 10.0), ("drought.png", 75.0, 7.0)] {
+        for k in 0..40 {
+            let z = (mean + sd * probit((f64::from(k) + 0.5) / 40.0)).clamp(0.0, 89.0);
+            csv += &format!(
+                "{name},r.png,{k},,500,500,1000.0,{z:.3},{:.1},0.1,0.8,true,\n",
+                (f64::from(k) * 37.0) % 360.0
+            );
+        }
+        csv += &format!("{name},r.png,99,,50,50,10.0,5.0,,3.0,0.1,false,variance\n");
+        groups_csv += &format!(
+            "{name},{}\n",
+            if name.starts_with('c') {
+                "control"
+            } else {
+                "drought"
+            }
+        );
+    }
+    std::fs::write(dir.join("patches.csv"), &csv).unwrap();
+    std::fs::write(dir.join("groups.csv"), &groups_csv).unwrap();
+    let o = phyllo(&[
+        "--json",
+        "analyze",
+        &s(&dir.join("patches.csv")),
+        "--groups",
+        &s(&dir.join("groups.csv")),
+        "-o",
+        &s(&dir.join("report")),
+    ]);
+    ok(&o);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let g = v["groups"].as_array().unwrap();
+    assert_eq!(g.len(), 2);
+    assert_eq!(g[0]["patches"], 40);
+    let mta = |i: usize| g[i]["mta_deg"].as_f64().unwrap();
+    assert!(
+        (mta(0) - 65.5).abs() < 1.0 && (mta(1) - 75.0).abs() < 1.0,
+        "{g:?}"
+    );
+    let p = v["ks_tests"][0]["p"].as_f64().unwrap();
+    assert!(p < 0.01, "KS P {p}");
+
+    // A tracked leaflet: 4 h period until 06:00, 70 min after, every 15 min.
+    let mut csv = String::from(header);
+    let mut times = String::from("left,hours\n");
+    for k in 0..=40 {
+        let h = f64::from(k) * 0.25;
+        let z = phyllo::synth::presets::leaf_movement_zenith_deg(h);
+        csv += &format!("t{k:02}.png,r.png,1,leaf-1,800,800,2000.0,{z:.3},,0.1,0.9,true,\n");
+        times += &format!("t{k:02}.png,{h}\n");
+    }
+    std::fs::write(dir.join("series.csv"), &csv).unwrap();
+    std::fs::write(dir.join("times.csv"), &times).unwrap();
+    let o = phyllo(&[
+        "--json",
+        "analyze",
+        &s(&dir.join("series.csv")),
+        "--times",
+        &s(&dir.join("times.csv")),
+        "--split-h",
+        "6",
+        "-o",
+        &s(&dir.join("report2")),
+    ]);
+    ok(&o);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let r = &v["tracked_regions"][0];
+    let before = r["period_before_split_h"].as_f64().unwrap();
+    let after = r["period_after_split_h"].as_f64().unwrap();
+    assert!(
+        (before - 4.0).abs() < 0.4 && (after - 70.0 / 60.0).abs() < 0.117,
+        "{r}"
+    );
+    assert!(dir.join("report2/series.csv").is_file());
+    // A malformed table names the file and line.
+    std::fs::write(
+        dir.join("bad.csv"),
+        format!("{header}a.png,b.png,1,,5,5,x,10,,0.1,0.5,true,\n"),
+    )
+    .unwrap();
+    let o = phyllo(&[
+        "analyze",
+        &s(&dir.join("bad.csv")),
+        "-o",
+        &s(&dir.join("report3")),
+    ]);
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("bad.csv") && e.contains("line 2"), "{e}");
+}
