@@ -6,23 +6,10 @@
 )]
 
 use std::io::Write;
-use std::path::PathBuf;
 use std::process::{Command, Stdio};
 
 use phyllo_analysis::ks::ks_2samp;
-
-fn peer_python() -> PathBuf {
-    let p = std::env::var_os("PHYLLO_PEER_PYTHON").map_or_else(
-        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../target/peers-venv/bin/python"),
-        PathBuf::from,
-    );
-    assert!(
-        p.exists(),
-        "peer Python {} is missing: run scripts/peers/setup.sh",
-        p.display()
-    );
-    p
-}
+use phyllo_testutil::{peer_python, peer_script};
 
 /// Deterministic samples: normal-ish (sum of uniforms) with a shift, some ties.
 fn sample(seed: u64, n: usize, shift: f64, round: bool) -> Vec<f64> {
@@ -54,7 +41,7 @@ fn ks_matches_scipy() {
     ];
     let json = serde_json::to_string(&pairs).unwrap();
     let mut child = Command::new(peer_python())
-        .arg(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scripts/peers/ks_reference.py"))
+        .arg(peer_script("ks_reference.py"))
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .spawn()

@@ -17,18 +17,12 @@
     reason = "test code: a failed unwrap is a failed test"
 )]
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 use phyllo_camera::board::{self, Board, BoardCorners, DetectOptions};
 use phyllo_camera::calibrate::{self, CalibrateOptions, Calibration};
-
-fn data_dir() -> PathBuf {
-    std::env::var_os("PHYLLO_DATA_DIR").map_or_else(
-        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"),
-        PathBuf::from,
-    )
-}
+use phyllo_testutil::{data_dir, peer_python, peer_script};
 
 fn gray(path: &Path) -> phyllo_image::GrayU8 {
     match phyllo_image::io::read(path).expect("readable image") {
@@ -151,28 +145,12 @@ fn opencv_stereo_set() {
     }
 }
 
-fn peer_python() -> PathBuf {
-    let p = std::env::var_os("PHYLLO_PEER_PYTHON").map_or_else(
-        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../target/peers-venv/bin/python"),
-        PathBuf::from,
-    );
-    assert!(
-        p.exists(),
-        "peer Python {} is missing: run scripts/peers/setup.sh",
-        p.display()
-    );
-    p
-}
-
 #[test]
 fn opencv_corners_give_opencv_intrinsics() {
     let out = std::env::temp_dir().join(format!("phyllo-cv-calib-{}.json", std::process::id()));
     let glob = data_dir().join("opencv_stereo_chessboard_9x6/left*.jpg");
     let status = Command::new(peer_python())
-        .arg(
-            PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-                .join("../../scripts/peers/opencv_calibration.py"),
-        )
+        .arg(peer_script("opencv_calibration.py"))
         .arg("9x6")
         .arg(&glob)
         .arg(&out)

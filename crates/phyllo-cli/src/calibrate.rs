@@ -153,10 +153,7 @@ pub fn run(args: &CalibrateArgs, json: bool) -> Result<()> {
     }
     let (rig, report, detections) =
         calibration::calibrate_images(&input).context("calibration failed")?;
-    if let Some(parent) = args.output.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent)
-            .with_context(|| format!("cannot create {}", parent.display()))?;
-    }
+    crate::stereo::ensure_parent(&args.output)?;
     rigfile::write(&args.output, &rig).context("cannot write the rig file")?;
     if let Some(dir) = &args.draw {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;

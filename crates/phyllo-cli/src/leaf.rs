@@ -1,11 +1,11 @@
 //! `phyllo leaf-angles`: per-patch leaf angles of stereo pairs, and their distributions.
 
 use std::fmt::Write as _;
-use std::path::Path;
 
 use anyhow::{Context, Result, anyhow, bail};
 use nalgebra::Vector3;
 use phyllo::analysis::angles::{circular_mean_deg, fwhm_deg, histogram, mean_tilt_deg};
+use phyllo::calibration::read_rgb_u8;
 use phyllo::camera::rigfile::{self, Rig};
 use phyllo::geometry::plane::{InlierRule, RansacParams};
 use phyllo::image::io::{self, DynImage};
@@ -34,15 +34,6 @@ fn numbers<const N: usize>(spec: &str, flag: &str) -> Result<[f64; N]> {
         bail!("{flag} '{spec}': the numbers must be finite");
     }
     Ok(arr)
-}
-
-fn rgb(path: &Path) -> Result<phyllo::image::RgbU8> {
-    Ok(
-        match io::read(path).with_context(|| format!("cannot read {}", path.display()))? {
-            DynImage::RgbU8(c) => c,
-            _ => phyllo::calibration::read_gray_u8(path)?.map(|v| [v, v, v]),
-        },
-    )
 }
 
 #[derive(Serialize)]
@@ -130,7 +121,7 @@ pub fn run(a: &LeafAnglesArgs, json: bool) -> Result<()> {
     let mut warnings = Vec::new();
     for (k, pair) in a.pairs.chunks(2).enumerate() {
         let (lp, rp) = (&pair[0], &pair[1]);
-        let (l, r) = (rgb(lp)?, rgb(rp)?);
+        let (l, r) = (read_rgb_u8(lp)?, read_rgb_u8(rp)?);
         if l.size() != r.size() {
             bail!("{} and {} differ in size", lp.display(), rp.display());
         }

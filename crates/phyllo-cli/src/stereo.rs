@@ -71,7 +71,7 @@ fn input(a: &StereoArgs) -> Result<StereoInput> {
 }
 
 /// Creates the folder an output goes into.
-fn ensure_parent(path: &Path) -> Result<()> {
+pub fn ensure_parent(path: &Path) -> Result<()> {
     if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
         std::fs::create_dir_all(parent)
             .with_context(|| format!("cannot create {}", parent.display()))?;

@@ -19,10 +19,7 @@ fn phyllo(args: &[&str]) -> Output {
 }
 
 fn set_dir() -> PathBuf {
-    std::env::var_os("PHYLLO_DATA_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"))
-        .join("opencv_stereo_chessboard_9x6")
+    phyllo_testutil::data("opencv_stereo_chessboard_9x6")
 }
 
 fn scratch(name: &str) -> PathBuf {

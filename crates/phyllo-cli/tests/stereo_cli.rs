@@ -9,6 +9,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use phyllo::image::io;
+use phyllo_testutil::peer_python;
 
 fn phyllo(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_phyllo"))
@@ -18,14 +19,7 @@ fn phyllo(args: &[&str]) -> Output {
 }
 
 fn data(rel: &str) -> String {
-    std::env::var_os("PHYLLO_DATA_DIR")
-        .map_or_else(
-            || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"),
-            PathBuf::from,
-        )
-        .join(rel)
-        .display()
-        .to_string()
+    phyllo_testutil::data(rel).display().to_string()
 }
 
 fn scratch(name: &str) -> PathBuf {
@@ -41,13 +35,6 @@ fn s(p: &Path) -> String {
 
 fn ok(o: &Output) {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-}
-
-fn peer_python() -> PathBuf {
-    std::env::var_os("PHYLLO_PEER_PYTHON").map_or_else(
-        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../target/peers-venv/bin/python"),
-        PathBuf::from,
-    )
 }
 
 #[test]

@@ -11,35 +11,11 @@ use std::process::Command;
 
 use phyllo_image::io::{self, DynImage};
 use phyllo_segment::felzenszwalb::{FhParams, segment_gray, segment_rgb};
-
-fn data(rel: &str) -> PathBuf {
-    std::env::var_os("PHYLLO_DATA_DIR")
-        .map_or_else(
-            || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"),
-            PathBuf::from,
-        )
-        .join(rel)
-}
-
-fn peer_python() -> PathBuf {
-    let p = std::env::var_os("PHYLLO_PEER_PYTHON").map_or_else(
-        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../target/peers-venv/bin/python"),
-        PathBuf::from,
-    );
-    assert!(
-        p.exists(),
-        "peer Python {} is missing: run scripts/peers/setup.sh",
-        p.display()
-    );
-    p
-}
+use phyllo_testutil::{data, peer_python, peer_script};
 
 fn skimage_count(path: &PathBuf, p: &FhParams) -> usize {
     let o = Command::new(peer_python())
-        .arg(
-            PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-                .join("../../scripts/peers/felzenszwalb_reference.py"),
-        )
+        .arg(peer_script("felzenszwalb_reference.py"))
         .arg(path)
         .args([p.k.to_string(), p.sigma.to_string(), p.min_size.to_string()])
         .output()

@@ -15,28 +15,7 @@ use std::process::Command;
 
 use phyllo_image::io::{self, DynImage};
 use phyllo_stereo::matcher::{MatchParams, match_pair};
-
-fn data(rel: &str) -> PathBuf {
-    std::env::var_os("PHYLLO_DATA_DIR")
-        .map_or_else(
-            || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"),
-            PathBuf::from,
-        )
-        .join(rel)
-}
-
-fn peer_python() -> PathBuf {
-    let p = std::env::var_os("PHYLLO_PEER_PYTHON").map_or_else(
-        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../target/peers-venv/bin/python"),
-        PathBuf::from,
-    );
-    assert!(
-        p.exists(),
-        "peer Python {} is missing: run scripts/peers/setup.sh",
-        p.display()
-    );
-    p
-}
+use phyllo_testutil::{data, peer_python, peer_script};
 
 /// (bad2, bad2_valid, density) of the seed's matcher on a pair.
 fn score(left: &str, right: &str, max_d: i32, gt: &str, gt_scale: f64) -> (f64, f64, f64) {
@@ -51,7 +30,7 @@ fn score(left: &str, right: &str, max_d: i32, gt: &str, gt_scale: f64) -> (f64, 
         PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("{}.pfm", left.replace('/', "_")));
     io::write(&out, &DynImage::GrayF32(d.disparity)).unwrap();
     let o = Command::new(peer_python())
-        .arg(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scripts/peers/stereo_score.py"))
+        .arg(peer_script("stereo_score.py"))
         .arg(data("../bench"))
         .arg(&out)
         .arg(data(gt))

@@ -38,21 +38,43 @@ pub enum Error {
 /// Reads an image as 8-bit gray (RGB is converted with BT.601 weights; 16-bit and float
 /// images are scaled to their range).
 pub fn read_gray_u8(path: &Path) -> Result<GrayU8, Error> {
-    use phyllo_image::io::DynImage;
-    let img = phyllo_image::io::read(path).map_err(|source| Error::Image {
+    read_dyn(path).map(|img| gray_u8_of(&img))
+}
+
+/// An image as 8-bit RGB (gray replicated into the three channels, converted as in
+/// [`read_gray_u8`]).
+pub fn read_rgb_u8(path: &Path) -> Result<RgbU8, Error> {
+    read_dyn(path).map(|img| rgb_u8_of(&img))
+}
+
+fn read_dyn(path: &Path) -> Result<phyllo_image::io::DynImage, Error> {
+    phyllo_image::io::read(path).map_err(|source| Error::Image {
         path: path.to_path_buf(),
         source,
-    })?;
-    Ok(match img {
-        DynImage::GrayU8(g) => g,
-        DynImage::RgbU8(c) => phyllo_image::color::rgb_to_gray(&c),
+    })
+}
+
+/// An image as 8-bit gray: RGB by BT.601 weights, 16-bit and float scaled to their range.
+pub fn gray_u8_of(img: &phyllo_image::io::DynImage) -> GrayU8 {
+    use phyllo_image::io::DynImage;
+    match img {
+        DynImage::GrayU8(g) => g.clone(),
+        DynImage::RgbU8(c) => phyllo_image::color::rgb_to_gray(c),
         other => {
             let f = other.to_gray_f32();
             let (lo, hi) = f.finite_range().unwrap_or((0.0, 1.0));
             let scale = if hi > lo { 255.0 / (hi - lo) } else { 1.0 };
             f.to_u8_scaled(scale, -lo * scale)
         }
-    })
+    }
+}
+
+/// An image as 8-bit RGB: RGB as it is, anything else through [`gray_u8_of`].
+pub fn rgb_u8_of(img: &phyllo_image::io::DynImage) -> RgbU8 {
+    match img {
+        phyllo_image::io::DynImage::RgbU8(c) => c.clone(),
+        other => gray_u8_of(other).map(|v| [v, v, v]),
+    }
 }
 
 /// What to calibrate.

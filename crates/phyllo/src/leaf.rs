@@ -30,11 +30,11 @@ pub struct Patch {
     pub mesh_area_mm2: f64,
 }
 
-/// The area (mm²) the pixels of `mask` cover on the plane `n·P = n·c` of a pinhole camera
-/// with focal length `f_px` and principal point `(cx, cy)`: each pixel's footprint is the
+/// The area (mm²) the given pixels cover on the plane `n·P = n·c` of a pinhole camera with
+/// focal length `f_px` and principal point `(cx, cy)`: each pixel's footprint is the
 /// parallelogram spanned by the plane points of the rays through its corners.
 pub fn plane_area_mm2(
-    mask: &Image<bool>,
+    pixels: &[(usize, usize)],
     normal: &Vector3<f64>,
     centroid: &Vector3<f64>,
     f_px: f64,
@@ -47,21 +47,15 @@ pub fn plane_area_mm2(
         let den = normal.dot(&r);
         (den.abs() > 1e-9).then(|| r * (d / den))
     };
-    let (w, h) = mask.size();
     let mut area = 0.0;
-    for y in 0..h {
-        for x in 0..w {
-            if !mask[(x, y)] {
-                continue;
-            }
-            let (xf, yf) = (x as f64, y as f64);
-            if let (Some(a), Some(b), Some(c)) = (
-                hit(xf - 0.5, yf - 0.5),
-                hit(xf + 0.5, yf - 0.5),
-                hit(xf - 0.5, yf + 0.5),
-            ) {
-                area += (b - a).cross(&(c - a)).norm();
-            }
+    for &(x, y) in pixels {
+        let (xf, yf) = (x as f64, y as f64);
+        if let (Some(a), Some(b), Some(c)) = (
+            hit(xf - 0.5, yf - 0.5),
+            hit(xf + 0.5, yf - 0.5),
+            hit(xf - 0.5, yf + 0.5),
+        ) {
+            area += (b - a).cross(&(c - a)).norm();
         }
     }
     area
@@ -70,8 +64,15 @@ pub fn plane_area_mm2(
 /// Pinhole constants of the point map's camera for [`plane_area_mm2`]: (f, cx, cy) in px.
 pub type PinholePx = (f64, f64, f64);
 
+/// One label's pixels and points, gathered in one pass over the image.
+#[derive(Default)]
+struct Group {
+    pixels: Vec<(usize, usize)>,
+    points: Vec<Vector3<f64>>,
+}
+
 /// Fits a plane to every labelled patch of a point map (label 0 = none); `camera` gives the
-/// plane-projected area.
+/// plane-projected area. Each patch's work is confined to its own pixels and bounding box.
 pub fn fit_patches(
     points: &Image<[f32; 3]>,
     labels: &Image<u32>,
@@ -79,18 +80,18 @@ pub fn fit_patches(
     camera: PinholePx,
 ) -> Vec<Patch> {
     let (w, h) = points.size();
-    let mut groups: BTreeMap<u32, (usize, Vec<Vector3<f64>>)> = BTreeMap::new();
+    let mut groups: BTreeMap<u32, Group> = BTreeMap::new();
     for y in 0..h {
         for x in 0..w {
             let id = labels[(x, y)];
             if id == 0 {
                 continue;
             }
-            let e = groups.entry(id).or_default();
-            e.0 += 1;
+            let g = groups.entry(id).or_default();
+            g.pixels.push((x, y));
             let p = points[(x, y)];
             if p.iter().all(|v| v.is_finite()) {
-                e.1.push(Vector3::new(
+                g.points.push(Vector3::new(
                     f64::from(p[0]),
                     f64::from(p[1]),
                     f64::from(p[2]),
@@ -100,17 +101,26 @@ pub fn fit_patches(
     }
     groups
         .into_iter()
-        .map(|(id, (pixels, pts))| {
-            let mask = labels.map(|l| l == id);
-            let (mesh_area_mm2, _) = phyllo_geometry::area::surface_area_mm2(points, &mask, 1);
+        .map(|(id, g)| {
+            // The mesh area on the patch's bounding box (its triangles lie inside it).
+            let (x0, y0, x1, y1) = g
+                .pixels
+                .iter()
+                .fold((usize::MAX, usize::MAX, 0, 0), |b, &(x, y)| {
+                    (b.0.min(x), b.1.min(y), b.2.max(x), b.3.max(y))
+                });
+            let (bw, bh) = (x1 - x0 + 1, y1 - y0 + 1);
+            let mask = Image::from_fn(bw, bh, |x, y| labels[(x0 + x, y0 + y)] == id);
+            let crop = Image::from_fn(bw, bh, |x, y| points[(x0 + x, y0 + y)]);
+            let (mesh_area_mm2, _) = phyllo_geometry::area::surface_area_mm2(&crop, &mask, 1);
             let params = RansacParams {
                 seed: ransac.seed ^ u64::from(id),
                 ..*ransac
             };
-            let plane = fit_plane(&pts, &params);
+            let plane = fit_plane(&g.points, &params);
             let area_mm2 = plane.as_ref().map_or(f64::NAN, |f| {
                 plane_area_mm2(
-                    &mask,
+                    &g.pixels,
                     &f.normal,
                     &f.centroid_mm,
                     camera.0,
@@ -120,8 +130,8 @@ pub fn fit_patches(
             });
             Patch {
                 id,
-                pixels_with_points: pts.len(),
-                pixels,
+                pixels_with_points: g.points.len(),
+                pixels: g.pixels.len(),
                 plane,
                 area_mm2,
                 mesh_area_mm2,

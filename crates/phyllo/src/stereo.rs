@@ -9,13 +9,12 @@ use phyllo_camera::StereoRig;
 use phyllo_camera::rectify::{self, Keep};
 use phyllo_camera::rigfile::{self, Rig};
 use phyllo_geometry::ply::PointCloud;
-use phyllo_image::io::DynImage;
 use phyllo_image::{GrayF32, RgbU8};
 use phyllo_stereo::matcher::{Disparity, MatchParams, match_pair};
 use phyllo_stereo::triangulate::{PointMap, Rectified};
 use serde::Serialize;
 
-use crate::calibration::Error;
+use crate::calibration::{Error, rgb_u8_of};
 
 /// How the pair is to be treated.
 #[derive(Clone, Debug)]
@@ -77,21 +76,6 @@ fn image_err(path: &Path) -> impl FnOnce(phyllo_image::ImageError) -> Error + '_
     }
 }
 
-fn rgb_of(img: &DynImage) -> RgbU8 {
-    match img {
-        DynImage::RgbU8(c) => c.clone(),
-        other => {
-            let g = other.to_gray_f32();
-            let (lo, hi) = g.finite_range().unwrap_or((0.0, 255.0));
-            let k = if hi > lo { 255.0 / (hi - lo) } else { 1.0 };
-            g.map(|v| {
-                let u = ((v - lo) * k).clamp(0.0, 255.0) as u8;
-                [u, u, u]
-            })
-        }
-    }
-}
-
 fn sha(path: &Path) -> Result<String, Error> {
     crate::inspect::file_sha256(path).map_err(image_err(path))
 }
@@ -133,7 +117,7 @@ pub fn run(input: &StereoInput) -> Result<StereoRun, Error> {
             rig.left.width_px, rig.left.height_px, size.0, size.1
         )));
     }
-    let (mut lg, mut rg, mut left_rgb) = (l.to_gray_f32(), r.to_gray_f32(), rgb_of(&l));
+    let (mut lg, mut rg, mut left_rgb) = (l.to_gray_f32(), r.to_gray_f32(), rgb_u8_of(&l));
     let mut rectified_from_left = nalgebra::Rotation3::identity();
     let (rectified, rectified_here) = match (&rig, input.rectified) {
         (None, false) => {
@@ -148,7 +132,7 @@ pub fn run(input: &StereoInput) -> Result<StereoRun, Error> {
         (Some(rig), false) => {
             let rect = rectify::rectify(rig, Keep::ValidOnly)?;
             let (a, b) = rect.apply(&lg, &rg, 0.0)?;
-            let (c, _) = rect.apply(&left_rgb, &rgb_of(&r), [0, 0, 0])?;
+            let (c, _) = rect.apply(&left_rgb, &rgb_u8_of(&r), [0, 0, 0])?;
             (lg, rg, left_rgb) = (a, b, c);
             rectified_from_left = rect.rectified_from_left;
             (

@@ -1,0 +1,48 @@
+//! Helpers of the workspace's integration tests (a dev-dependency only).
+//!
+//! - [`data_dir`], [`data`]: `../shared/data` beside the repository, or `$PHYLLO_DATA_DIR`.
+//! - [`peer_python`]: the Python of the peers' virtual environment (`scripts/peers/setup.sh`
+//!   creates `target/peers-venv`), or `$PHYLLO_PEER_PYTHON`.
+
+use std::path::PathBuf;
+
+/// The repository root.
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// The shared test data folder; panics if it is missing.
+pub fn data_dir() -> PathBuf {
+    let dir = std::env::var_os("PHYLLO_DATA_DIR")
+        .map_or_else(|| root().join("../shared/data"), PathBuf::from);
+    assert!(
+        dir.is_dir(),
+        "test data folder {} is missing (set PHYLLO_DATA_DIR)",
+        dir.display()
+    );
+    dir
+}
+
+/// A file or folder of the shared test data (no existence check: globs and outputs too).
+pub fn data(rel: &str) -> PathBuf {
+    data_dir().join(rel)
+}
+
+/// The peers' Python; panics with the fix if it is missing.
+pub fn peer_python() -> PathBuf {
+    let p = std::env::var_os("PHYLLO_PEER_PYTHON").map_or_else(
+        || root().join("target/peers-venv/bin/python"),
+        PathBuf::from,
+    );
+    assert!(
+        p.exists(),
+        "peer Python {} is missing: run scripts/peers/setup.sh (or set PHYLLO_PEER_PYTHON)",
+        p.display()
+    );
+    p
+}
+
+/// A script of `scripts/peers/`.
+pub fn peer_script(name: &str) -> PathBuf {
+    root().join("scripts/peers").join(name)
+}
