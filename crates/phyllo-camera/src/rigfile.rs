@@ -512,7 +512,8 @@ mod tests {
 
     #[test]
     fn every_written_format_reads_back() {
-        let dir = std::env::temp_dir().join(format!("phyllo-rigfile-{}", std::process::id()));
+        let dir =
+            std::env::temp_dir().join(format!("phyllo-rigfile-formats-{}", std::process::id()));
         std::fs::create_dir_all(&dir).expect("temp dir");
         let r = Rig::Stereo(rig());
         for ext in ["toml", "yml", "yaml", "xml"] {
