@@ -25,6 +25,7 @@
 //! ```
 
 mod error;
+pub mod flow;
 pub mod matcher;
 pub mod reference;
 pub mod triangulate;

@@ -1,0 +1,766 @@
+//! Small-baseline multi-frame stereo by optical flow (the seed's §5.2, §1.2.3).
+//!
+//! One camera on a stage takes 3 or 5 frames at equal shifts `V_x` along its x axis. The
+//! frames are read as a spatio-temporal volume; spatio-temporal derivatives come from the
+//! optimized filters of [`kernels`]; per pixel, the structure tensor (the 3×3 matrix of
+//! products of `(I_x, I_y, I_t)` integrated over a Gaussian window) gives the displacement
+//! `(u_x, u_y)` px/frame as its total least squares solution (Bigün & Granlund 1987;
+//! Haußecker & Fleet 2001): the eigenvector of the smallest eigenvalue, scaled so its
+//! temporal component is 1. Depth follows as `Z = −f·V_x/u_x` (the seed's equation 3).
+//!
+//! Two confidence measures flag where it fails (the seed's Fig. 4):
+//! - **model error** `λ₃ / (λ₁ + λ₂ + λ₃)`: the share of the tensor's energy the fitted
+//!   motion does not explain. It is large where brightness constancy breaks (occlusion
+//!   edges, two motions in one window, specular changes).
+//! - **variance bound** `sd_ux_px`: a lower bound on the standard deviation of `u_x`, from the
+//!   TLS covariance `σ²·[(J_s − λ₃·I)⁻¹]_xx / N` (Nestares et al. 2000), where `J_s` is the
+//!   spatial 2×2 block of the tensor, `N = 4πσ_w²` the effective number of pixels of the
+//!   Gaussian window and `σ²` the residual variance of the brightness constancy equation
+//!   (the local residual, at least the image's median residual). It is large where the
+//!   window lacks texture across the motion (aperture problem).
+//!
+//! The method works for `|u_x|` of about 0.2–1 px/frame. [`FlowParams::levels`] > 1 adds
+//! coarse-to-fine warping (a Gaussian pyramid; each finer level warps the frames by the
+//! flow so far and estimates the remainder), which extends the range by 2× per level.
+
+pub mod kernels;
+
+use phyllo_camera::Intrinsics;
+use phyllo_image::filter::Border;
+use phyllo_image::filter::gaussian::{
+    convolve_separable, gaussian_blur, gaussian_high_pass, gaussian_kernel,
+};
+use phyllo_image::filter::normconv::fill_unknown;
+use phyllo_image::{GrayF32, Image};
+use rayon::prelude::*;
+
+use crate::error::{Result, StereoError};
+use crate::triangulate::PointMap;
+
+/// Parameters of [`estimate_flow`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct FlowParams {
+    /// Standard deviation of the Gaussian integration window of the structure tensor (px).
+    pub tensor_sigma_px: f64,
+    /// Gaussian high-pass on every frame first (σ in px; the seed's canopy images); `None`
+    /// for none.
+    pub prefilter_sigma_px: Option<f64>,
+    /// Pyramid levels: 1 estimates on the frames as given (|u_x| up to about 1 px/frame);
+    /// each extra level halves the resolution of the first estimate and doubles the range.
+    pub levels: usize,
+    /// Largest accepted model error `λ₃/trace` (dimensionless).
+    pub max_model_error: f64,
+    /// Largest accepted variance bound on `u_x`, as a standard deviation relative to `|u_x|`
+    /// (so a threshold on the relative depth error).
+    pub max_relative_sd: f64,
+}
+
+impl Default for FlowParams {
+    fn default() -> Self {
+        Self {
+            tensor_sigma_px: 2.0,
+            prefilter_sigma_px: None,
+            levels: 1,
+            max_model_error: 0.02,
+            max_relative_sd: 0.01,
+        }
+    }
+}
+
+/// What the classification says about a pixel (the seed's Fig. 4 classes).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum FlowClass {
+    /// Confident: depth is reported.
+    Valid = 0,
+    /// The variance bound is too high (aperture problem, no texture).
+    VarianceTooHigh = 1,
+    /// The model error is too high (occlusion, brightness change).
+    ModelErrorTooHigh = 2,
+    /// Too close to the image border for the filters.
+    Border = 3,
+}
+
+impl FlowClass {
+    /// From the stored byte.
+    pub fn from_u8(v: u8) -> Option<Self> {
+        Some(match v {
+            0 => Self::Valid,
+            1 => Self::VarianceTooHigh,
+            2 => Self::ModelErrorTooHigh,
+            3 => Self::Border,
+            _ => return None,
+        })
+    }
+}
+
+/// The flow field of the central frame with its confidence.
+#[derive(Clone, Debug)]
+pub struct Flow {
+    /// Displacement along x (px/frame); NaN where not estimated.
+    pub ux_px: GrayF32,
+    /// Displacement along y (px/frame); ≈ 0 for stage motion along the camera's x axis.
+    pub uy_px: GrayF32,
+    /// Model error `λ₃ / trace` (dimensionless).
+    pub model_error: GrayF32,
+    /// Lower bound on the standard deviation of `u_x` (px/frame).
+    pub sd_ux_px: GrayF32,
+    /// [`FlowClass`] per pixel, as bytes.
+    pub class: Image<u8>,
+    /// Index of the frame the flow (and depth) refers to: the central one.
+    pub reference_frame: usize,
+    /// The residual variance floor (median over the image) used by the variance bound.
+    pub residual_floor: f64,
+}
+
+impl Flow {
+    /// Share of pixels in each class: `[valid, variance, model error, border]`.
+    pub fn class_shares(&self) -> [f64; 4] {
+        let mut counts = [0usize; 4];
+        for &c in self.class.as_slice() {
+            counts[usize::from(c.min(3))] += 1;
+        }
+        let n = self.class.len().max(1) as f64;
+        counts.map(|c| c as f64 / n)
+    }
+
+    /// Median |u_y| over valid pixels (px/frame): the check that the stage moved along x.
+    pub fn median_abs_uy_px(&self) -> Option<f64> {
+        let mut v: Vec<f32> = self
+            .uy_px
+            .as_slice()
+            .iter()
+            .zip(self.class.as_slice())
+            .filter(|&(u, &c)| c == FlowClass::Valid as u8 && u.is_finite())
+            .map(|(u, _)| u.abs())
+            .collect();
+        median(&mut v)
+    }
+
+    /// Median u_x over valid pixels (px/frame).
+    pub fn median_ux_px(&self) -> Option<f64> {
+        let mut v: Vec<f32> = self
+            .ux_px
+            .as_slice()
+            .iter()
+            .zip(self.class.as_slice())
+            .filter(|&(u, &c)| c == FlowClass::Valid as u8 && u.is_finite())
+            .map(|(u, _)| *u)
+            .collect();
+        median(&mut v)
+    }
+}
+
+fn median(v: &mut [f32]) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    let mid = v.len() / 2;
+    let (_, m, _) = v.select_nth_unstable_by(mid, f32::total_cmp);
+    Some(f64::from(*m))
+}
+
+/// Averages several exposures per stage position (the seed averaged 5–20 video frames
+/// against sensor noise): `groups[k]` holds the exposures of position `k`.
+pub fn average_exposures(groups: &[Vec<GrayF32>]) -> Result<Vec<GrayF32>> {
+    let mut out = Vec::with_capacity(groups.len());
+    for (k, group) in groups.iter().enumerate() {
+        let Some(first) = group.first() else {
+            return Err(StereoError::InvalidParameter {
+                name: format!("exposures of position {k}"),
+                value: 0.0,
+                reason: "each position needs at least one exposure",
+            });
+        };
+        let mut sum = first.clone();
+        for e in &group[1..] {
+            check_size(first, e)?;
+            for (s, v) in sum.as_mut_slice().iter_mut().zip(e.as_slice()) {
+                *s += v;
+            }
+        }
+        let n = group.len() as f32;
+        sum.as_mut_slice().iter_mut().for_each(|s| *s /= n);
+        out.push(sum);
+    }
+    Ok(out)
+}
+
+fn check_size(a: &GrayF32, b: &GrayF32) -> Result<()> {
+    if a.size() == b.size() {
+        Ok(())
+    } else {
+        Err(StereoError::SizeMismatch {
+            left: a.size(),
+            right: b.size(),
+        })
+    }
+}
+
+fn invalid(name: &str, value: f64, reason: &'static str) -> StereoError {
+    StereoError::InvalidParameter {
+        name: name.into(),
+        value,
+        reason,
+    }
+}
+
+fn check(frames: &[GrayF32], params: &FlowParams) -> Result<kernels::FilterSet> {
+    if frames.len() < 3 {
+        return Err(StereoError::TooFewFrames { got: frames.len() });
+    }
+    let Some(set) = kernels::for_frames(frames.len()) else {
+        return Err(StereoError::FrameCount { got: frames.len() });
+    };
+    for (i, f) in frames.iter().enumerate() {
+        if f.size() != frames[0].size() {
+            return Err(StereoError::FrameSize {
+                index: i,
+                size: f.size(),
+                first: frames[0].size(),
+            });
+        }
+        if f.as_slice().iter().any(|v| !v.is_finite()) {
+            return Err(StereoError::NonFiniteFrame { index: i });
+        }
+    }
+    if !(params.tensor_sigma_px.is_finite() && params.tensor_sigma_px >= 0.5) {
+        return Err(invalid(
+            "tensor_sigma_px",
+            params.tensor_sigma_px,
+            "must be at least 0.5",
+        ));
+    }
+    if let Some(s) = params.prefilter_sigma_px
+        && !(s.is_finite() && s > 0.0)
+    {
+        return Err(invalid("prefilter_sigma_px", s, "must be finite and > 0"));
+    }
+    if !(1..=8).contains(&params.levels) {
+        return Err(invalid("levels", params.levels as f64, "must be 1 to 8"));
+    }
+    for (name, v) in [
+        ("max_model_error", params.max_model_error),
+        ("max_relative_sd", params.max_relative_sd),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(invalid(name, v, "must be finite and > 0"));
+        }
+    }
+    let (w, h) = frames[0].size();
+    let margin = border_margin(&set, params.tensor_sigma_px);
+    let min_size = (2 * margin + 1) << (params.levels - 1);
+    if w < min_size || h < min_size {
+        return Err(StereoError::WindowTooLarge {
+            window: (min_size, min_size),
+            image: (w, h),
+        });
+    }
+    Ok(set)
+}
+
+/// Pixels from the border that the filters and the window reach beyond the image.
+fn border_margin(set: &kernels::FilterSet, sigma: f64) -> usize {
+    set.spatial_radius() + (2.0 * sigma).ceil() as usize
+}
+
+/// Estimates the flow of the central frame of `frames` (3 or 5 equally spaced frames).
+pub fn estimate_flow(frames: &[GrayF32], params: &FlowParams) -> Result<Flow> {
+    let set = check(frames, params)?;
+    let frames: Vec<GrayF32> = match params.prefilter_sigma_px {
+        Some(s) => frames
+            .iter()
+            .map(|f| gaussian_high_pass(f, s))
+            .collect::<std::result::Result<_, _>>()
+            .map_err(|e| invalid("prefilter_sigma_px", s, leak(e)))?,
+        None => frames.to_vec(),
+    };
+    // Gaussian pyramid, finest first.
+    let mut pyramid = vec![frames];
+    for _ in 1..params.levels {
+        let Some(last) = pyramid.last() else { break };
+        let next: Vec<GrayF32> = last.iter().map(downsample).collect();
+        pyramid.push(next);
+    }
+    let mut flow: Option<Flow> = None;
+    for level in pyramid.iter().rev() {
+        let (w, h) = level[0].size();
+        flow = Some(match flow {
+            None => tensor_flow(level, &set, params)?,
+            Some(coarse) => {
+                let (ux, uy) = upsample_flow(&coarse, w, h, params.tensor_sigma_px)?;
+                let warped = warp_frames(level, &ux, &uy);
+                let mut fine = tensor_flow(&warped, &set, params)?;
+                for (f, u) in fine.ux_px.as_mut_slice().iter_mut().zip(ux.as_slice()) {
+                    *f += u;
+                }
+                for (f, u) in fine.uy_px.as_mut_slice().iter_mut().zip(uy.as_slice()) {
+                    *f += u;
+                }
+                // The variance bound was relative to the remainder; re-classify against the
+                // full flow.
+                classify(&mut fine, &set, params);
+                fine
+            }
+        });
+    }
+    flow.ok_or(StereoError::TooFewFrames { got: 0 })
+}
+
+fn leak(e: phyllo_image::ImageError) -> &'static str {
+    // Parameter errors of the image filters are already checked above; keep the message.
+    Box::leak(e.to_string().into_boxed_str())
+}
+
+/// Halves the resolution: Gaussian σ = 1 px, then every second pixel.
+fn downsample(f: &GrayF32) -> GrayF32 {
+    let blurred = gaussian_blur(f, 1.0, Border::Reflect101).unwrap_or_else(|_| f.clone());
+    let (w, h) = f.size();
+    GrayF32::from_fn(w.div_ceil(2), h.div_ceil(2), |x, y| blurred[(2 * x, 2 * y)])
+}
+
+/// The coarse flow at the finer level's size (values doubled), invalid pixels filled by
+/// normalized convolution from their valid neighbours.
+fn upsample_flow(coarse: &Flow, w: usize, h: usize, sigma: f64) -> Result<(GrayF32, GrayF32)> {
+    let certainty = coarse.class.map(|c| {
+        if c == FlowClass::Valid as u8 {
+            1.0f32
+        } else {
+            0.0
+        }
+    });
+    let fill = |u: &GrayF32| -> Result<GrayF32> {
+        let filled = fill_unknown(u, &certainty, 2.0 * sigma)
+            .map_err(|e| invalid("tensor_sigma_px", sigma, leak(e)))?;
+        Ok(filled.map(|v| if v.is_finite() { v } else { 0.0 }))
+    };
+    let (ux, uy) = (fill(&coarse.ux_px)?, fill(&coarse.uy_px)?);
+    let up = |u: &GrayF32| {
+        GrayF32::from_fn(w, h, |x, y| {
+            let xs = (x as f32 + 0.5) / 2.0 - 0.5;
+            let ys = (y as f32 + 0.5) / 2.0 - 0.5;
+            2.0 * bilinear_clamped(u, xs, ys)
+        })
+    };
+    Ok((up(&ux), up(&uy)))
+}
+
+fn bilinear_clamped(img: &GrayF32, x: f32, y: f32) -> f32 {
+    let (w, h) = img.size();
+    let x = x.clamp(0.0, (w - 1) as f32);
+    let y = y.clamp(0.0, (h - 1) as f32);
+    let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+    let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
+    let (fx, fy) = (x - x0 as f32, y - y0 as f32);
+    let top = img[(x0, y0)] * (1.0 - fx) + img[(x1, y0)] * fx;
+    let bottom = img[(x0, y1)] * (1.0 - fx) + img[(x1, y1)] * fx;
+    top * (1.0 - fy) + bottom * fy
+}
+
+/// Keys' cubic convolution weights (a = −0.5) for the fractional offset `t` ∈ [0, 1).
+fn cubic_weights(t: f32) -> [f32; 4] {
+    let a = -0.5f32;
+    let w = |x: f32| {
+        let x = x.abs();
+        if x <= 1.0 {
+            ((a + 2.0) * x - (a + 3.0)) * x * x + 1.0
+        } else if x < 2.0 {
+            ((a * x - 5.0 * a) * x + 8.0 * a) * x - 4.0 * a
+        } else {
+            0.0
+        }
+    };
+    [w(1.0 + t), w(t), w(1.0 - t), w(2.0 - t)]
+}
+
+fn bicubic_clamped(img: &GrayF32, x: f32, y: f32) -> f32 {
+    let (w, h) = img.size();
+    let (xf, yf) = (x.floor(), y.floor());
+    let (wx, wy) = (cubic_weights(x - xf), cubic_weights(y - yf));
+    let (xi, yi) = (xf as isize, yf as isize);
+    let mut sum = 0.0;
+    for (j, wyj) in wy.iter().enumerate() {
+        let yy = (yi + j as isize - 1).clamp(0, h as isize - 1) as usize;
+        let row = img.row(yy);
+        let mut acc = 0.0;
+        for (i, wxi) in wx.iter().enumerate() {
+            let xx = (xi + i as isize - 1).clamp(0, w as isize - 1) as usize;
+            acc += wxi * row[xx];
+        }
+        sum += wyj * acc;
+    }
+    sum
+}
+
+/// Frame `k` resampled at `x + (k − c)·u`: with the right flow every frame looks like the
+/// central one.
+fn warp_frames(frames: &[GrayF32], ux: &GrayF32, uy: &GrayF32) -> Vec<GrayF32> {
+    let c = (frames.len() / 2) as f32;
+    frames
+        .iter()
+        .enumerate()
+        .map(|(k, f)| {
+            let s = k as f32 - c;
+            if s == 0.0 {
+                return f.clone();
+            }
+            let (w, h) = f.size();
+            let mut out = GrayF32::new(w, h, 0.0);
+            out.as_mut_slice()
+                .par_chunks_mut(w)
+                .enumerate()
+                .for_each(|(y, row)| {
+                    for (x, o) in row.iter_mut().enumerate() {
+                        *o = bicubic_clamped(
+                            f,
+                            x as f32 + s * ux[(x, y)],
+                            y as f32 + s * uy[(x, y)],
+                        );
+                    }
+                });
+            out
+        })
+        .collect()
+}
+
+/// `Σ taps[k]·frames[k]`.
+fn temporal(frames: &[GrayF32], taps: &[f32]) -> GrayF32 {
+    let (w, h) = frames[0].size();
+    let mut out = GrayF32::new(w, h, 0.0);
+    out.as_mut_slice()
+        .par_chunks_mut(w * 16)
+        .enumerate()
+        .for_each(|(band, chunk)| {
+            let start = band * w * 16;
+            for (f, &t) in frames.iter().zip(taps) {
+                if t == 0.0 {
+                    continue;
+                }
+                let src = &f.as_slice()[start..start + chunk.len()];
+                for (o, v) in chunk.iter_mut().zip(src) {
+                    *o += t * v;
+                }
+            }
+        });
+    out
+}
+
+/// One level: derivatives, tensor, TLS solution and confidence.
+fn tensor_flow(frames: &[GrayF32], set: &kernels::FilterSet, params: &FlowParams) -> Result<Flow> {
+    let map = |e: phyllo_image::ImageError| invalid("kernel", 0.0, leak(e));
+    let smooth_t = temporal(frames, &set.temporal_smoothing);
+    let deriv_t = temporal(frames, &set.temporal_derivative);
+    let (d, p) = (&set.spatial_derivative, &set.spatial_smoothing);
+    let ix = convolve_separable(&smooth_t, d, p, Border::Reflect101).map_err(map)?;
+    let iy = convolve_separable(&smooth_t, p, d, Border::Reflect101).map_err(map)?;
+    let it = convolve_separable(&deriv_t, p, p, Border::Reflect101).map_err(map)?;
+    drop((smooth_t, deriv_t));
+    let g = gaussian_kernel(params.tensor_sigma_px).map_err(map)?;
+    let product = |a: &GrayF32, b: &GrayF32| -> Result<GrayF32> {
+        let mut prod = a.clone();
+        prod.as_mut_slice()
+            .par_iter_mut()
+            .zip(b.as_slice())
+            .for_each(|(x, y)| *x *= y);
+        convolve_separable(&prod, &g, &g, Border::Reflect101).map_err(map)
+    };
+    let jxx = product(&ix, &ix)?;
+    let jxy = product(&ix, &iy)?;
+    let jyy = product(&iy, &iy)?;
+    let jxt = product(&ix, &it)?;
+    let jyt = product(&iy, &it)?;
+    let jtt = product(&it, &it)?;
+    drop((ix, iy, it));
+    let (w, h) = frames[0].size();
+    let mut flow = Flow {
+        ux_px: GrayF32::new(w, h, f32::NAN),
+        uy_px: GrayF32::new(w, h, f32::NAN),
+        model_error: GrayF32::new(w, h, f32::NAN),
+        sd_ux_px: GrayF32::new(w, h, f32::NAN),
+        class: Image::new(w, h, FlowClass::Border as u8),
+        reference_frame: frames.len() / 2,
+        residual_floor: 0.0,
+    };
+    // Per pixel: the TLS solution, its model error and the residual variance σ²·(1+|u|²)
+    // (stored in sd_ux_px for now), plus the [(J_s − λ₃I)⁻¹]_xx factor.
+    let mut inv_xx = GrayF32::new(w, h, f32::NAN);
+    let rows: Vec<(usize, Vec<[f32; 5]>)> = (0..h)
+        .into_par_iter()
+        .map(|y| {
+            let mut row = Vec::with_capacity(w);
+            for x in 0..w {
+                let i = y * w + x;
+                let j = [
+                    f64::from(jxx.as_slice()[i]),
+                    f64::from(jxy.as_slice()[i]),
+                    f64::from(jyy.as_slice()[i]),
+                    f64::from(jxt.as_slice()[i]),
+                    f64::from(jyt.as_slice()[i]),
+                    f64::from(jtt.as_slice()[i]),
+                ];
+                row.push(solve_tensor(j));
+            }
+            (y, row)
+        })
+        .collect();
+    for (y, row) in rows {
+        for (x, [ux, uy, me, res, ixx]) in row.into_iter().enumerate() {
+            flow.ux_px[(x, y)] = ux;
+            flow.uy_px[(x, y)] = uy;
+            flow.model_error[(x, y)] = me;
+            flow.sd_ux_px[(x, y)] = res;
+            inv_xx[(x, y)] = ixx;
+        }
+    }
+    // The residual floor: the median residual variance over the image's textured pixels.
+    let margin = border_margin(set, params.tensor_sigma_px);
+    let mut res: Vec<f32> = Vec::new();
+    for y in margin..h.saturating_sub(margin) {
+        for x in margin..w.saturating_sub(margin) {
+            let r = flow.sd_ux_px[(x, y)];
+            if r.is_finite() && flow.ux_px[(x, y)].is_finite() {
+                res.push(r);
+            }
+        }
+    }
+    let floor = median(&mut res).unwrap_or(0.0).max(f64::MIN_POSITIVE);
+    flow.residual_floor = floor;
+    let n_eff = 4.0 * std::f64::consts::PI * params.tensor_sigma_px * params.tensor_sigma_px;
+    for (s, k) in flow
+        .sd_ux_px
+        .as_mut_slice()
+        .iter_mut()
+        .zip(inv_xx.as_slice())
+    {
+        let sigma2 = f64::from(*s).max(floor);
+        *s = if k.is_finite() && *k > 0.0 {
+            (sigma2 * f64::from(*k) / n_eff).sqrt() as f32
+        } else {
+            f32::INFINITY
+        };
+    }
+    classify(&mut flow, set, params);
+    Ok(flow)
+}
+
+/// Sets the class of every pixel from the thresholds.
+fn classify(flow: &mut Flow, set: &kernels::FilterSet, params: &FlowParams) {
+    let (w, h) = flow.ux_px.size();
+    let margin = border_margin(set, params.tensor_sigma_px);
+    for y in 0..h {
+        for x in 0..w {
+            let inside = x >= margin && y >= margin && x + margin < w && y + margin < h;
+            let ux = flow.ux_px[(x, y)];
+            let sd = flow.sd_ux_px[(x, y)];
+            let me = flow.model_error[(x, y)];
+            flow.class[(x, y)] = if !inside {
+                FlowClass::Border
+            } else if !(ux.is_finite()
+                && f64::from(sd) <= params.max_relative_sd * f64::from(ux.abs()))
+            {
+                FlowClass::VarianceTooHigh
+            } else if f64::from(me).is_nan() || f64::from(me) > params.max_model_error {
+                FlowClass::ModelErrorTooHigh
+            } else {
+                FlowClass::Valid
+            } as u8;
+        }
+    }
+}
+
+/// The smallest eigenvalue of the symmetric 3×3 matrix `[a b c; b d e; c e f]` (Smith 1961).
+fn smallest_eigenvalue(a: f64, b: f64, c: f64, d: f64, e: f64, f: f64) -> f64 {
+    let q = (a + d + f) / 3.0;
+    let p1 = b * b + c * c + e * e;
+    let p2 = (a - q).powi(2) + (d - q).powi(2) + (f - q).powi(2) + 2.0 * p1;
+    if p2 <= 0.0 {
+        return q;
+    }
+    let p = (p2 / 6.0).sqrt();
+    let (a, d, f) = ((a - q) / p, (d - q) / p, (f - q) / p);
+    let (b, c, e) = (b / p, c / p, e / p);
+    let det = a * (d * f - e * e) - b * (b * f - e * c) + c * (b * e - d * c);
+    let r = (det / 2.0).clamp(-1.0, 1.0);
+    let phi = r.acos() / 3.0;
+    q + 2.0 * p * (phi + 2.0 * std::f64::consts::PI / 3.0).cos()
+}
+
+/// TLS solution of one tensor `[Jxx, Jxy, Jyy, Jxt, Jyt, Jtt]`:
+/// `[u_x, u_y, model error, residual variance, [(J_s − λ₃I)⁻¹]_xx]`.
+fn solve_tensor(j: [f64; 6]) -> [f32; 5] {
+    let [xx, xy, yy, xt, yt, tt] = j;
+    let trace = xx + yy + tt;
+    if trace.is_nan() || trace <= 0.0 {
+        return [f32::NAN, f32::NAN, f32::NAN, f32::NAN, f32::NAN];
+    }
+    let l3 = smallest_eigenvalue(xx, xy, xt, yy, yt, tt).max(0.0);
+    // (J_s − λ₃ I)·u = −(Jxt, Jyt): the first two rows of (J − λ₃I)·(u_x, u_y, 1) = 0.
+    let (a, b, d) = (xx - l3, xy, yy - l3);
+    let det = a * d - b * b;
+    let me = (l3 / trace) as f32;
+    if det.is_nan() || det <= 1e-12 * trace * trace {
+        return [f32::NAN, f32::NAN, me, f32::NAN, f32::NAN];
+    }
+    let ux = (-xt * d + yt * b) / det;
+    let uy = (-yt * a + xt * b) / det;
+    let residual = l3 * (1.0 + ux * ux + uy * uy);
+    [ux as f32, uy as f32, me, residual as f32, (d / det) as f32]
+}
+
+/// Depth `Z = −f·V_x/u_x` (mm) of the valid pixels of `flow`, NaN elsewhere; `step_mm` is
+/// the stage shift between consecutive frames along the camera's x axis.
+pub fn depth_map(flow: &Flow, focal_px: f64, step_mm: f64) -> Result<GrayF32> {
+    if !(focal_px.is_finite() && focal_px > 0.0) {
+        return Err(invalid("focal_px", focal_px, "must be finite and > 0"));
+    }
+    if !(step_mm.is_finite() && step_mm != 0.0) {
+        return Err(invalid("step_mm", step_mm, "must be finite and not 0"));
+    }
+    Ok(GrayF32::from_fn(
+        flow.ux_px.width(),
+        flow.ux_px.height(),
+        |x, y| {
+            let u = f64::from(flow.ux_px[(x, y)]);
+            let z = -focal_px * step_mm / u;
+            if flow.class[(x, y)] == FlowClass::Valid as u8 && z.is_finite() && z > 0.0 {
+                z as f32
+            } else {
+                f32::NAN
+            }
+        },
+    ))
+}
+
+/// Point map (mm) in the camera frame of the reference (central) frame from a depth map.
+pub fn point_map(depth_mm: &GrayF32, intrinsics: &Intrinsics) -> PointMap {
+    let (fx, fy) = (intrinsics.fx_px, intrinsics.fy_px);
+    let (cx, cy) = (intrinsics.cx_px, intrinsics.cy_px);
+    Image::from_fn(depth_mm.width(), depth_mm.height(), |x, y| {
+        let z = f64::from(depth_mm[(x, y)]);
+        if z.is_finite() {
+            [
+                ((x as f64 - cx) * z / fx) as f32,
+                ((y as f64 - cy) * z / fy) as f32,
+                z as f32,
+            ]
+        } else {
+            [f32::NAN; 3]
+        }
+    })
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, reason = "tests fail loudly")]
+mod tests {
+    use super::*;
+
+    fn texture(x: f64, y: f64) -> f32 {
+        (100.0
+            + 30.0 * (0.31 * x + 0.17 * y).sin()
+            + 20.0 * (0.23 * x - 0.41 * y).sin()
+            + 15.0 * (0.53 * x + 0.07 * y).cos()
+            + 10.0 * (0.11 * x - 0.61 * y).cos()) as f32
+    }
+
+    fn translating(n: usize, ux: f64, uy: f64) -> Vec<GrayF32> {
+        (0..n)
+            .map(|k| {
+                let t = k as f64 - (n / 2) as f64;
+                GrayF32::from_fn(96, 80, |x, y| texture(x as f64 - ux * t, y as f64 - uy * t))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn eigenvalue_matches_nalgebra() {
+        let m = nalgebra::Matrix3::<f64>::new(4.0, 1.0, 0.5, 1.0, 3.0, 0.2, 0.5, 0.2, 0.1);
+        let e = m.symmetric_eigenvalues().min();
+        let got = smallest_eigenvalue(4.0, 1.0, 0.5, 3.0, 0.2, 0.1);
+        assert!((got - e).abs() < 1e-12, "{got} vs {e}");
+    }
+
+    #[test]
+    fn recovers_a_translation_of_smooth_texture() {
+        for n in [3, 5] {
+            for ux in [-0.9, -0.5, -0.2, 0.3, 0.7] {
+                let f = estimate_flow(&translating(n, ux, 0.0), &FlowParams::default()).unwrap();
+                let m = f.median_ux_px().unwrap();
+                let tol = if n == 5 { 3e-4 } else { 8.5e-3 };
+                assert!((m - ux).abs() < tol * ux.abs(), "{n} frames, u {ux}: {m}");
+                assert!(f.median_abs_uy_px().unwrap() < 1e-3);
+                assert!(f.class_shares()[0] > 0.5, "{:?}", f.class_shares());
+            }
+        }
+    }
+
+    #[test]
+    fn pyramid_extends_the_range() {
+        let frames = translating(5, -6.5, 0.0);
+        let plain = estimate_flow(&frames, &FlowParams::default()).unwrap();
+        let pyr = estimate_flow(
+            &frames,
+            &FlowParams {
+                levels: 3,
+                ..FlowParams::default()
+            },
+        )
+        .unwrap();
+        let m = pyr.median_ux_px().unwrap();
+        assert!((m + 6.5).abs() < 0.01, "pyramid: {m}");
+        let p = plain.median_ux_px().map_or(0.0, |m| m);
+        assert!(
+            (p + 6.5).abs() > 0.05 || plain.class_shares()[0] < 0.5,
+            "plain: {p}"
+        );
+    }
+
+    #[test]
+    fn bad_input_is_an_error() {
+        let f = translating(5, 0.5, 0.0);
+        let p = FlowParams::default();
+        assert!(matches!(
+            estimate_flow(&f[..2], &p),
+            Err(StereoError::TooFewFrames { got: 2 })
+        ));
+        assert!(matches!(
+            estimate_flow(&f[..4], &p),
+            Err(StereoError::FrameCount { got: 4 })
+        ));
+        let mut g = f.clone();
+        g[3] = GrayF32::new(90, 80, 0.0);
+        assert!(matches!(
+            estimate_flow(&g, &p),
+            Err(StereoError::FrameSize { index: 3, .. })
+        ));
+        let mut g = f.clone();
+        g[1][(3, 3)] = f32::NAN;
+        assert!(matches!(
+            estimate_flow(&g, &p),
+            Err(StereoError::NonFiniteFrame { index: 1 })
+        ));
+        let flow = estimate_flow(&f, &p).unwrap();
+        assert!(depth_map(&flow, 900.0, 0.0).is_err());
+        assert!(depth_map(&flow, f64::NAN, 1.0).is_err());
+    }
+
+    #[test]
+    fn untextured_pixels_are_rejected() {
+        let frames: Vec<GrayF32> = translating(5, 0.5, 0.0)
+            .into_iter()
+            .map(|mut f| {
+                for y in 0..80 {
+                    for x in 48..96 {
+                        f[(x, y)] = 80.0;
+                    }
+                }
+                f
+            })
+            .collect();
+        let flow = estimate_flow(&frames, &FlowParams::default()).unwrap();
+        for y in 10..70 {
+            for x in 60..86 {
+                assert_ne!(flow.class[(x, y)], FlowClass::Valid as u8, "({x}, {y})");
+            }
+        }
+    }
+}
