@@ -99,6 +99,8 @@ pub struct Render {
     pub rgb: Image<[u8; 3]>,
     /// The NIR gray image (when [`RenderSettings::nir`] is set; otherwise luma of `rgb`).
     pub gray: Image<u8>,
+    /// `gray` before rounding to 8 bits (same scale, noise included): an ideal sensor.
+    pub gray_linear: GrayF32,
     /// Depth Z along the optical axis at each pixel centre (mm); NaN where nothing is hit.
     pub depth_mm: GrayF32,
     /// Object id at each pixel centre; 0 where nothing is hit.
@@ -162,6 +164,7 @@ pub fn render(scene: &Scene, view: &View, settings: &RenderSettings) -> Render {
         .map(|y| {
             let mut rgb = vec![[0u8; 3]; w];
             let mut gray = vec![0u8; w];
+            let mut linear = vec![0f32; w];
             let mut depth = vec![f32::NAN; w];
             let mut labels = vec![0u16; w];
             let mut flat = vec![0u8; w];
@@ -189,7 +192,7 @@ pub fn render(scene: &Scene, view: &View, settings: &RenderSettings) -> Render {
                 }
                 let ns = (n * n) as f64;
                 let index = (y * w + x) as u64;
-                let to8 = |value: f64, channel: u64| {
+                let sensor = |value: f64, channel: u64| {
                     let s = 255.0 * settings.exposure * value / ns;
                     let mut noisy = s;
                     if settings.noise_sigma > 0.0 {
@@ -199,14 +202,19 @@ pub fn render(scene: &Scene, view: &View, settings: &RenderSettings) -> Render {
                         noisy += (settings.shot_noise_gain * s.max(0.0)).sqrt()
                             * pixel_normal(settings.seed ^ 0x5407, index, channel);
                     }
-                    noisy.round().clamp(0.0, 255.0) as u8
+                    noisy
+                };
+                let to8 = |value: f64, channel: u64| {
+                    sensor(value, channel).round().clamp(0.0, 255.0) as u8
                 };
                 rgb[x] = [to8(acc[0], 0), to8(acc[1], 1), to8(acc[2], 2)];
-                gray[x] = if settings.nir {
-                    to8(acc_nir, 3)
+                let g = if settings.nir {
+                    sensor(acc_nir, 3)
                 } else {
-                    to8(0.299 * acc[0] + 0.587 * acc[1] + 0.114 * acc[2], 3)
+                    sensor(0.299 * acc[0] + 0.587 * acc[1] + 0.114 * acc[2], 3)
                 };
+                gray[x] = g.round().clamp(0.0, 255.0) as u8;
+                linear[x] = g as f32;
                 flat[x] = (255.0 * settings.exposure * vignette(x as f64, y as f64))
                     .round()
                     .clamp(0.0, 255.0) as u8;
@@ -215,19 +223,21 @@ pub fn render(scene: &Scene, view: &View, settings: &RenderSettings) -> Render {
                     labels[x] = scene.objects[hit.object].id;
                 }
             }
-            (rgb, gray, depth, labels, flat)
+            (rgb, gray, linear, depth, labels, flat)
         })
         .collect();
     let mut out = Render {
         rgb: Image::new(w, h, [0; 3]),
         gray: Image::new(w, h, 0),
+        gray_linear: GrayF32::new(w, h, 0.0),
         depth_mm: GrayF32::new(w, h, f32::NAN),
         labels: Image::new(w, h, 0),
         flat_field: Image::new(w, h, 0),
     };
-    for (y, (rgb, gray, depth, labels, flat)) in rows.into_iter().enumerate() {
+    for (y, (rgb, gray, linear, depth, labels, flat)) in rows.into_iter().enumerate() {
         out.rgb.row_mut(y).copy_from_slice(&rgb);
         out.gray.row_mut(y).copy_from_slice(&gray);
+        out.gray_linear.row_mut(y).copy_from_slice(&linear);
         out.depth_mm.row_mut(y).copy_from_slice(&depth);
         out.labels.row_mut(y).copy_from_slice(&labels);
         out.flat_field.row_mut(y).copy_from_slice(&flat);

@@ -191,6 +191,21 @@ impl FilterSet {
         self.temporal_derivative.len()
     }
 
+    /// `√(Var I_x / Var I_t)` under white sensor noise: the factor that gives the temporal
+    /// derivative the noise level of the spatial ones, so that total least squares (which
+    /// assumes equal noise in every component) is unbiased (equilibration; Mühlich & Mester
+    /// 1998).
+    pub fn noise_balance(&self) -> f64 {
+        let sq = |k: &[f32]| k.iter().map(|&v| f64::from(v) * f64::from(v)).sum::<f64>();
+        let var_x = sq(&self.spatial_derivative)
+            * sq(&self.spatial_smoothing)
+            * sq(&self.temporal_smoothing);
+        let var_t = sq(&self.spatial_smoothing)
+            * sq(&self.spatial_smoothing)
+            * sq(&self.temporal_derivative);
+        (var_x / var_t).sqrt()
+    }
+
     /// Spatial radius (px).
     pub fn spatial_radius(&self) -> usize {
         self.spatial_derivative.len() / 2

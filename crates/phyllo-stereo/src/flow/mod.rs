@@ -48,11 +48,21 @@ pub struct FlowParams {
     /// Pyramid levels: 1 estimates on the frames as given (|u_x| up to about 1 px/frame);
     /// each extra level halves the resolution of the first estimate and doubles the range.
     pub levels: usize,
-    /// Largest accepted model error `λ₃/trace` (dimensionless).
+    /// Model error test, relative part: a pixel fails when `λ₃ > κ·median(λ₃) + ε·trace`;
+    /// this is ε (dimensionless; it matters on noise-free data).
     pub max_model_error: f64,
-    /// Largest accepted variance bound on `u_x`, as a standard deviation relative to `|u_x|`
-    /// (so a threshold on the relative depth error).
-    pub max_relative_sd: f64,
+    /// Model error test, noise part: κ, the accepted multiple of the image's median `λ₃`
+    /// (the residual that sensor noise alone leaves).
+    pub model_error_noise_factor: f64,
+    /// Smallest accepted ratio of the x-gradient energy `I_x²` in a window of half the width
+    /// (σ/2) to that of the full window: rejects pixels without texture of their own whose
+    /// window reaches the texture of a neighbouring surface (which would lend them its
+    /// motion).
+    pub min_central_texture: f64,
+    /// Largest accepted variance bound on `u_x`, as a standard deviation (px/frame). An
+    /// absolute bound, not one relative to the estimate: a relative one would select pixels
+    /// by their (noisy) `u_x` and bias the accepted depths.
+    pub max_sd_ux_px: f64,
 }
 
 impl Default for FlowParams {
@@ -61,8 +71,10 @@ impl Default for FlowParams {
             tensor_sigma_px: 2.0,
             prefilter_sigma_px: None,
             levels: 1,
-            max_model_error: 0.02,
-            max_relative_sd: 0.01,
+            max_model_error: 2.5e-4,
+            model_error_noise_factor: 3.0,
+            min_central_texture: 0.3,
+            max_sd_ux_px: 0.02,
         }
     }
 }
@@ -105,12 +117,18 @@ pub struct Flow {
     pub model_error: GrayF32,
     /// Lower bound on the standard deviation of `u_x` (px/frame).
     pub sd_ux_px: GrayF32,
+    /// Trace of the structure tensor (gradient energy in the window).
+    pub tensor_trace: GrayF32,
+    /// `I_x²` energy in the σ/2 window over that in the σ window.
+    pub central_texture: GrayF32,
     /// [`FlowClass`] per pixel, as bytes.
     pub class: Image<u8>,
     /// Index of the frame the flow (and depth) refers to: the central one.
     pub reference_frame: usize,
     /// The residual variance floor (median over the image) used by the variance bound.
     pub residual_floor: f64,
+    /// Median smallest eigenvalue `λ₃` over the image: the model error test's noise level.
+    pub lambda3_floor: f64,
 }
 
 impl Flow {
@@ -241,7 +259,9 @@ fn check(frames: &[GrayF32], params: &FlowParams) -> Result<kernels::FilterSet> 
     }
     for (name, v) in [
         ("max_model_error", params.max_model_error),
-        ("max_relative_sd", params.max_relative_sd),
+        ("model_error_noise_factor", params.model_error_noise_factor),
+        ("min_central_texture", params.min_central_texture),
+        ("max_sd_ux_px", params.max_sd_ux_px),
     ] {
         if !(v.is_finite() && v > 0.0) {
             return Err(invalid(name, v, "must be finite and > 0"));
@@ -449,7 +469,14 @@ fn temporal(frames: &[GrayF32], taps: &[f32]) -> GrayF32 {
 fn tensor_flow(frames: &[GrayF32], set: &kernels::FilterSet, params: &FlowParams) -> Result<Flow> {
     let map = |e: phyllo_image::ImageError| invalid("kernel", 0.0, leak(e));
     let smooth_t = temporal(frames, &set.temporal_smoothing);
-    let deriv_t = temporal(frames, &set.temporal_derivative);
+    // Equilibration: I_t scaled to the noise level of I_x and I_y; u is scaled back below.
+    let balance = set.noise_balance();
+    let taps_t: Vec<f32> = set
+        .temporal_derivative
+        .iter()
+        .map(|&v| (f64::from(v) * balance) as f32)
+        .collect();
+    let deriv_t = temporal(frames, &taps_t);
     let (d, p) = (&set.spatial_derivative, &set.spatial_smoothing);
     let ix = convolve_separable(&smooth_t, d, p, Border::Reflect101).map_err(map)?;
     let iy = convolve_separable(&smooth_t, p, d, Border::Reflect101).map_err(map)?;
@@ -470,6 +497,14 @@ fn tensor_flow(frames: &[GrayF32], set: &kernels::FilterSet, params: &FlowParams
     let jxt = product(&ix, &it)?;
     let jyt = product(&iy, &it)?;
     let jtt = product(&it, &it)?;
+    // The x-gradient energy near the pixel: u_x is measured by I_x alone (a horizontal edge
+    // gives none), so a pixel whose own neighbourhood has none borrows its window's motion.
+    let central = {
+        let mut e = ix.clone();
+        e.as_mut_slice().par_iter_mut().for_each(|x| *x *= *x);
+        let gi = gaussian_kernel(params.tensor_sigma_px / 2.0).map_err(map)?;
+        convolve_separable(&e, &gi, &gi, Border::Reflect101).map_err(map)?
+    };
     drop((ix, iy, it));
     let (w, h) = frames[0].size();
     let mut flow = Flow {
@@ -477,9 +512,12 @@ fn tensor_flow(frames: &[GrayF32], set: &kernels::FilterSet, params: &FlowParams
         uy_px: GrayF32::new(w, h, f32::NAN),
         model_error: GrayF32::new(w, h, f32::NAN),
         sd_ux_px: GrayF32::new(w, h, f32::NAN),
+        tensor_trace: GrayF32::new(w, h, f32::NAN),
+        central_texture: GrayF32::new(w, h, f32::NAN),
         class: Image::new(w, h, FlowClass::Border as u8),
         reference_frame: frames.len() / 2,
         residual_floor: 0.0,
+        lambda3_floor: 0.0,
     };
     // Per pixel: the TLS solution, its model error and the residual variance σ²·(1+|u|²)
     // (stored in sd_ux_px for now), plus the [(J_s − λ₃I)⁻¹]_xx factor.
@@ -498,7 +536,14 @@ fn tensor_flow(frames: &[GrayF32], set: &kernels::FilterSet, params: &FlowParams
                     f64::from(jyt.as_slice()[i]),
                     f64::from(jtt.as_slice()[i]),
                 ];
-                row.push(solve_tensor(j));
+                let mut r = solve_tensor(j);
+                // Back from the equilibrated time axis: u = u'/s; the residual and the
+                // inverse refer to the scaled equation, divided by s² for u.
+                let b = balance as f32;
+                r[0] /= b;
+                r[1] /= b;
+                r[4] /= b * b;
+                row.push(r);
             }
             (y, row)
         })
@@ -508,6 +553,15 @@ fn tensor_flow(frames: &[GrayF32], set: &kernels::FilterSet, params: &FlowParams
             flow.ux_px[(x, y)] = ux;
             flow.uy_px[(x, y)] = uy;
             flow.model_error[(x, y)] = me;
+            let i = y * w + x;
+            let trace = jxx.as_slice()[i] + jyy.as_slice()[i] + jtt.as_slice()[i];
+            flow.tensor_trace[(x, y)] = trace;
+            let outer = jxx.as_slice()[i];
+            flow.central_texture[(x, y)] = if outer > 0.0 {
+                central.as_slice()[i] / outer
+            } else {
+                0.0
+            };
             flow.sd_ux_px[(x, y)] = res;
             inv_xx[(x, y)] = ixx;
         }
@@ -525,6 +579,16 @@ fn tensor_flow(frames: &[GrayF32], set: &kernels::FilterSet, params: &FlowParams
     }
     let floor = median(&mut res).unwrap_or(0.0).max(f64::MIN_POSITIVE);
     flow.residual_floor = floor;
+    let mut l3: Vec<f32> = Vec::new();
+    for y in margin..h.saturating_sub(margin) {
+        for x in margin..w.saturating_sub(margin) {
+            let v = flow.model_error[(x, y)] * flow.tensor_trace[(x, y)];
+            if v.is_finite() {
+                l3.push(v);
+            }
+        }
+    }
+    flow.lambda3_floor = median(&mut l3).unwrap_or(0.0);
     let n_eff = 4.0 * std::f64::consts::PI * params.tensor_sigma_px * params.tensor_sigma_px;
     for (s, k) in flow
         .sd_ux_px
@@ -552,14 +616,16 @@ fn classify(flow: &mut Flow, set: &kernels::FilterSet, params: &FlowParams) {
             let inside = x >= margin && y >= margin && x + margin < w && y + margin < h;
             let ux = flow.ux_px[(x, y)];
             let sd = flow.sd_ux_px[(x, y)];
-            let me = flow.model_error[(x, y)];
+            let me = f64::from(flow.model_error[(x, y)]);
+            let trace = f64::from(flow.tensor_trace[(x, y)]);
+            let textured = f64::from(flow.central_texture[(x, y)]) >= params.min_central_texture;
+            let me_limit = params.model_error_noise_factor * flow.lambda3_floor / trace
+                + params.max_model_error;
             flow.class[(x, y)] = if !inside {
                 FlowClass::Border
-            } else if !(ux.is_finite()
-                && f64::from(sd) <= params.max_relative_sd * f64::from(ux.abs()))
-            {
+            } else if !(ux.is_finite() && f64::from(sd) <= params.max_sd_ux_px && textured) {
                 FlowClass::VarianceTooHigh
-            } else if f64::from(me).is_nan() || f64::from(me) > params.max_model_error {
+            } else if me.is_nan() || me > me_limit {
                 FlowClass::ModelErrorTooHigh
             } else {
                 FlowClass::Valid
