@@ -44,6 +44,9 @@ pub enum Command {
     Disparity(DisparityArgs),
     /// Match a stereo pair and triangulate it into a point cloud (PLY, mm, left camera frame).
     Reconstruct(ReconstructArgs),
+    /// Depth from 3 or 5 frames of one camera shifted along its x axis by a stage (the seed's
+    /// small-baseline structure-tensor flow): depth PFM, confidence, classes, point cloud.
+    FlowDepth(FlowDepthArgs),
     /// Leaf angles of stereo pairs: per leaf patch (automatic segments or manual regions) its
     /// zenith, azimuth, 3D area and fit quality, and the area-weighted distributions.
     LeafAngles(LeafAnglesArgs),
@@ -219,9 +222,88 @@ pub enum BenchCommand {
     /// Median matching time over --runs runs (images loaded first), as one JSON line, to set
     /// beside ../shared/bench/stereo_peers.py.
     Stereo(BenchStereoArgs),
+    /// Median time of the small-baseline flow over --runs runs (frames loaded first), as one
+    /// JSON line with pixel-frames per second, to set beside scripts/peers/farneback_flow.py.
+    Flow(BenchFlowArgs),
     /// Median time of the Felzenszwalb segmentation over --runs runs (image loaded first), as
     /// one JSON line, to set beside scikit-image's felzenszwalb.
     Segment(BenchSegmentArgs),
+}
+
+/// Flow settings shared by `phyllo flow-depth` and `phyllo bench flow`.
+#[derive(Debug, Args)]
+pub struct FlowSettings {
+    /// Standard deviation of the structure tensor's Gaussian window (px). Default 2; use
+    /// 3–4 on noisy images.
+    #[arg(long, default_value_t = 2.0)]
+    pub sigma: f64,
+    /// Gaussian high-pass on every frame first, with this σ (px); off by default.
+    #[arg(long)]
+    pub prefilter: Option<f64>,
+    /// Pyramid levels for coarse-to-fine warping (1: none, |u_x| up to about 1 px/frame;
+    /// each level doubles the range). Default 1.
+    #[arg(long, default_value_t = 1)]
+    pub levels: usize,
+    /// Largest accepted lower bound on the SD of u_x (px/frame). Default 0.02.
+    #[arg(long, default_value_t = 0.02)]
+    pub max_sd: f64,
+    /// Model error test, relative part ε in λ₃ > κ·median(λ₃) + ε·trace. Default 2.5e-4.
+    #[arg(long, default_value_t = 2.5e-4)]
+    pub max_model_error: f64,
+}
+
+/// `phyllo flow-depth`.
+#[derive(Debug, Args)]
+pub struct FlowDepthArgs {
+    /// Frames in stage order (3 or 5 positions; with --exposures N, N files per position).
+    #[arg(required = true, num_args = 3..)]
+    pub frames: Vec<PathBuf>,
+    /// Stage shift between consecutive positions along the camera's x axis (mm).
+    #[arg(long, allow_hyphen_values = true)]
+    pub step_mm: f64,
+    /// Focal length (px); the principal point is taken at the image centre.
+    #[arg(long, conflicts_with = "rig", required_unless_present = "rig")]
+    pub focal_px: Option<f64>,
+    /// Rig file (phyllo TOML, OpenCV YAML/XML) of the camera; frames are undistorted with it.
+    #[arg(long)]
+    pub rig: Option<PathBuf>,
+    /// Exposures per stage position, averaged (the seed averaged 5–20). Default 1.
+    #[arg(long, default_value_t = 1)]
+    pub exposures: usize,
+    /// Depth map to write (PFM, mm, NaN where not valid). A JSON sidecar with the inputs'
+    /// hashes and the settings is written beside it.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Lower bound on the SD of u_x per pixel (PFM, px/frame).
+    #[arg(long)]
+    pub confidence: Option<PathBuf>,
+    /// Classes as a gray PNG (the seed's Fig. 4): grey 128 valid, black variance too high,
+    /// white model error too high, dark grey 64 image border.
+    #[arg(long)]
+    pub classes: Option<PathBuf>,
+    /// Point cloud of the valid pixels (binary PLY, mm, camera frame of the central position).
+    #[arg(long)]
+    pub points: Option<PathBuf>,
+    /// The flow u_x itself (PFM, px/frame).
+    #[arg(long)]
+    pub flow: Option<PathBuf>,
+    /// Flow settings.
+    #[command(flatten)]
+    pub settings: FlowSettings,
+}
+
+/// `phyllo bench flow`.
+#[derive(Debug, Args)]
+pub struct BenchFlowArgs {
+    /// Frames in stage order (3 or 5).
+    #[arg(required = true, num_args = 3..)]
+    pub frames: Vec<PathBuf>,
+    /// Timed runs after one warm-up run. Default 5.
+    #[arg(long, default_value_t = 5)]
+    pub runs: usize,
+    /// Flow settings.
+    #[command(flatten)]
+    pub settings: FlowSettings,
 }
 
 /// `phyllo bench segment`.
@@ -399,6 +481,10 @@ pub struct SynthArgs {
     /// canopy preset: standard deviation of the leaflet zenith (°). Default 15.
     #[arg(long, default_value_t = 15.0)]
     pub zenith_sd_deg: f64,
+    /// small-baseline preset: stage step between frames (mm). Default 2 (u_x 4.5–9 px per
+    /// frame); 0.2 keeps u_x within 0.45–0.9 px/frame.
+    #[arg(long, default_value_t = 2.0)]
+    pub step_mm: f64,
 }
 
 /// Colour maps for previews of float maps.

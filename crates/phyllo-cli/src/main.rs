@@ -8,6 +8,7 @@ mod calibrate;
 mod cli;
 mod convert;
 mod demo;
+mod flow;
 mod info;
 mod leaf;
 mod rectify;
@@ -35,6 +36,8 @@ fn main() -> ExitCode {
         cli::Command::Reconstruct(a) => stereo::reconstruct(a, args.json),
         cli::Command::Bench(cli::BenchCommand::Stereo(a)) => stereo::bench(a),
         cli::Command::Bench(cli::BenchCommand::Segment(a)) => stereo::bench_segment(a),
+        cli::Command::Bench(cli::BenchCommand::Flow(a)) => flow::bench(a),
+        cli::Command::FlowDepth(a) => flow::run(a, args.json),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -79,7 +79,7 @@ pub fn ensure_parent(path: &Path) -> Result<()> {
     Ok(())
 }
 
-fn write_map(path: &Path, map: &GrayF32) -> Result<()> {
+pub fn write_map(path: &Path, map: &GrayF32) -> Result<()> {
     ensure_parent(path)?;
     io::write(path, &DynImage::GrayF32(map.clone()))
         .with_context(|| format!("cannot write {}", path.display()))

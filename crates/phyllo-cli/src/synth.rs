@@ -34,6 +34,7 @@ pub fn run(args: &SynthArgs, json: bool) -> Result<()> {
             let options = presets::PresetOptions {
                 canopy_zenith_mean_deg: args.zenith_mean_deg,
                 canopy_zenith_sd_deg: args.zenith_sd_deg,
+                small_baseline_step_mm: args.step_mm,
             };
             (
                 name.clone(),

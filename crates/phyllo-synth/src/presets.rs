@@ -40,6 +40,9 @@ pub struct PresetOptions {
     pub canopy_zenith_mean_deg: f64,
     /// `canopy`: standard deviation of the leaflet zenith (°). Default 15°.
     pub canopy_zenith_sd_deg: f64,
+    /// `small-baseline`: stage step between frames (mm). Default 2 mm (u_x 4.5–9 px/frame,
+    /// for coarse-to-fine flow); 0.2 mm keeps u_x within the 0.2–1 px/frame of plain flow.
+    pub small_baseline_step_mm: f64,
 }
 
 impl Default for PresetOptions {
@@ -47,6 +50,7 @@ impl Default for PresetOptions {
         Self {
             canopy_zenith_mean_deg: 45.0,
             canopy_zenith_sd_deg: 15.0,
+            small_baseline_step_mm: 2.0,
         }
     }
 }
@@ -60,7 +64,11 @@ pub fn preset(name: &str, seed: u64) -> Result<Vec<Shot>> {
 pub fn preset_with(name: &str, seed: u64, options: &PresetOptions) -> Result<Vec<Shot>> {
     match name {
         "chessboard" => chessboard(seed, 9, 6, 25.0, 20),
-        "small-baseline" => Ok(vec![small_baseline(seed, 5, 2.0)?]),
+        "small-baseline" => Ok(vec![small_baseline(
+            seed,
+            5,
+            options.small_baseline_step_mm,
+        )?]),
         "leaflet-pairs" => leaflet_pairs(seed),
         "canopy" => Ok(vec![canopy(
             seed,

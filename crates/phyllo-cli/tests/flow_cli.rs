@@ -1,0 +1,217 @@
+//! `phyllo flow-depth` and `phyllo bench flow`, run as a user would, on phyllo-synth's
+//! small-baseline scene with a 0.2 mm step (u_x 0.45–0.9 px/frame), 8-bit PNG frames.
+
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: a failed unwrap is a failed test"
+)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use phyllo::geometry::ply;
+use phyllo::image::io;
+
+fn phyllo(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_phyllo"))
+        .args(args)
+        .output()
+        .expect("run phyllo")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn s(p: &Path) -> String {
+    p.display().to_string()
+}
+
+fn ok(o: &Output) {
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+fn frames(dir: &Path) -> Vec<String> {
+    (0..5)
+        .map(|k| s(&dir.join(format!("frame_{k:03}.png"))))
+        .collect()
+}
+
+#[test]
+fn flow_depth_of_a_rendered_stage_sequence() {
+    let dir = scratch("flow_cli");
+    ok(&phyllo(&[
+        "synth",
+        "--preset",
+        "small-baseline",
+        "--step-mm",
+        "0.2",
+        "-o",
+        &s(&dir),
+    ]));
+    let f = frames(&dir);
+    let out = dir.join("out");
+    let depth = out.join("depth.pfm");
+    let mut args = vec!["--json", "flow-depth"];
+    args.extend(f.iter().map(String::as_str));
+    let (d, c, k, p) = (
+        s(&depth),
+        s(&out.join("sd.pfm")),
+        s(&out.join("classes.png")),
+        s(&out.join("cloud.ply")),
+    );
+    args.extend([
+        "--step-mm",
+        "0.2",
+        "--focal-px",
+        "900",
+        "-o",
+        &d,
+        "--confidence",
+        &c,
+        "--classes",
+        &k,
+        "--points",
+        &p,
+    ]);
+    let o = phyllo(&args);
+    ok(&o);
+    let summary: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let valid = summary["record"]["class_shares"][0].as_f64().unwrap();
+    assert!(valid > 0.7, "valid share {valid}");
+    assert!(summary["record"]["median_abs_uy_px"].as_f64().unwrap() < 0.01);
+    // The sidecar records every input's hash.
+    let record: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(depth.with_extension("json")).unwrap())
+            .unwrap();
+    assert_eq!(record["frames"].as_array().unwrap().len(), 5);
+    assert_eq!(record["frames"][0][1].as_str().unwrap().len(), 64);
+    // Depth against the truth of the central frame.
+    let est = io::read_pfm(&depth).unwrap();
+    let truth = io::read_pfm(dir.join("frame_002_depth.pfm")).unwrap();
+    let mut rel: Vec<f64> = est
+        .as_slice()
+        .iter()
+        .zip(truth.as_slice())
+        .filter(|(e, t)| e.is_finite() && t.is_finite())
+        .map(|(e, t)| (f64::from(*e - *t) / f64::from(*t)).abs())
+        .collect();
+    rel.sort_by(f64::total_cmp);
+    let median = rel[rel.len() / 2];
+    assert!(median < 0.01, "median relative depth error {median}");
+    let cloud = ply::read(Path::new(&p)).unwrap();
+    assert_eq!(cloud.points_mm.len(), rel.len());
+    let classes = io::read(&k).unwrap();
+    assert_eq!(classes.size(), (640, 480));
+
+    // bench flow prints one JSON line.
+    let mut bench = vec!["bench", "flow"];
+    bench.extend(f[1..4].iter().map(String::as_str));
+    bench.extend(["--runs", "1"]);
+    let o = phyllo(&bench);
+    ok(&o);
+    let line: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(line["frames"].as_u64(), Some(3));
+    assert!(line["pixel_frames_per_s"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
+fn bad_flow_input_is_a_clear_error() {
+    let dir = scratch("flow_cli_bad");
+    ok(&phyllo(&[
+        "synth",
+        "--preset",
+        "small-baseline",
+        "--step-mm",
+        "0.2",
+        "-o",
+        &s(&dir),
+    ]));
+    let f = frames(&dir);
+    let out = s(&dir.join("d.pfm"));
+    let err = |args: &[&str]| {
+        let o = phyllo(args);
+        assert!(!o.status.success(), "{args:?} succeeded");
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    // Too few frames: clap wants 3.
+    let e = err(&[
+        "flow-depth",
+        &f[0],
+        &f[1],
+        "--step-mm",
+        "0.2",
+        "--focal-px",
+        "900",
+        "-o",
+        &out,
+    ]);
+    assert!(e.contains("3"), "{e}");
+    // Four frames: no filters for four.
+    let e = err(&[
+        "flow-depth",
+        &f[0],
+        &f[1],
+        &f[2],
+        &f[3],
+        "--step-mm",
+        "0.2",
+        "--focal-px",
+        "900",
+        "-o",
+        &out,
+    ]);
+    assert!(e.contains("3 and 5"), "{e}");
+    // Zero step.
+    let e = err(&[
+        "flow-depth",
+        &f[0],
+        &f[1],
+        &f[2],
+        "--step-mm",
+        "0",
+        "--focal-px",
+        "900",
+        "-o",
+        &out,
+    ]);
+    assert!(e.contains("non-zero"), "{e}");
+    // Frames of different sizes: the file is named.
+    let small = dir.join("small.png");
+    let img = io::read(&f[2]).unwrap();
+    let io::DynImage::RgbU8(rgb) = img else {
+        panic!("RGB expected")
+    };
+    let crop = phyllo::image::Image::from_fn(320, 240, |x, y| rgb[(x, y)]);
+    io::write(&small, &io::DynImage::RgbU8(crop)).unwrap();
+    let e = err(&[
+        "flow-depth",
+        &f[0],
+        &f[1],
+        &s(&small),
+        "--step-mm",
+        "0.2",
+        "--focal-px",
+        "900",
+        "-o",
+        &out,
+    ]);
+    assert!(e.contains("small.png") && e.contains("one size"), "{e}");
+    // A missing file is named.
+    let e = err(&[
+        "flow-depth",
+        &f[0],
+        &f[1],
+        "nope.png",
+        "--step-mm",
+        "0.2",
+        "--focal-px",
+        "900",
+        "-o",
+        &out,
+    ]);
+    assert!(e.contains("nope.png"), "{e}");
+}
