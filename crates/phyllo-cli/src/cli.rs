@@ -47,6 +47,10 @@ pub enum Command {
     /// Depth from 3 or 5 frames of one camera shifted along its x axis by a stage (the seed's
     /// small-baseline structure-tensor flow): depth PFM, confidence, classes, point cloud.
     FlowDepth(FlowDepthArgs),
+    /// Fuse views of a pan/tilt head (a views file: head geometry, camera, per view its angles
+    /// and flow-depth points or depth map) into one world-frame point cloud; optionally the
+    /// seed's block-mean mesh over the pan/tilt grid and a height map of the outer canopy.
+    Mosaic(MosaicArgs),
     /// Leaf angles of stereo pairs: per leaf patch (automatic segments or manual regions) its
     /// zenith, azimuth, 3D area and fit quality, and the area-weighted distributions.
     LeafAngles(LeafAnglesArgs),
@@ -290,6 +294,30 @@ pub struct FlowDepthArgs {
     /// Flow settings.
     #[command(flatten)]
     pub settings: FlowSettings,
+}
+
+/// `phyllo mosaic`.
+#[derive(Debug, Args)]
+pub struct MosaicArgs {
+    /// The views file (TOML; see docs/flow.md).
+    pub views: PathBuf,
+    /// Merged point cloud to write (binary PLY, mm, world frame: x east, y north, z up). A
+    /// JSON sidecar with the inputs' hashes is written beside it.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Mesh of the block means to write (binary PLY with faces).
+    #[arg(long)]
+    pub mesh: Option<PathBuf>,
+    /// Blocks per view side for the mesh (the seed's quadrants: 2). Default 2.
+    #[arg(long, default_value_t = 2)]
+    pub blocks: usize,
+    /// Height map to write (PFM, highest world z per cell, mm; NaN where empty), with a JSON
+    /// sidecar giving the grid's origin and cell size.
+    #[arg(long)]
+    pub height_map: Option<PathBuf>,
+    /// Height-map cell size (mm). Default 100.
+    #[arg(long, default_value_t = 100.0)]
+    pub cell_mm: f64,
 }
 
 /// `phyllo bench flow`.

@@ -8,7 +8,7 @@ use phyllo::image::io::{self, DynImage};
 use phyllo::stereo_match::flow::{FlowClass, FlowParams, estimate_flow};
 use serde::Serialize;
 
-use crate::cli::{BenchFlowArgs, FlowDepthArgs, FlowSettings};
+use crate::cli::{BenchFlowArgs, FlowDepthArgs, FlowSettings, MosaicArgs};
 use crate::info::emit;
 use crate::stereo::{ensure_parent, write_map};
 
@@ -162,4 +162,94 @@ pub fn bench(a: &BenchFlowArgs) -> Result<()> {
     };
     println!("{}", serde_json::to_string(&line).context("cannot encode")?);
     Ok(())
+}
+
+#[derive(Serialize)]
+struct MosaicSummary<'a> {
+    record: &'a phyllo::mosaic::MosaicRecord,
+    outputs: Vec<String>,
+    mesh_vertices: Option<usize>,
+    mesh_faces: Option<usize>,
+    height_map: Option<HeightMapInfo>,
+}
+
+#[derive(Serialize)]
+struct HeightMapInfo {
+    x0_mm: f64,
+    y0_mm: f64,
+    cell_mm: f64,
+    width: usize,
+    height: usize,
+    note: &'static str,
+}
+
+pub fn mosaic(a: &MosaicArgs, json: bool) -> Result<()> {
+    let run = phyllo::mosaic::run(
+        &a.views,
+        a.mesh.as_ref().map(|_| a.blocks),
+        a.height_map.as_ref().map(|_| a.cell_mm),
+    )
+    .with_context(|| format!("cannot build the mosaic of {}", a.views.display()))?;
+    ensure_parent(&a.output)?;
+    phyllo::geometry::ply::write(&a.output, &run.cloud).context("cannot write the point cloud")?;
+    let mut outputs = vec![a.output.display().to_string()];
+    let sidecar = a.output.with_extension("json");
+    std::fs::write(
+        &sidecar,
+        serde_json::to_string_pretty(&run.record).context("cannot encode the record")?,
+    )
+    .with_context(|| format!("cannot write {}", sidecar.display()))?;
+    outputs.push(sidecar.display().to_string());
+    let (mut mesh_vertices, mut mesh_faces) = (None, None);
+    if let (Some(p), Some(mesh)) = (&a.mesh, &run.mesh) {
+        ensure_parent(p)?;
+        let comments = vec![
+            format!(
+                "phyllo mosaic: {}x{} block means per view",
+                a.blocks, a.blocks
+            ),
+            "frame: world (x east, y north, z up); unit: mm".to_string(),
+        ];
+        phyllo::geometry::ply::write_mesh(p, mesh, &comments).context("cannot write the mesh")?;
+        mesh_vertices = Some(mesh.vertices.len());
+        mesh_faces = Some(mesh.faces.len());
+        outputs.push(p.display().to_string());
+    }
+    let mut height_map = None;
+    if let (Some(p), Some(hm)) = (&a.height_map, &run.height_map) {
+        write_map(p, &hm.z_mm)?;
+        let info = HeightMapInfo {
+            x0_mm: hm.x0_mm,
+            y0_mm: hm.y0_mm,
+            cell_mm: hm.cell_mm,
+            width: hm.z_mm.width(),
+            height: hm.z_mm.height(),
+            note: "column i covers world x in [x0 + i·cell, x0 + (i+1)·cell); row j covers y in \
+                   (y0 − (j+1)·cell, y0 − j·cell]; value: highest z (mm)",
+        };
+        let side = p.with_extension("json");
+        std::fs::write(
+            &side,
+            serde_json::to_string_pretty(&info).context("cannot encode")?,
+        )
+        .with_context(|| format!("cannot write {}", side.display()))?;
+        outputs.push(p.display().to_string());
+        outputs.push(side.display().to_string());
+        height_map = Some(info);
+    }
+    let s = MosaicSummary {
+        record: &run.record,
+        outputs,
+        mesh_vertices,
+        mesh_faces,
+        height_map,
+    };
+    emit(&s, json, || {
+        format!(
+            "{} views, {} points in the world frame; wrote {}",
+            run.record.views.len(),
+            run.record.points,
+            s.outputs.join(", ")
+        )
+    })
 }

@@ -38,6 +38,7 @@ fn main() -> ExitCode {
         cli::Command::Bench(cli::BenchCommand::Segment(a)) => stereo::bench_segment(a),
         cli::Command::Bench(cli::BenchCommand::Flow(a)) => flow::bench(a),
         cli::Command::FlowDepth(a) => flow::run(a, args.json),
+        cli::Command::Mosaic(a) => flow::mosaic(a, args.json),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -215,3 +215,120 @@ fn bad_flow_input_is_a_clear_error() {
     ]);
     assert!(e.contains("nope.png"), "{e}");
 }
+
+/// Depth of the ground plane z = 0 seen from a head 3 m up, for a pan and tilt (analytic).
+fn ground_depth(pan: f64, tilt: f64, f: f64) -> phyllo::image::GrayF32 {
+    use phyllo::geometry::mosaic::PanTiltHead;
+    let head = PanTiltHead {
+        origin_mm: [0.0, 0.0, 3000.0],
+        camera_offset_mm: [0.0, 200.0, 0.0],
+        ..PanTiltHead::default()
+    };
+    let pose = head.world_from_camera(pan, tilt);
+    phyllo::image::GrayF32::from_fn(80, 60, |x, y| {
+        let d = pose.rotation
+            * nalgebra::Vector3::new((x as f64 - 39.5) / f, (y as f64 - 29.5) / f, 1.0);
+        let t = -pose.translation.vector.z / d.z;
+        if t > 0.0 { t as f32 } else { f32::NAN }
+    })
+}
+
+#[test]
+fn mosaic_of_views_from_a_views_file() {
+    let dir = scratch("mosaic_cli");
+    let f = 100.0;
+    let mut entries = String::new();
+    for (i, (pan, tilt)) in [(-10.0, -50.0), (10.0, -50.0), (-10.0, -70.0), (10.0, -70.0)]
+        .into_iter()
+        .enumerate()
+    {
+        let depth = ground_depth(pan, tilt, f);
+        let name = format!("view_{i}.pfm");
+        io::write(dir.join(&name), &io::DynImage::GrayF32(depth.clone())).unwrap();
+        if i == 3 {
+            // The last view as a point cloud in its camera frame.
+            let k = phyllo::camera::Intrinsics::new(f, f, 39.5, 29.5);
+            let pm = phyllo::stereo_match::flow::point_map(&depth, &k);
+            let cloud = ply::PointCloud::from_point_map(&pm, None, None);
+            ply::write(&dir.join("view_3.ply"), &cloud).unwrap();
+            entries += &format!(
+                "[[view]]\npan_deg = {pan}\ntilt_deg = {tilt}\npoints = \"view_3.ply\"\n\n"
+            );
+        } else {
+            entries +=
+                &format!("[[view]]\npan_deg = {pan}\ntilt_deg = {tilt}\ndepth = \"{name}\"\n\n");
+        }
+    }
+    let views = dir.join("views.toml");
+    std::fs::write(
+        &views,
+        format!(
+            "[head]\norigin_mm = [0, 0, 3000]\ncamera_offset_mm = [0, 200, 0]\n\n[camera]\nfocal_px = {f}\nwidth_px = 80\nheight_px = 60\n\n{entries}"
+        ),
+    )
+    .unwrap();
+    let (cloud, mesh, hm) = (
+        s(&dir.join("canopy.ply")),
+        s(&dir.join("mesh.ply")),
+        s(&dir.join("height.pfm")),
+    );
+    let o = phyllo(&[
+        "--json",
+        "mosaic",
+        &s(&views),
+        "-o",
+        &cloud,
+        "--mesh",
+        &mesh,
+        "--blocks",
+        "2",
+        "--height-map",
+        &hm,
+        "--cell-mm",
+        "200",
+    ]);
+    ok(&o);
+    let summary: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(summary["mesh_vertices"].as_u64(), Some(16));
+    assert_eq!(summary["mesh_faces"].as_u64(), Some(18));
+    let c = ply::read(Path::new(&cloud)).unwrap();
+    assert!(
+        c.points_mm.len() > 4 * 80 * 60 * 9 / 10,
+        "{}",
+        c.points_mm.len()
+    );
+    for p in &c.points_mm {
+        assert!(p[2].abs() < 1.0, "point {p:?} off the ground");
+    }
+    let h = io::read_pfm(&hm).unwrap();
+    assert!(
+        h.as_slice()
+            .iter()
+            .filter(|v| v.is_finite())
+            .all(|v| v.abs() < 1.0)
+    );
+    let header = std::fs::read(&mesh).unwrap();
+    assert!(String::from_utf8_lossy(&header[..header.len().min(600)]).contains("element face 18"));
+
+    // A view without its tilt angle is named.
+    let bad = dir.join("bad.toml");
+    std::fs::write(
+        &bad,
+        "[head]\norigin_mm = [0, 0, 3000]\n[camera]\nfocal_px = 100\n[[view]]\npan_deg = 0\ndepth = \"view_0.pfm\"\n",
+    )
+    .unwrap();
+    let o = phyllo(&["mosaic", &s(&bad), "-o", &s(&dir.join("x.ply"))]);
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("tilt_deg") && e.contains("bad.toml"), "{e}");
+    // A missing depth file is named.
+    std::fs::write(
+        &bad,
+        "[head]\norigin_mm = [0, 0, 3000]\n[camera]\nfocal_px = 100\n[[view]]\npan_deg = 0\ntilt_deg = -40\ndepth = \"nope.pfm\"\n",
+    )
+    .unwrap();
+    let o = phyllo(&["mosaic", &s(&bad), "-o", &s(&dir.join("x.ply"))]);
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("nope.pfm"), "{e}");
+}

@@ -2,11 +2,13 @@
 //!
 //! - [`plane`]: seeded RANSAC plane fits refined by PCA, model error and inlier share; zenith
 //!   and azimuth against a reference frame; dihedral angles.
+//! - [`mosaic`]: pan/tilt views fused into one world frame, block-mean meshes, height maps.
 //! - [`area`]: the 3D surface area of a patch of a point map (triangles of the pixel grid).
 //! - [`ply`]: point clouds (position in mm, colour, confidence, optional normals) as binary
 //!   little-endian PLY, the format MeshLab, CloudCompare and Open3D read; and a reader for
 //!   the files phyllo writes (binary little-endian or ASCII, vertex elements).
 
 pub mod area;
+pub mod mosaic;
 pub mod plane;
 pub mod ply;

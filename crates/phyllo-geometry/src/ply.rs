@@ -318,6 +318,42 @@ pub fn read(path: &Path) -> Result<PointCloud, PlyError> {
     Ok(cloud)
 }
 
+/// Writes a triangle mesh as binary little-endian PLY (`vertex` x, y, z as float; `face`
+/// with a `uchar` count and `int` indices, the layout MeshLab and Open3D read).
+pub fn write_mesh(
+    path: &Path,
+    mesh: &crate::mosaic::Mesh,
+    comments: &[String],
+) -> Result<(), PlyError> {
+    let io = |source| PlyError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let file = std::fs::File::create(path).map_err(io)?;
+    let mut w = BufWriter::new(file);
+    let mut header = String::from("ply\nformat binary_little_endian 1.0\n");
+    for c in comments {
+        header += &format!("comment {}\n", c.replace('\n', " "));
+    }
+    header += &format!("element vertex {}\n", mesh.vertices.len());
+    header += "property float x\nproperty float y\nproperty float z\n";
+    header += &format!("element face {}\n", mesh.faces.len());
+    header += "property list uchar int vertex_indices\nend_header\n";
+    w.write_all(header.as_bytes()).map_err(io)?;
+    for v in &mesh.vertices {
+        for c in v {
+            w.write_all(&c.to_le_bytes()).map_err(io)?;
+        }
+    }
+    for f in &mesh.faces {
+        w.write_all(&[3u8]).map_err(io)?;
+        for &i in f {
+            w.write_all(&(i as i32).to_le_bytes()).map_err(io)?;
+        }
+    }
+    w.flush().map_err(io)
+}
+
 #[cfg(test)]
 #[allow(
     clippy::unwrap_used,

@@ -133,7 +133,7 @@ fn depth_accuracy_against_frames_noise_and_flow() {
         ("fronto-parallel", 0.0),
         ("slanted 30°", 30f64.to_radians()),
     ] {
-        for (noisy, feature_mm, sigma_px) in [(false, 16.0, 2.0), (true, 5.0, 4.0)] {
+        for (noisy, feature_mm, sigma_px) in [(false, 16.0, 2.0), (true, 5.0, 5.0)] {
             let scene = Scene::new(
                 vec![plane(1, z, tilt, 1000.0, noise_texture(7, feature_mm))],
                 Light {

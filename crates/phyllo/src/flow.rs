@@ -49,7 +49,8 @@ pub struct FlowRun {
     pub flow: Flow,
     /// Depth (mm), NaN where not valid.
     pub depth_mm: GrayF32,
-    /// Point map (mm) in the camera frame of the central frame.
+    /// Point map (mm) in the camera frame of the central frame: each valid pixel's point where
+    /// its window's estimate holds ([`flow::support_point_map`]).
     pub points: PointMap,
     /// The central frame (after averaging and undistortion), for colouring points.
     pub reference: GrayF32,
@@ -190,7 +191,8 @@ pub fn run(input: &FlowInput) -> Result<FlowRun, Error> {
     let k = camera.intrinsics;
     let depth_mm =
         flow::depth_map(&fl, k.fx_px, input.step_mm).map_err(|e| Error::Input(e.to_string()))?;
-    let points = flow::point_map(&depth_mm, &k);
+    let points =
+        flow::support_point_map(&fl, &k, input.step_mm).map_err(|e| Error::Input(e.to_string()))?;
     let mut hashes = Vec::with_capacity(input.frames.len());
     for p in &input.frames {
         hashes.push((p.display().to_string(), sha(p)?));

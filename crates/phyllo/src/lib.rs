@@ -40,5 +40,6 @@ pub mod calibration;
 pub mod flow;
 pub mod inspect;
 pub mod leaf;
+pub mod mosaic;
 pub mod preview;
 pub mod stereo;

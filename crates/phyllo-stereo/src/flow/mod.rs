@@ -54,6 +54,17 @@ pub struct FlowParams {
     /// Model error test, noise part: κ, the accepted multiple of the image's median `λ₃`
     /// (the residual that sensor noise alone leaves).
     pub model_error_noise_factor: f64,
+    /// Move each estimate from its window's information centroid to the pixel itself with
+    /// the flow's local gradient (see [`Flow::support_dx_px`]). A window estimates the
+    /// `I_x²`-weighted mean flow of its pixels, which on a slanted surface (flow varying across
+    /// the window) with uneven texture is the flow at that centroid, not at the centre: up to
+    /// 1 % of depth on oblique views without this.
+    pub support_correction: bool,
+    /// Largest accepted distance from the pixel to where its estimate applies
+    /// ([`Flow::support_dx_px`]), in units of the window's σ: farther, the window's information
+    /// lies mostly elsewhere (strongly oriented texture, or texture at the window's edge) and
+    /// the estimate does not describe the pixel.
+    pub max_support_offset: f64,
     /// Smallest accepted ratio of the x-gradient energy `I_x²` in a window of half the width
     /// (σ/2) to that of the full window: rejects pixels without texture of their own whose
     /// window reaches the texture of a neighbouring surface (which would lend them its
@@ -74,6 +85,8 @@ impl Default for FlowParams {
             max_model_error: 2.5e-4,
             model_error_noise_factor: 3.0,
             min_central_texture: 0.3,
+            support_correction: true,
+            max_support_offset: 2.0,
             max_sd_ux_px: 0.02,
         }
     }
@@ -109,8 +122,12 @@ impl FlowClass {
 /// The flow field of the central frame with its confidence.
 #[derive(Clone, Debug)]
 pub struct Flow {
-    /// Displacement along x (px/frame); NaN where not estimated.
+    /// Displacement along x at each pixel (px/frame; NaN where not estimated): the window's
+    /// estimate moved to the pixel when [`FlowParams::support_correction`] is on.
     pub ux_px: GrayF32,
+    /// The window's own estimate of u_x, which holds at the pixel plus
+    /// (`support_dx_px`, `support_dy_px`): what [`support_point_map`] triangulates.
+    pub ux_window_px: GrayF32,
     /// Displacement along y (px/frame); ≈ 0 for stage motion along the camera's x axis.
     pub uy_px: GrayF32,
     /// Model error `λ₃ / trace` (dimensionless).
@@ -121,6 +138,13 @@ pub struct Flow {
     pub tensor_trace: GrayF32,
     /// `I_x²` energy in the σ/2 window over that in the σ window.
     pub central_texture: GrayF32,
+    /// x offset (px) from the pixel to where the window's estimate of `u_x` applies: for a
+    /// flow varying linearly across the window, `u_x(estimate) = u_x(pixel) + ∇u_x·(dx, dy)`
+    /// with `(dx, dy)` the first row of `J_s⁻¹·Σ w·δ·(I_x², I_x·I_y)` (δ: offset from the
+    /// pixel, w: the window). Without cross terms it is the `I_x²`-weighted centroid.
+    pub support_dx_px: GrayF32,
+    /// y offset (px) of that point.
+    pub support_dy_px: GrayF32,
     /// [`FlowClass`] per pixel, as bytes.
     pub class: Image<u8>,
     /// Index of the frame the flow (and depth) refers to: the central one.
@@ -261,6 +285,7 @@ fn check(frames: &[GrayF32], params: &FlowParams) -> Result<kernels::FilterSet> 
         ("max_model_error", params.max_model_error),
         ("model_error_noise_factor", params.model_error_noise_factor),
         ("min_central_texture", params.min_central_texture),
+        ("max_support_offset", params.max_support_offset),
         ("max_sd_ux_px", params.max_sd_ux_px),
     ] {
         if !(v.is_finite() && v > 0.0) {
@@ -281,7 +306,9 @@ fn check(frames: &[GrayF32], params: &FlowParams) -> Result<kernels::FilterSet> 
 
 /// Pixels from the border that the filters and the window reach beyond the image.
 fn border_margin(set: &kernels::FilterSet, sigma: f64) -> usize {
-    set.spatial_radius() + (2.0 * sigma).ceil() as usize
+    // The whole Gaussian window (radius round(4σ), as gaussian_kernel) inside the image: a
+    // mirrored border moves the opposite way and would bias the pixels that see it.
+    set.spatial_radius() + ((sigma * 8.0 + 1.0).round() as usize | 1) / 2
 }
 
 /// Estimates the flow of the central frame of `frames` (3 or 5 equally spaced frames).
@@ -324,7 +351,68 @@ pub fn estimate_flow(frames: &[GrayF32], params: &FlowParams) -> Result<Flow> {
             }
         });
     }
-    flow.ok_or(StereoError::TooFewFrames { got: 0 })
+    let mut flow = flow.ok_or(StereoError::TooFewFrames { got: 0 })?;
+    flow.ux_window_px = flow.ux_px.clone();
+    if params.support_correction {
+        correct_support(&mut flow, params.tensor_sigma_px);
+    }
+    Ok(flow)
+}
+
+/// `u(p) = u(c) + ∇u·(p − c)`: the estimate, which holds at the window's information
+/// centroid `c`, moved to the pixel `p`; `∇u` from differences of the estimates `2σ` px
+/// away, over valid pixels only (central where both sides are valid, else one-sided).
+fn correct_support(flow: &mut Flow, sigma: f64) {
+    let s = (2.0 * sigma).ceil() as usize;
+    let (w, h) = flow.ux_px.size();
+    let valid = |f: &Flow, x: usize, y: usize| f.class[(x, y)] == FlowClass::Valid as u8;
+    let slope = |f: &Flow, u: &GrayF32, x: usize, y: usize, along_x: bool| -> f32 {
+        let here = u[(x, y)];
+        let (lo, hi) = if along_x {
+            (
+                (x >= s && valid(f, x - s, y)).then(|| u[(x - s, y)]),
+                (x + s < w && valid(f, x + s, y)).then(|| u[(x + s, y)]),
+            )
+        } else {
+            (
+                (y >= s && valid(f, x, y - s)).then(|| u[(x, y - s)]),
+                (y + s < h && valid(f, x, y + s)).then(|| u[(x, y + s)]),
+            )
+        };
+        let d = s as f32;
+        match (lo, hi) {
+            (Some(a), Some(b)) => (b - a) / (2.0 * d),
+            (Some(a), None) => (here - a) / d,
+            (None, Some(b)) => (b - here) / d,
+            (None, None) => 0.0,
+        }
+    };
+    for which in [true, false] {
+        let u = if which {
+            flow.ux_px.clone()
+        } else {
+            flow.uy_px.clone()
+        };
+        let mut out = u.clone();
+        for y in 0..h {
+            for x in 0..w {
+                if !valid(flow, x, y) {
+                    continue;
+                }
+                let gx = slope(flow, &u, x, y, true);
+                let gy = slope(flow, &u, x, y, false);
+                let c = gx * flow.support_dx_px[(x, y)] + gy * flow.support_dy_px[(x, y)];
+                if c.is_finite() {
+                    out[(x, y)] = u[(x, y)] - c;
+                }
+            }
+        }
+        if which {
+            flow.ux_px = out;
+        } else {
+            flow.uy_px = out;
+        }
+    }
 }
 
 fn leak(e: phyllo_image::ImageError) -> &'static str {
@@ -499,21 +587,51 @@ fn tensor_flow(frames: &[GrayF32], set: &kernels::FilterSet, params: &FlowParams
     let jtt = product(&it, &it)?;
     // The x-gradient energy near the pixel: u_x is measured by I_x alone (a horizontal edge
     // gives none), so a pixel whose own neighbourhood has none borrows its window's motion.
+    let mut ix2 = ix.clone();
+    ix2.as_mut_slice().par_iter_mut().for_each(|x| *x *= *x);
     let central = {
-        let mut e = ix.clone();
-        e.as_mut_slice().par_iter_mut().for_each(|x| *x *= *x);
         let gi = gaussian_kernel(params.tensor_sigma_px / 2.0).map_err(map)?;
-        convolve_separable(&e, &gi, &gi, Border::Reflect101).map_err(map)?
+        convolve_separable(&ix2, &gi, &gi, Border::Reflect101).map_err(map)?
     };
+    // Where the window's estimate of u_x applies: for a flow varying linearly across the
+    // window, u_x(est) = u_x(p) + ∇u_x·A with A = first row of J_s⁻¹·Σ w·δ·(I_x², I_x I_y)
+    // (δ the offset from p). First moments with the kernel g(δ)·δ.
+    let r = (g.len() / 2) as f32;
+    let g_moment: Vec<f32> = g
+        .iter()
+        .enumerate()
+        .map(|(i, v)| v * (i as f32 - r))
+        .collect();
+    let mut ixy = ix.clone();
+    ixy.as_mut_slice()
+        .par_iter_mut()
+        .zip(iy.as_slice())
+        .for_each(|(x, y)| *x *= y);
+    let moment = |img: &GrayF32, along_x: bool| -> Result<GrayF32> {
+        if along_x {
+            convolve_separable(img, &g_moment, &g, Border::Reflect101).map_err(map)
+        } else {
+            convolve_separable(img, &g, &g_moment, Border::Reflect101).map_err(map)
+        }
+    };
+    let mxx_x = moment(&ix2, true)?;
+    let mxx_y = moment(&ix2, false)?;
+    let mxy_x = moment(&ixy, true)?;
+    let mxy_y = moment(&ixy, false)?;
+    drop(ixy);
+    drop(ix2);
     drop((ix, iy, it));
     let (w, h) = frames[0].size();
     let mut flow = Flow {
         ux_px: GrayF32::new(w, h, f32::NAN),
+        ux_window_px: GrayF32::new(w, h, f32::NAN),
         uy_px: GrayF32::new(w, h, f32::NAN),
         model_error: GrayF32::new(w, h, f32::NAN),
         sd_ux_px: GrayF32::new(w, h, f32::NAN),
         tensor_trace: GrayF32::new(w, h, f32::NAN),
         central_texture: GrayF32::new(w, h, f32::NAN),
+        support_dx_px: GrayF32::new(w, h, 0.0),
+        support_dy_px: GrayF32::new(w, h, 0.0),
         class: Image::new(w, h, FlowClass::Border as u8),
         reference_frame: frames.len() / 2,
         residual_floor: 0.0,
@@ -557,6 +675,20 @@ fn tensor_flow(frames: &[GrayF32], set: &kernels::FilterSet, params: &FlowParams
             let trace = jxx.as_slice()[i] + jyy.as_slice()[i] + jtt.as_slice()[i];
             flow.tensor_trace[(x, y)] = trace;
             let outer = jxx.as_slice()[i];
+            let (a, b, d) = (
+                f64::from(jxx.as_slice()[i]),
+                f64::from(jxy.as_slice()[i]),
+                f64::from(jyy.as_slice()[i]),
+            );
+            let det = a * d - b * b;
+            if det > 0.0 {
+                let row = |mxx: &GrayF32, mxy: &GrayF32| {
+                    ((d * f64::from(mxx.as_slice()[i]) - b * f64::from(mxy.as_slice()[i])) / det)
+                        as f32
+                };
+                flow.support_dx_px[(x, y)] = row(&mxx_x, &mxy_x);
+                flow.support_dy_px[(x, y)] = row(&mxx_y, &mxy_y);
+            }
             flow.central_texture[(x, y)] = if outer > 0.0 {
                 central.as_slice()[i] / outer
             } else {
@@ -618,7 +750,9 @@ fn classify(flow: &mut Flow, set: &kernels::FilterSet, params: &FlowParams) {
             let sd = flow.sd_ux_px[(x, y)];
             let me = f64::from(flow.model_error[(x, y)]);
             let trace = f64::from(flow.tensor_trace[(x, y)]);
-            let textured = f64::from(flow.central_texture[(x, y)]) >= params.min_central_texture;
+            let offset = f64::from(flow.support_dx_px[(x, y)].hypot(flow.support_dy_px[(x, y)]));
+            let textured = f64::from(flow.central_texture[(x, y)]) >= params.min_central_texture
+                && offset <= params.max_support_offset * params.tensor_sigma_px;
             let me_limit = params.model_error_noise_factor * flow.lambda3_floor / trace
                 + params.max_model_error;
             flow.class[(x, y)] = if !inside {
@@ -697,6 +831,40 @@ pub fn depth_map(flow: &Flow, focal_px: f64, step_mm: f64) -> Result<GrayF32> {
     ))
 }
 
+/// Point map (mm) in the camera frame of the central frame, each valid pixel's point placed
+/// where its window's estimate holds (the pixel plus the support offset) with the depth of
+/// the window's own u_x: exact for any surface whose flow is linear across the window (every
+/// plane), without the gradient estimate [`FlowParams::support_correction`] needs. NaN where
+/// not valid. The points do not sit exactly on the pixel grid; use [`depth_map`] and
+/// [`point_map`] for per-pixel values.
+pub fn support_point_map(flow: &Flow, intrinsics: &Intrinsics, step_mm: f64) -> Result<PointMap> {
+    let (fx, fy) = (intrinsics.fx_px, intrinsics.fy_px);
+    if !(fx.is_finite() && fx > 0.0 && fy.is_finite() && fy > 0.0) {
+        return Err(invalid("focal_px", fx, "must be finite and > 0"));
+    }
+    if !(step_mm.is_finite() && step_mm != 0.0) {
+        return Err(invalid("step_mm", step_mm, "must be finite and not 0"));
+    }
+    let (cx, cy) = (intrinsics.cx_px, intrinsics.cy_px);
+    Ok(Image::from_fn(
+        flow.ux_px.width(),
+        flow.ux_px.height(),
+        |x, y| {
+            let z = -fx * step_mm / f64::from(flow.ux_window_px[(x, y)]);
+            if flow.class[(x, y)] != FlowClass::Valid as u8 || !(z.is_finite() && z > 0.0) {
+                return [f32::NAN; 3];
+            }
+            let qx = x as f64 + f64::from(flow.support_dx_px[(x, y)]);
+            let qy = y as f64 + f64::from(flow.support_dy_px[(x, y)]);
+            [
+                ((qx - cx) * z / fx) as f32,
+                ((qy - cy) * z / fy) as f32,
+                z as f32,
+            ]
+        },
+    ))
+}
+
 /// Point map (mm) in the camera frame of the reference (central) frame from a depth map.
 pub fn point_map(depth_mm: &GrayF32, intrinsics: &Intrinsics) -> PointMap {
     let (fx, fy) = (intrinsics.fx_px, intrinsics.fy_px);
@@ -732,7 +900,7 @@ mod tests {
         (0..n)
             .map(|k| {
                 let t = k as f64 - (n / 2) as f64;
-                GrayF32::from_fn(96, 80, |x, y| texture(x as f64 - ux * t, y as f64 - uy * t))
+                GrayF32::from_fn(160, 120, |x, y| texture(x as f64 - ux * t, y as f64 - uy * t))
             })
             .collect()
     }
@@ -814,8 +982,8 @@ mod tests {
         let frames: Vec<GrayF32> = translating(5, 0.5, 0.0)
             .into_iter()
             .map(|mut f| {
-                for y in 0..80 {
-                    for x in 48..96 {
+                for y in 0..120 {
+                    for x in 80..160 {
                         f[(x, y)] = 80.0;
                     }
                 }
@@ -823,8 +991,8 @@ mod tests {
             })
             .collect();
         let flow = estimate_flow(&frames, &FlowParams::default()).unwrap();
-        for y in 10..70 {
-            for x in 60..86 {
+        for y in 12..108 {
+            for x in 92..148 {
                 assert_ne!(flow.class[(x, y)], FlowClass::Valid as u8, "({x}, {y})");
             }
         }

@@ -1,0 +1,351 @@
+//! The mosaic pipeline: a views file (pan/tilt head, camera, one depth map per view) →
+//! confident points of every view in one world frame, the seed's block-mean mesh over the
+//! pan/tilt grid and a height map of the outer canopy.
+//!
+//! The views file (TOML; paths relative to it):
+//!
+//! ```toml
+//! [head]
+//! origin_mm = [0, 0, 15000]          # a point on the pan axis, world frame (x east, y north, z up)
+//! tilt_axis_offset_mm = [0, 0, 0]    # optional: tilt axis from the pan axis, panned frame
+//! camera_offset_mm = [0, 1000, 0]    # optional: camera from the tilt axis, tilted frame
+//! pan_zero_bearing_deg = 0           # optional: bearing of the view at pan 0 (0 = north)
+//!
+//! [camera]
+//! focal_px = 900                     # or fx_px and fy_px
+//! width_px = 640                     # image size: needed with `points`
+//! height_px = 480
+//! # cx_px, cy_px: principal point; default the image centre
+//!
+//! [[view]]
+//! pan_deg = -20
+//! tilt_deg = -40
+//! points = "view_00/cloud.ply"       # phyllo flow-depth --points (camera frame, mm)
+//!
+//! [[view]]
+//! pan_deg = 0
+//! tilt_deg = -40
+//! depth = "view_01/depth.pfm"        # or a depth map: mm, NaN where not confident
+//! ```
+//!
+//! Prefer `points`: flow-depth places each point where its window's estimate holds, which is
+//! exact on planar surfaces; a depth map holds per-pixel values moved there by the flow's
+//! gradient.
+
+use std::path::{Path, PathBuf};
+
+use phyllo_camera::Intrinsics;
+use phyllo_geometry::mosaic::{self, HeightMap, Mesh, MosaicView, PanTiltHead};
+use phyllo_geometry::ply::PointCloud;
+use serde::{Deserialize, Serialize};
+
+use crate::calibration::Error;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct HeadFile {
+    origin_mm: [f64; 3],
+    #[serde(default)]
+    tilt_axis_offset_mm: [f64; 3],
+    #[serde(default)]
+    camera_offset_mm: [f64; 3],
+    #[serde(default)]
+    pan_zero_bearing_deg: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CameraFile {
+    focal_px: Option<f64>,
+    fx_px: Option<f64>,
+    fy_px: Option<f64>,
+    cx_px: Option<f64>,
+    cy_px: Option<f64>,
+    width_px: Option<usize>,
+    height_px: Option<usize>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ViewFile {
+    pan_deg: f64,
+    tilt_deg: f64,
+    depth: Option<PathBuf>,
+    points: Option<PathBuf>,
+}
+
+/// Where a view's points come from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ViewSource {
+    /// A depth map (PFM, mm, NaN where not confident).
+    Depth(PathBuf),
+    /// A point cloud in the camera frame (PLY, mm).
+    Points(PathBuf),
+}
+
+impl ViewSource {
+    /// The file.
+    pub fn path(&self) -> &Path {
+        match self {
+            Self::Depth(p) | Self::Points(p) => p,
+        }
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ViewsFile {
+    head: HeadFile,
+    camera: CameraFile,
+    #[serde(rename = "view")]
+    views: Vec<ViewFile>,
+}
+
+/// A parsed views file.
+#[derive(Clone, Debug)]
+pub struct Views {
+    /// The head.
+    pub head: PanTiltHead,
+    /// Focal lengths (px) and principal point (px; `None`: the image centre).
+    pub focal_px: (f64, f64),
+    /// Principal point (px), if given.
+    pub principal_point_px: Option<(f64, f64)>,
+    /// Image size (px), when given.
+    pub size_px: Option<(usize, usize)>,
+    /// (pan °, tilt °, source) per view.
+    pub views: Vec<(f64, f64, ViewSource)>,
+}
+
+fn bad(path: &Path, what: impl std::fmt::Display) -> Error {
+    Error::Input(format!("{}: {what}", path.display()))
+}
+
+/// Reads and checks a views file.
+pub fn read_views(path: &Path) -> Result<Views, Error> {
+    let text = std::fs::read_to_string(path).map_err(|e| bad(path, e))?;
+    let file: ViewsFile = toml::from_str(&text).map_err(|e| bad(path, e))?;
+    let h = &file.head;
+    let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+    if !finite(&h.origin_mm)
+        || !finite(&h.tilt_axis_offset_mm)
+        || !finite(&h.camera_offset_mm)
+        || !h.pan_zero_bearing_deg.is_finite()
+    {
+        return Err(bad(path, "[head] holds a NaN or infinite value"));
+    }
+    let c = &file.camera;
+    let (fx, fy) = match (c.focal_px, c.fx_px, c.fy_px) {
+        (Some(f), None, None) => (f, f),
+        (None, Some(fx), Some(fy)) => (fx, fy),
+        _ => {
+            return Err(bad(path, "[camera] needs focal_px, or fx_px and fy_px"));
+        }
+    };
+    if !(fx.is_finite() && fx > 0.0 && fy.is_finite() && fy > 0.0) {
+        return Err(bad(path, "[camera] focal lengths must be finite and > 0"));
+    }
+    let pp = match (c.cx_px, c.cy_px) {
+        (Some(x), Some(y)) if x.is_finite() && y.is_finite() => Some((x, y)),
+        (None, None) => None,
+        _ => {
+            return Err(bad(
+                path,
+                "[camera] needs both cx_px and cy_px, finite, or neither",
+            ));
+        }
+    };
+    let size = match (c.width_px, c.height_px) {
+        (Some(w), Some(h)) if w > 0 && h > 0 => Some((w, h)),
+        (None, None) => None,
+        _ => {
+            return Err(bad(
+                path,
+                "[camera] needs both width_px and height_px (> 0), or neither",
+            ));
+        }
+    };
+    if file.views.is_empty() {
+        return Err(bad(path, "no [[view]] entries"));
+    }
+    let base = path.parent().unwrap_or_else(|| Path::new("."));
+    let mut views = Vec::with_capacity(file.views.len());
+    for (i, v) in file.views.iter().enumerate() {
+        if !(v.pan_deg.is_finite() && v.tilt_deg.is_finite()) {
+            return Err(bad(
+                path,
+                format!("view {} has a NaN or infinite angle", i + 1),
+            ));
+        }
+        let source = match (&v.depth, &v.points) {
+            (Some(d), None) => ViewSource::Depth(base.join(d)),
+            (None, Some(p)) => {
+                if size.is_none() {
+                    return Err(bad(
+                        path,
+                        format!(
+                            "view {} gives points: [camera] needs width_px and height_px",
+                            i + 1
+                        ),
+                    ));
+                }
+                ViewSource::Points(base.join(p))
+            }
+            _ => {
+                return Err(bad(
+                    path,
+                    format!(
+                        "view {} needs exactly one of depth = \"…\" or points = \"…\"",
+                        i + 1
+                    ),
+                ));
+            }
+        };
+        views.push((v.pan_deg, v.tilt_deg, source));
+    }
+    Ok(Views {
+        head: PanTiltHead {
+            origin_mm: h.origin_mm,
+            tilt_axis_offset_mm: h.tilt_axis_offset_mm,
+            camera_offset_mm: h.camera_offset_mm,
+            pan_zero_bearing_deg: h.pan_zero_bearing_deg,
+        },
+        focal_px: (fx, fy),
+        principal_point_px: pp,
+        size_px: size,
+        views,
+    })
+}
+
+/// What [`run`] gives.
+#[derive(Clone, Debug)]
+pub struct MosaicRun {
+    /// Confident points of all views, world frame (mm).
+    pub cloud: PointCloud,
+    /// The block-mean mesh, when asked for.
+    pub mesh: Option<Mesh>,
+    /// The height map, when asked for.
+    pub height_map: Option<HeightMap>,
+    /// Provenance.
+    pub record: MosaicRecord,
+}
+
+/// The provenance of a mosaic.
+#[derive(Clone, Debug, Serialize)]
+pub struct MosaicRecord {
+    /// The views file and its SHA-256.
+    pub views_file: (String, String),
+    /// (path, SHA-256, confident points) per view.
+    pub views: Vec<(String, String, usize)>,
+    /// Points in the mosaic.
+    pub points: usize,
+    /// Blocks per view side of the mesh.
+    pub blocks: Option<usize>,
+    /// Height-map cell (mm).
+    pub cell_mm: Option<f64>,
+}
+
+/// The views of a views file as points in their camera frames, with each file's SHA-256.
+pub fn load_views(views: &Views) -> Result<Vec<(MosaicView, String)>, Error> {
+    let mut out = Vec::with_capacity(views.views.len());
+    for (pan, tilt, source) in &views.views {
+        let path = source.path().to_path_buf();
+        let view = match source {
+            ViewSource::Depth(p) => {
+                let depth = phyllo_image::io::read_pfm(p).map_err(|source| Error::Image {
+                    path: p.clone(),
+                    source,
+                })?;
+                let (w, h) = depth.size();
+                let (cx, cy) = views
+                    .principal_point_px
+                    .unwrap_or(((w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0));
+                let k = Intrinsics::new(views.focal_px.0, views.focal_px.1, cx, cy);
+                MosaicView::from_point_map(*pan, *tilt, &phyllo_stereo::flow::point_map(&depth, &k))
+            }
+            ViewSource::Points(p) => {
+                let cloud = phyllo_geometry::ply::read(p)
+                    .map_err(|e| Error::Input(format!("{}: {e}", p.display())))?;
+                let (w, h) = views.size_px.unwrap_or((1, 1));
+                let pp = views
+                    .principal_point_px
+                    .unwrap_or(((w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0));
+                MosaicView::from_points(*pan, *tilt, &cloud.points_mm, views.focal_px, pp, (w, h))
+            }
+        };
+        let hash = crate::inspect::file_sha256(&path).map_err(|source| Error::Image {
+            path: path.clone(),
+            source,
+        })?;
+        out.push((view, hash));
+    }
+    Ok(out)
+}
+
+/// Runs the pipeline on a views file.
+pub fn run(
+    views_path: &Path,
+    blocks: Option<usize>,
+    cell_mm: Option<f64>,
+) -> Result<MosaicRun, Error> {
+    let views = read_views(views_path)?;
+    if blocks == Some(0) {
+        return Err(Error::Input("--blocks must be at least 1".into()));
+    }
+    if let Some(c) = cell_mm
+        && !(c.is_finite() && c > 0.0)
+    {
+        return Err(Error::Input(format!(
+            "--cell-mm {c}: must be finite and > 0"
+        )));
+    }
+    let loaded = load_views(&views)?;
+    let list: Vec<MosaicView> = loaded.iter().map(|(v, _)| v.clone()).collect();
+    let (points, _) = mosaic::merge(&views.head, &list);
+    let mesh = blocks.map(|k| mosaic::grid_mesh(&views.head, &list, k));
+    let height_map = match cell_mm {
+        Some(c) => Some(mosaic::height_map(&points, c).ok_or_else(|| {
+            Error::Input(format!(
+                "no height map: no confident points, or {c} mm cells make more than 64 million"
+            ))
+        })?),
+        None => None,
+    };
+    let record = MosaicRecord {
+        views_file: (
+            views_path.display().to_string(),
+            crate::inspect::file_sha256(views_path).map_err(|source| Error::Image {
+                path: views_path.to_path_buf(),
+                source,
+            })?,
+        ),
+        views: views
+            .views
+            .iter()
+            .zip(&loaded)
+            .map(|((_, _, src), (v, hash))| {
+                (
+                    src.path().display().to_string(),
+                    hash.clone(),
+                    v.points_mm.len(),
+                )
+            })
+            .collect(),
+        points: points.len(),
+        blocks,
+        cell_mm,
+    };
+    let cloud = PointCloud {
+        points_mm: points,
+        comments: vec![
+            "phyllo mosaic: confident points of all views".into(),
+            "frame: world (x east, y north, z up); unit: mm".into(),
+        ],
+        ..PointCloud::default()
+    };
+    Ok(MosaicRun {
+        cloud,
+        mesh,
+        height_map,
+        record,
+    })
+}
