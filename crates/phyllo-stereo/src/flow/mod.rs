@@ -900,7 +900,9 @@ mod tests {
         (0..n)
             .map(|k| {
                 let t = k as f64 - (n / 2) as f64;
-                GrayF32::from_fn(160, 120, |x, y| texture(x as f64 - ux * t, y as f64 - uy * t))
+                GrayF32::from_fn(160, 120, |x, y| {
+                    texture(x as f64 - ux * t, y as f64 - uy * t)
+                })
             })
             .collect()
     }
