@@ -365,54 +365,43 @@ pub fn estimate_flow(frames: &[GrayF32], params: &FlowParams) -> Result<Flow> {
 fn correct_support(flow: &mut Flow, sigma: f64) {
     let s = (2.0 * sigma).ceil() as usize;
     let (w, h) = flow.ux_px.size();
-    let valid = |f: &Flow, x: usize, y: usize| f.class[(x, y)] == FlowClass::Valid as u8;
-    let slope = |f: &Flow, u: &GrayF32, x: usize, y: usize, along_x: bool| -> f32 {
-        let here = u[(x, y)];
-        let (lo, hi) = if along_x {
-            (
-                (x >= s && valid(f, x - s, y)).then(|| u[(x - s, y)]),
-                (x + s < w && valid(f, x + s, y)).then(|| u[(x + s, y)]),
-            )
-        } else {
-            (
-                (y >= s && valid(f, x, y - s)).then(|| u[(x, y - s)]),
-                (y + s < h && valid(f, x, y + s)).then(|| u[(x, y + s)]),
-            )
-        };
-        let d = s as f32;
-        match (lo, hi) {
-            (Some(a), Some(b)) => (b - a) / (2.0 * d),
-            (Some(a), None) => (here - a) / d,
-            (None, Some(b)) => (b - here) / d,
-            (None, None) => 0.0,
-        }
+    let f: &Flow = flow;
+    let valid = |x: usize, y: usize| f.class[(x, y)] == FlowClass::Valid as u8;
+    let u = &f.ux_window_px;
+    let d = s as f32;
+    let pick = |a: Option<f32>, here: f32, b: Option<f32>| match (a, b) {
+        (Some(a), Some(b)) => (b - a) / (2.0 * d),
+        (Some(a), None) => (here - a) / d,
+        (None, Some(b)) => (b - here) / d,
+        (None, None) => 0.0,
     };
-    for which in [true, false] {
-        let u = if which {
-            flow.ux_px.clone()
-        } else {
-            flow.uy_px.clone()
-        };
-        let mut out = u.clone();
-        for y in 0..h {
-            for x in 0..w {
-                if !valid(flow, x, y) {
+    let mut out = u.clone();
+    out.as_mut_slice()
+        .par_chunks_mut(w)
+        .enumerate()
+        .for_each(|(y, row)| {
+            for (x, o) in row.iter_mut().enumerate() {
+                if !valid(x, y) {
                     continue;
                 }
-                let gx = slope(flow, &u, x, y, true);
-                let gy = slope(flow, &u, x, y, false);
-                let c = gx * flow.support_dx_px[(x, y)] + gy * flow.support_dy_px[(x, y)];
+                let here = u[(x, y)];
+                let gx = pick(
+                    (x >= s && valid(x - s, y)).then(|| u[(x - s, y)]),
+                    here,
+                    (x + s < w && valid(x + s, y)).then(|| u[(x + s, y)]),
+                );
+                let gy = pick(
+                    (y >= s && valid(x, y - s)).then(|| u[(x, y - s)]),
+                    here,
+                    (y + s < h && valid(x, y + s)).then(|| u[(x, y + s)]),
+                );
+                let c = gx * f.support_dx_px[(x, y)] + gy * f.support_dy_px[(x, y)];
                 if c.is_finite() {
-                    out[(x, y)] = u[(x, y)] - c;
+                    *o = here - c;
                 }
             }
-        }
-        if which {
-            flow.ux_px = out;
-        } else {
-            flow.uy_px = out;
-        }
-    }
+        });
+    flow.ux_px = out;
 }
 
 fn leak(e: phyllo_image::ImageError) -> &'static str {
@@ -637,67 +626,77 @@ fn tensor_flow(frames: &[GrayF32], set: &kernels::FilterSet, params: &FlowParams
         residual_floor: 0.0,
         lambda3_floor: 0.0,
     };
-    // Per pixel: the TLS solution, its model error and the residual variance σ²·(1+|u|²)
-    // (stored in sd_ux_px for now), plus the [(J_s − λ₃I)⁻¹]_xx factor.
-    let mut inv_xx = GrayF32::new(w, h, f32::NAN);
-    let rows: Vec<(usize, Vec<[f32; 5]>)> = (0..h)
-        .into_par_iter()
-        .map(|y| {
-            let mut row = Vec::with_capacity(w);
-            for x in 0..w {
-                let i = y * w + x;
-                let j = [
-                    f64::from(jxx.as_slice()[i]),
-                    f64::from(jxy.as_slice()[i]),
-                    f64::from(jyy.as_slice()[i]),
-                    f64::from(jxt.as_slice()[i]),
-                    f64::from(jyt.as_slice()[i]),
-                    f64::from(jtt.as_slice()[i]),
-                ];
-                let mut r = solve_tensor(j);
-                // Back from the equilibrated time axis: u = u'/s; the residual and the
-                // inverse refer to the scaled equation, divided by s² for u.
-                let b = balance as f32;
-                r[0] /= b;
-                r[1] /= b;
-                r[4] /= b * b;
-                row.push(r);
-            }
-            (y, row)
-        })
-        .collect();
-    for (y, row) in rows {
-        for (x, [ux, uy, me, res, ixx]) in row.into_iter().enumerate() {
-            flow.ux_px[(x, y)] = ux;
-            flow.uy_px[(x, y)] = uy;
-            flow.model_error[(x, y)] = me;
+    // Per pixel: [u_x, u_y, model error, residual variance σ²·(1+|u|²) (in sd_ux_px until
+    // the floor is known), [(J_s − λ₃I)⁻¹]_xx, trace, support dx, support dy, central
+    // texture].
+    let b_eq = balance as f32;
+    let mut rec = vec![[0f32; 9]; w * h];
+    rec.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        for (x, out) in row.iter_mut().enumerate() {
             let i = y * w + x;
-            let trace = jxx.as_slice()[i] + jyy.as_slice()[i] + jtt.as_slice()[i];
-            flow.tensor_trace[(x, y)] = trace;
-            let outer = jxx.as_slice()[i];
-            let (a, b, d) = (
-                f64::from(jxx.as_slice()[i]),
-                f64::from(jxy.as_slice()[i]),
-                f64::from(jyy.as_slice()[i]),
-            );
+            let (xx, xy, yy) = (jxx.as_slice()[i], jxy.as_slice()[i], jyy.as_slice()[i]);
+            let tt = jtt.as_slice()[i];
+            let j = [
+                f64::from(xx),
+                f64::from(xy),
+                f64::from(yy),
+                f64::from(jxt.as_slice()[i]),
+                f64::from(jyt.as_slice()[i]),
+                f64::from(tt),
+            ];
+            let r = solve_tensor(j);
+            // Back from the equilibrated time axis: u = u'/s; the inverse refers to the
+            // scaled equation, divided by s² for u.
+            let (a, b, d) = (j[0], j[1], j[2]);
             let det = a * d - b * b;
-            if det > 0.0 {
-                let row = |mxx: &GrayF32, mxy: &GrayF32| {
+            let (sdx, sdy) = if det > 0.0 {
+                let first_row = |mxx: &GrayF32, mxy: &GrayF32| {
                     ((d * f64::from(mxx.as_slice()[i]) - b * f64::from(mxy.as_slice()[i])) / det)
                         as f32
                 };
-                flow.support_dx_px[(x, y)] = row(&mxx_x, &mxy_x);
-                flow.support_dy_px[(x, y)] = row(&mxx_y, &mxy_y);
-            }
-            flow.central_texture[(x, y)] = if outer > 0.0 {
-                central.as_slice()[i] / outer
+                (first_row(&mxx_x, &mxy_x), first_row(&mxx_y, &mxy_y))
+            } else {
+                (0.0, 0.0)
+            };
+            let ct = if xx > 0.0 {
+                central.as_slice()[i] / xx
             } else {
                 0.0
             };
-            flow.sd_ux_px[(x, y)] = res;
-            inv_xx[(x, y)] = ixx;
+            *out = [
+                r[0] / b_eq,
+                r[1] / b_eq,
+                r[2],
+                r[3],
+                r[4] / (b_eq * b_eq),
+                xx + yy + tt,
+                sdx,
+                sdy,
+                ct,
+            ];
         }
+    });
+    let mut inv_xx = GrayF32::new(w, h, f32::NAN);
+    for (k, img) in [
+        &mut flow.ux_px,
+        &mut flow.uy_px,
+        &mut flow.model_error,
+        &mut flow.sd_ux_px,
+        &mut inv_xx,
+        &mut flow.tensor_trace,
+        &mut flow.support_dx_px,
+        &mut flow.support_dy_px,
+        &mut flow.central_texture,
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        img.as_mut_slice()
+            .par_iter_mut()
+            .zip(rec.par_iter())
+            .for_each(|(o, r)| *o = r[k]);
     }
+    drop(rec);
     // The residual floor: the median residual variance over the image's textured pixels.
     let margin = border_margin(set, params.tensor_sigma_px);
     let mut res: Vec<f32> = Vec::new();
@@ -743,46 +742,65 @@ fn tensor_flow(frames: &[GrayF32], set: &kernels::FilterSet, params: &FlowParams
 fn classify(flow: &mut Flow, set: &kernels::FilterSet, params: &FlowParams) {
     let (w, h) = flow.ux_px.size();
     let margin = border_margin(set, params.tensor_sigma_px);
-    for y in 0..h {
-        for x in 0..w {
-            let inside = x >= margin && y >= margin && x + margin < w && y + margin < h;
-            let ux = flow.ux_px[(x, y)];
-            let sd = flow.sd_ux_px[(x, y)];
-            let me = f64::from(flow.model_error[(x, y)]);
-            let trace = f64::from(flow.tensor_trace[(x, y)]);
-            let offset = f64::from(flow.support_dx_px[(x, y)].hypot(flow.support_dy_px[(x, y)]));
-            let textured = f64::from(flow.central_texture[(x, y)]) >= params.min_central_texture
-                && offset <= params.max_support_offset * params.tensor_sigma_px;
-            let me_limit = params.model_error_noise_factor * flow.lambda3_floor / trace
-                + params.max_model_error;
-            flow.class[(x, y)] = if !inside {
-                FlowClass::Border
-            } else if !(ux.is_finite() && f64::from(sd) <= params.max_sd_ux_px && textured) {
-                FlowClass::VarianceTooHigh
-            } else if me.is_nan() || me > me_limit {
-                FlowClass::ModelErrorTooHigh
-            } else {
-                FlowClass::Valid
-            } as u8;
-        }
-    }
+    let mut class = std::mem::replace(&mut flow.class, Image::new(0, 0, 0));
+    let f: &Flow = flow;
+    let max_offset = (params.max_support_offset * params.tensor_sigma_px) as f32;
+    class
+        .as_mut_slice()
+        .par_chunks_mut(w.max(1))
+        .enumerate()
+        .for_each(|(y, row)| {
+            for (x, c) in row.iter_mut().enumerate() {
+                let inside = x >= margin && y >= margin && x + margin < w && y + margin < h;
+                let ux = f.ux_px[(x, y)];
+                let sd = f.sd_ux_px[(x, y)];
+                let me = f64::from(f.model_error[(x, y)]);
+                let trace = f64::from(f.tensor_trace[(x, y)]);
+                let (dx, dy) = (f.support_dx_px[(x, y)], f.support_dy_px[(x, y)]);
+                let textured = f64::from(f.central_texture[(x, y)]) >= params.min_central_texture
+                    && dx * dx + dy * dy <= max_offset * max_offset;
+                let me_limit = params.model_error_noise_factor * f.lambda3_floor / trace
+                    + params.max_model_error;
+                *c = if !inside {
+                    FlowClass::Border
+                } else if !(ux.is_finite() && f64::from(sd) <= params.max_sd_ux_px && textured) {
+                    FlowClass::VarianceTooHigh
+                } else if me.is_nan() || me > me_limit {
+                    FlowClass::ModelErrorTooHigh
+                } else {
+                    FlowClass::Valid
+                } as u8;
+            }
+        });
+    flow.class = class;
 }
 
-/// The smallest eigenvalue of the symmetric 3×3 matrix `[a b c; b d e; c e f]` (Smith 1961).
+/// The smallest eigenvalue of the symmetric positive semi-definite 3×3 matrix
+/// `[a b c; b d e; c e f]`: Newton's method on the characteristic polynomial from 0, which
+/// for a polynomial with real roots converges monotonically to the smallest one (no
+/// trigonometry; a few iterations where λ₃ ≪ λ₂, the common case).
 fn smallest_eigenvalue(a: f64, b: f64, c: f64, d: f64, e: f64, f: f64) -> f64 {
-    let q = (a + d + f) / 3.0;
-    let p1 = b * b + c * c + e * e;
-    let p2 = (a - q).powi(2) + (d - q).powi(2) + (f - q).powi(2) + 2.0 * p1;
-    if p2 <= 0.0 {
-        return q;
+    // det(λI − J) = λ³ − c2·λ² + c1·λ − c0.
+    let c2 = a + d + f;
+    let c1 = a * d + a * f + d * f - b * b - c * c - e * e;
+    let c0 = a * (d * f - e * e) - b * (b * f - e * c) + c * (b * e - d * c);
+    if c0 <= 0.0 {
+        return 0.0;
     }
-    let p = (p2 / 6.0).sqrt();
-    let (a, d, f) = ((a - q) / p, (d - q) / p, (f - q) / p);
-    let (b, c, e) = (b / p, c / p, e / p);
-    let det = a * (d * f - e * e) - b * (b * f - e * c) + c * (b * e - d * c);
-    let r = (det / 2.0).clamp(-1.0, 1.0);
-    let phi = r.acos() / 3.0;
-    q + 2.0 * p * (phi + 2.0 * std::f64::consts::PI / 3.0).cos()
+    let mut l = 0.0f64;
+    for _ in 0..64 {
+        let p = ((l - c2) * l + c1) * l - c0;
+        let dp = (3.0 * l - 2.0 * c2) * l + c1;
+        if dp <= 0.0 {
+            break;
+        }
+        let step = p / dp;
+        l -= step;
+        if step.abs() <= 1e-15 * l.abs().max(1e-300) {
+            break;
+        }
+    }
+    l
 }
 
 /// TLS solution of one tensor `[Jxx, Jxy, Jyy, Jxt, Jyt, Jtt]`:
