@@ -107,6 +107,35 @@ fn flow_depth_of_a_rendered_stage_sequence() {
     let classes = io::read(&k).unwrap();
     assert_eq!(classes.size(), (640, 480));
 
+    // The rig file of the scene gives the same depth; two identical exposures per position
+    // average to the same frames.
+    let depth_rig = out.join("depth_rig.pfm");
+    let mut args = vec!["flow-depth"];
+    for p in &f {
+        args.extend([p.as_str(), p.as_str()]);
+    }
+    let (r, dr) = (s(&dir.join("camera.toml")), s(&depth_rig));
+    args.extend([
+        "--exposures",
+        "2",
+        "--step-mm",
+        "0.2",
+        "--rig",
+        &r,
+        "-o",
+        &dr,
+    ]);
+    ok(&phyllo(&args));
+    let est_rig = io::read_pfm(&depth_rig).unwrap();
+    for (a, b) in est.as_slice().iter().zip(est_rig.as_slice()) {
+        assert!(a == b || (a.is_nan() && b.is_nan()), "{a} vs {b}");
+    }
+    let record: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(depth_rig.with_extension("json")).unwrap())
+            .unwrap();
+    assert_eq!(record["exposures"].as_u64(), Some(2));
+    assert_eq!(record["rig"][1].as_str().unwrap().len(), 64);
+
     // bench flow prints one JSON line.
     let mut bench = vec!["bench", "flow"];
     bench.extend(f[1..4].iter().map(String::as_str));
