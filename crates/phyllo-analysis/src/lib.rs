@@ -7,7 +7,14 @@
 //!   scipy's `ks_2samp(method="exact")`) or the asymptotic P for large samples.
 //! - [`series`]: running means over a time window and the dominant period of an unevenly
 //!   sampled series (Lomb–Scargle periodogram).
+//! - [`growth`]: relative growth rates, their running means and night periods.
+//! - [`groups`]: outlier removal, one-way ANOVA, Levene's test, pairwise t tests with Holm's
+//!   correction, coefficients of variation.
+//! - [`special`]: log-gamma, the incomplete beta function, F and t tails.
 
 pub mod angles;
+pub mod groups;
+pub mod growth;
 pub mod ks;
 pub mod series;
+pub mod special;
