@@ -26,22 +26,48 @@ fn group_tests_match_scipy() {
             .as_array()
             .unwrap()
             .iter()
-            .map(|g| g.as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect())
+            .map(|g| {
+                g.as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|v| v.as_f64().unwrap())
+                    .collect()
+            })
             .collect();
         let refs: Vec<&[f64]> = groups.iter().map(Vec::as_slice).collect();
         let f = anova(&refs).unwrap();
-        close(f.f, case["anova"]["f"].as_f64().unwrap(), &format!("case {c} F"));
-        close(f.p, case["anova"]["p"].as_f64().unwrap(), &format!("case {c} ANOVA P"));
+        close(
+            f.f,
+            case["anova"]["f"].as_f64().unwrap(),
+            &format!("case {c} F"),
+        );
+        close(
+            f.p,
+            case["anova"]["p"].as_f64().unwrap(),
+            &format!("case {c} ANOVA P"),
+        );
         let l = levene(&refs).unwrap();
-        close(l.f, case["levene"]["w"].as_f64().unwrap(), &format!("case {c} W"));
-        close(l.p, case["levene"]["p"].as_f64().unwrap(), &format!("case {c} Levene P"));
+        close(
+            l.f,
+            case["levene"]["w"].as_f64().unwrap(),
+            &format!("case {c} W"),
+        );
+        close(
+            l.p,
+            case["levene"]["p"].as_f64().unwrap(),
+            &format!("case {c} Levene P"),
+        );
         let pairs = pairwise_t(&refs).unwrap();
         for (p, s) in pairs.iter().zip(case["pairs"].as_array().unwrap()) {
             assert_eq!(p.a as u64, s["a"].as_u64().unwrap());
             assert_eq!(p.b as u64, s["b"].as_u64().unwrap());
             close(p.test.t, s["t"].as_f64().unwrap(), &format!("case {c} t"));
             close(p.test.p, s["p"].as_f64().unwrap(), &format!("case {c} t P"));
-            close(p.p_holm, s["p_holm"].as_f64().unwrap(), &format!("case {c} Holm P"));
+            close(
+                p.p_holm,
+                s["p_holm"].as_f64().unwrap(),
+                &format!("case {c} Holm P"),
+            );
         }
         for (g, group) in groups.iter().enumerate() {
             let (_, removed) = outliers(group, 2.0);
@@ -52,7 +78,11 @@ fn group_tests_match_scipy() {
                 .map(|v| v.as_u64().unwrap() as usize)
                 .collect();
             assert_eq!(removed, expected, "case {c} group {g} outliers");
-            close(cv_percent(group), case["cv_percent"][g].as_f64().unwrap(), "CV");
+            close(
+                cv_percent(group),
+                case["cv_percent"][g].as_f64().unwrap(),
+                "CV",
+            );
         }
     }
 }
