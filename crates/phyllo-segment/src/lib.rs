@@ -6,5 +6,6 @@
 //!   seed's σ = 0.5, k = 100, min size = 100, as scikit-image's `felzenszwalb` defines its
 //!   parameters.
 
+pub mod discs;
 pub mod felzenszwalb;
 pub mod foliage;
