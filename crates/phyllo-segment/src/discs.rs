@@ -6,8 +6,12 @@
 //!    mask's border are discarded), so touching discs and debris separate; the centroid of
 //!    each remaining component is a candidate;
 //! 4. the radial profile ∂A2D/∂r of the (uneroded) mask around the centroid: the disc bound
-//!    `r_max` is the first radius where the ring holds fewer than 0.6 × 2πr mask pixels; the
-//!    disc is the mask within `r_max`;
+//!    `r_max` is the first radius where the ring holds fewer than 0.6 × 2πr mask pixels. The
+//!    disc itself is the mask reconstructed from the eroded core (mask pixels within the
+//!    erosion depth of it), bounded by 1.5 `r_max`: cutting at `r_max`, as the seed's profile
+//!    would, truncates the ends of a disc seen at an angle (an ellipse; 11 % of the area of a
+//!    disc inclined by 36°, measured), while the reconstruction keeps its outline and still
+//!    leaves thin attachments (stalks, < 2 × the erosion depth wide) cut;
 //! 5. candidates of the two images of a stereo pair matched by their expected centroid
 //!    disparity (650 ± 100 px);
 //! 6. plant ids: a disc keeps the id of a known disc within 360 px;
@@ -194,13 +198,31 @@ pub fn segment_discs(image: &GrayF32, p: &DiscParams) -> Result<Vec<Disc>, DiscE
         }
         let Some(r_max) = r_max else { continue };
         let r_max = r_max as f64;
-        let b = reach(r_max.ceil() as usize + p.roi_margin_px);
+        // The disc: the mask reconstructed from the eroded core (mask pixels within the
+        // erosion depth of the core), which restores the disc's own outline, elliptic ones
+        // seen at an angle included, while thin attachments stay cut; bounded by 1.5 r_max.
+        let grow = p.erosion_px.ceil() as usize + 2;
+        let cb = comp.bbox;
+        let b = Rect {
+            x: cb.x.saturating_sub(grow),
+            y: cb.y.saturating_sub(grow),
+            width: (cb.x + cb.width + grow).min(w) - cb.x.saturating_sub(grow),
+            height: (cb.y + cb.height + grow).min(h) - cb.y.saturating_sub(grow),
+        };
+        let not_core = Image::from_fn(b.width, b.height, |x, y| {
+            labels.image[(x + b.x, y + b.y)] != comp.label
+        });
+        let to_core = distance_transform(&not_core);
+        let reach_px = p.erosion_px + 0.5;
         let mut disc_mask = Image::new(b.width, b.height, false);
         let mut area = 0usize;
         let (mut x_lo, mut y_lo, mut x_hi, mut y_hi) = (usize::MAX, usize::MAX, 0, 0);
         for y in b.y..b.y + b.height {
             for x in b.x..b.x + b.width {
-                if mask[(x, y)] && (x as f64 - cx).hypot(y as f64 - cy) < r_max {
+                if mask[(x, y)]
+                    && to_core[(x - b.x, y - b.y)] <= reach_px
+                    && (x as f64 - cx).hypot(y as f64 - cy) < 1.5 * r_max
+                {
                     disc_mask[(x - b.x, y - b.y)] = true;
                     area += 1;
                     x_lo = x_lo.min(x);

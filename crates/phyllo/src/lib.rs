@@ -37,6 +37,7 @@ pub use phyllo_stereo as stereo_match;
 pub use phyllo_synth as synth;
 
 pub mod calibration;
+pub mod discs;
 pub mod flow;
 pub mod inspect;
 pub mod leaf;

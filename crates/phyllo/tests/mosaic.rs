@@ -34,10 +34,7 @@ fn mosaic_of_nine_views_lands_on_the_ground() {
         texture: Texture::Noise {
             rgb: [0.45, 0.5, 0.35],
             variation: 0.6,
-            feature_mm: std::env::var("TFEAT")
-                .ok()
-                .and_then(|v| v.parse().ok())
-                .unwrap_or(600.0),
+            feature_mm: 600.0,
             nir: 0.5,
             seed: 5,
         },

@@ -1,0 +1,195 @@
+//! The leaf-disc pipeline on rendered targets like the seed's set-up calibration (§5.4):
+//! paper discs of 5, 7.5 and 10 mm diameter, flat and glued onto a cylinder of 8.25 mm
+//! radius, inclined −36°..+36°, at 107–122 mm from a 1280×960 camera (f = 3500 px) that a
+//! stage shifts by 20 mm. Bar of issue 8: the fit A3D = a·A_true has |a − 1| < 0.01 and
+//! R² > 0.995.
+
+#![allow(
+    clippy::unwrap_used,
+    clippy::print_stderr,
+    reason = "test code: a failed unwrap is a failed test; figures go to the test log"
+)]
+
+use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
+use phyllo::camera::{Camera, Distortion, Intrinsics};
+use phyllo::discs::{DiscSetup, DiscStatus, measure_pair};
+use phyllo::synth::render::{RenderSettings, View, render};
+use phyllo::synth::scene::{Kind, Light, Object, Scene};
+use phyllo::synth::shape::Shape;
+use phyllo::synth::texture::{Albedo, Texture};
+
+const F_PX: f64 = 3500.0;
+
+fn camera() -> Camera {
+    Camera::new(
+        1280,
+        960,
+        Intrinsics::new(F_PX, F_PX, 639.5, 479.5),
+        Distortion::NONE,
+    )
+    .unwrap()
+}
+
+/// A disc target: diameter (mm), on a cylinder or flat, inclination (°), distance (mm).
+fn target(diameter_mm: f64, cylinder: bool, inclination_deg: f64, distance_mm: f64) -> Scene {
+    let r = diameter_mm / 2.0;
+    let outline: Vec<[f64; 2]> = (0..96)
+        .map(|j| {
+            let a = std::f64::consts::TAU * f64::from(j) / 96.0;
+            [r * a.cos(), r * a.sin()]
+        })
+        .collect();
+    let shape = if cylinder {
+        // Bent about local y; the cylinder's axis along world y after the rotation below.
+        Shape::BentPolygon {
+            outline,
+            radius_mm: -8.25,
+        }
+    } else {
+        Shape::Polygon { outline }
+    };
+    let disc = Object {
+        id: 2,
+        name: "disc".into(),
+        kind: Kind::Disc,
+        shape,
+        texture: Texture::Noise {
+            rgb: [0.75, 0.75, 0.72],
+            variation: 0.35,
+            feature_mm: 1.0,
+            nir: 0.8,
+            seed: 11,
+        },
+        world_from_object: Isometry3::from_parts(
+            Translation3::new(0.0, 0.0, 0.0),
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), inclination_deg.to_radians()),
+        ),
+    };
+    let water = Object {
+        id: 1,
+        name: "water".into(),
+        kind: Kind::Background,
+        shape: Shape::Rect {
+            width_mm: 200.0,
+            height_mm: 200.0,
+        },
+        texture: Texture::Noise {
+            rgb: [0.1, 0.11, 0.12],
+            variation: 0.2,
+            feature_mm: 2.0,
+            nir: 0.05,
+            seed: 3,
+        },
+        world_from_object: Isometry3::translation(0.0, 0.0, -distance_mm * 0.05),
+    };
+    Scene::new(
+        vec![water, disc],
+        Light {
+            toward_light: [0.1, 0.2, 1.0],
+            ambient: 0.55,
+            shadows: false,
+        },
+        Albedo {
+            rgb: [0.1, 0.1, 0.1],
+            nir: 0.05,
+        },
+    )
+}
+
+fn views(distance_mm: f64) -> (View, View) {
+    // The disc 300 px right of centre in the first image; the stage moves the camera 20 mm
+    // east for the second.
+    let x_eye = -300.0 * distance_mm / F_PX;
+    let first = View::look_at(
+        camera(),
+        Point3::new(x_eye, 0.0, distance_mm),
+        Point3::new(x_eye, 0.0, 0.0),
+        Vector3::y(),
+    );
+    let second = first.moved_along_x(20.0);
+    (first, second)
+}
+
+#[test]
+fn disc_targets_give_their_true_area() {
+    let setup = DiscSetup {
+        min_disparity: 540,
+        max_disparity: 680,
+        scan_line_angle_deg: 0.0,
+        ..DiscSetup::default()
+    };
+    let settings = RenderSettings {
+        samples_per_axis: 2,
+        ..RenderSettings::default()
+    };
+    let mut rows = Vec::new();
+    let mut k = 0;
+    for diameter in [5.0, 7.5, 10.0] {
+        for cylinder in [false, true] {
+            for inclination in [-36.0, 0.0, 36.0] {
+                let distance = 107.0 + 15.0 * f64::from(k % 4) / 3.0;
+                k += 1;
+                let scene = target(diameter, cylinder, inclination, distance);
+                let (v1, v2) = views(distance);
+                let a = render(&scene, &v1, &settings).gray_linear;
+                let b = render(&scene, &v2, &settings).gray_linear;
+                let m = measure_pair(&a, &b, None, &setup).unwrap();
+                assert!(m.invalid.is_none(), "{:?}", m.invalid);
+                assert_eq!(m.discs.len(), 1, "{diameter} mm {cylinder} {inclination}°");
+                let d = &m.discs[0];
+                assert_eq!(d.status, DiscStatus::Valid);
+                let truth = std::f64::consts::PI * diameter * diameter / 4.0;
+                let a3d = d.a3d_mm2.unwrap();
+                eprintln!(
+                    "{diameter:4} mm {} {inclination:+4}° at {distance:5.1} mm: A3D {a3d:7.3} mm² \
+                     (true {truth:7.3}, {:+.2} %), A2D {:7.3} mm², matched {:.2}",
+                    if cylinder { "cylinder" } else { "flat    " },
+                    100.0 * (a3d / truth - 1.0),
+                    d.a2d_mm2.unwrap(),
+                    d.matched_share
+                );
+                rows.push((truth, a3d));
+            }
+        }
+    }
+    let a =
+        rows.iter().map(|(t, m)| t * m).sum::<f64>() / rows.iter().map(|(t, _)| t * t).sum::<f64>();
+    let mean = rows.iter().map(|r| r.1).sum::<f64>() / rows.len() as f64;
+    let ss_res: f64 = rows.iter().map(|(t, m)| (m - a * t).powi(2)).sum();
+    let ss_tot: f64 = rows.iter().map(|(_, m)| (m - mean).powi(2)).sum();
+    let r2 = 1.0 - ss_res / ss_tot;
+    eprintln!(
+        "fit A3D = a·A_true over {} targets: a = {a:.4}, R² = {r2:.5}",
+        rows.len()
+    );
+    assert!((a - 1.0).abs() < 0.01, "a = {a}");
+    assert!(r2 > 0.995, "R² = {r2}");
+}
+
+#[test]
+fn a_pair_without_discs_is_invalid() {
+    let scene = target(5.0, false, 0.0, 115.0);
+    let empty = Scene::new(
+        scene
+            .objects
+            .iter()
+            .filter(|o| o.id == 1)
+            .cloned()
+            .collect(),
+        scene.light,
+        scene.background,
+    );
+    let (v1, v2) = views(115.0);
+    let settings = RenderSettings {
+        samples_per_axis: 1,
+        ..RenderSettings::default()
+    };
+    let a = render(&empty, &v1, &settings).gray_linear;
+    let b = render(&empty, &v2, &settings).gray_linear;
+    let m = measure_pair(&a, &b, None, &DiscSetup::default()).unwrap();
+    assert!(m.discs.is_empty());
+    assert!(m.invalid.unwrap().contains("no disc"));
+    // Mismatched sizes are an error.
+    let small = phyllo::image::GrayF32::new(10, 10, 0.0);
+    assert!(measure_pair(&a, &small, None, &DiscSetup::default()).is_err());
+}
