@@ -193,3 +193,83 @@ fn a_pair_without_discs_is_invalid() {
     let small = phyllo::image::GrayF32::new(10, 10, 0.0);
     assert!(measure_pair(&a, &small, None, &DiscSetup::default()).is_err());
 }
+
+/// Measures one flat disc of `diameter_mm` at `distance_mm` (A2D mm², A3D mm², A2D px).
+fn measure(diameter_mm: f64, distance_mm: f64, setup: &DiscSetup) -> (f64, f64, usize) {
+    let scene = target(diameter_mm, false, 0.0, distance_mm);
+    let (v1, v2) = views(distance_mm);
+    let settings = RenderSettings {
+        samples_per_axis: 2,
+        ..RenderSettings::default()
+    };
+    let a = render(&scene, &v1, &settings).gray_linear;
+    let b = render(&scene, &v2, &settings).gray_linear;
+    let m = measure_pair(&a, &b, None, setup).unwrap();
+    let d = &m.discs[0];
+    assert_eq!(d.status, DiscStatus::Valid);
+    (d.a2d_mm2.unwrap(), d.a3d_mm2.unwrap(), d.a2d_px)
+}
+
+#[test]
+fn sinking_water_changes_a2d_but_not_a3d() {
+    // The camera stays; the water (and the disc on it) sinks by 5 mm.
+    let setup = DiscSetup {
+        min_disparity: 540,
+        max_disparity: 680,
+        scan_line_angle_deg: 0.0,
+        ..DiscSetup::default()
+    };
+    let (_, a3d_0, px_0) = measure(8.0, 110.0, &setup);
+    let (_, a3d_1, px_1) = measure(8.0, 115.0, &setup);
+    let perspective = (110.0f64 / 115.0).powi(2);
+    let a2d_change = px_1 as f64 / px_0 as f64;
+    let a3d_change = a3d_1 / a3d_0 - 1.0;
+    eprintln!(
+        "water 5 mm lower: A2D (px) × {a2d_change:.4} (perspective {perspective:.4}), A3D {:+.3} %",
+        100.0 * a3d_change
+    );
+    assert!(a3d_change.abs() < 0.005, "A3D changed by {a3d_change}");
+    assert!(
+        (a2d_change - perspective).abs() < 0.005,
+        "{a2d_change} vs {perspective}"
+    );
+}
+
+#[test]
+fn growth_rate_of_a_growing_disc_is_recovered() {
+    use phyllo::analysis::growth::rgr_percent_per_h;
+    use phyllo::synth::presets::plate_rgr_percent_per_h;
+    let setup = DiscSetup {
+        min_disparity: 540,
+        max_disparity: 680,
+        scan_line_angle_deg: 0.0,
+        ..DiscSetup::default()
+    };
+    // Captures every 1.5 h from 03:00 to 12:00: night (0.8 %/h) then day (2.0 %/h).
+    let times: Vec<f64> = (0..7).map(|i| 3.0 + 1.5 * f64::from(i)).collect();
+    let area0 = std::f64::consts::PI * 16.0; // 8 mm disc
+    let mut area = area0;
+    let mut truth = vec![area0];
+    for w in times.windows(2) {
+        let steps = 15;
+        for s in 0..steps {
+            let t = w[0] + (w[1] - w[0]) * (f64::from(s) + 0.5) / f64::from(steps);
+            area *= (plate_rgr_percent_per_h(t) / 100.0 * (w[1] - w[0]) / f64::from(steps)).exp();
+        }
+        truth.push(area);
+    }
+    let measured: Vec<f64> = truth
+        .iter()
+        .map(|a| measure(2.0 * (a / std::f64::consts::PI).sqrt(), 112.0, &setup).1)
+        .collect();
+    for i in 1..times.len() {
+        let rgr = rgr_percent_per_h(times[i - 1], measured[i - 1], times[i], measured[i]);
+        let rgr_true = rgr_percent_per_h(times[i - 1], truth[i - 1], times[i], truth[i]);
+        eprintln!(
+            "{:5.2} h → {:5.2} h: RGR {rgr:.3} %/h (true {rgr_true:.3})",
+            times[i - 1],
+            times[i]
+        );
+        assert!((rgr - rgr_true).abs() < 0.1, "RGR {rgr} vs {rgr_true}");
+    }
+}
