@@ -447,3 +447,176 @@ pub fn roi_crops(image: &GrayF32, disc: &Disc) -> (GrayF32, Mask) {
         disc.mask.clone(),
     )
 }
+
+/// A set-up profile file (TOML); every key is optional and defaults to the seed's value:
+///
+/// ```toml
+/// focal_px = 3500
+/// principal_point_px = [639.5, 479.5]   # default: the image centre of a 1280×960 camera
+/// baseline_mm = 20
+/// scan_line_angle_deg = -0.09
+/// disparities = [620, 680]
+/// window = [35, 15]
+/// median_radius_px = 25
+/// mean_radius_px = 15
+/// grid_step_px = 7
+/// fill_sigma_px = 7
+/// rgr_running_mean_h = 2.5              # 0 for none
+/// lights_on_h = 6                       # light schedule (clock hours)
+/// lights_off_h = 22
+///
+/// [segmentation]
+/// min_gray = 100
+/// max_gray = 255
+/// erosion_px = 10
+/// ring_fraction = 0.6
+/// min_area_px = 500
+/// disparity_tolerance_px = 100
+/// max_dy_px = 50
+/// track_radius_px = 360
+/// roi_margin_px = 20
+/// ```
+#[derive(Clone, Debug, Default, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct DiscConfig {
+    /// Focal length (px).
+    pub focal_px: Option<f64>,
+    /// Principal point (px).
+    pub principal_point_px: Option<[f64; 2]>,
+    /// Stage shift (mm).
+    pub baseline_mm: Option<f64>,
+    /// Scan-line angle (°).
+    pub scan_line_angle_deg: Option<f64>,
+    /// Disparity range (px).
+    pub disparities: Option<[i32; 2]>,
+    /// C2 window (px).
+    pub window: Option<[usize; 2]>,
+    /// Disc median radius on disparity (px).
+    pub median_radius_px: Option<usize>,
+    /// Disc mean radius on Z (px).
+    pub mean_radius_px: Option<usize>,
+    /// Mesh grid step (px).
+    pub grid_step_px: Option<usize>,
+    /// Fill σ (px).
+    pub fill_sigma_px: Option<f64>,
+    /// Running mean of RGR (h); 0 for none. Default 2.5.
+    pub rgr_running_mean_h: Option<f64>,
+    /// Lights on (clock hour). Default 6.
+    pub lights_on_h: Option<f64>,
+    /// Lights off (clock hour). Default 22.
+    pub lights_off_h: Option<f64>,
+    /// Segmentation settings.
+    #[serde(default)]
+    pub segmentation: SegmentationConfig,
+}
+
+/// The `[segmentation]` table of [`DiscConfig`].
+#[derive(Clone, Debug, Default, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct SegmentationConfig {
+    /// Smallest disc gray value.
+    pub min_gray: Option<f32>,
+    /// Largest disc gray value.
+    pub max_gray: Option<f32>,
+    /// Erosion depth (px).
+    pub erosion_px: Option<f32>,
+    /// Ring fill fraction.
+    pub ring_fraction: Option<f64>,
+    /// Smallest disc (px).
+    pub min_area_px: Option<usize>,
+    /// Disparity tolerance of pair matching (px).
+    pub disparity_tolerance_px: Option<f64>,
+    /// Largest vertical offset of pair matching (px).
+    pub max_dy_px: Option<f64>,
+    /// Tracking radius (px).
+    pub track_radius_px: Option<f64>,
+    /// ROI margin (px).
+    pub roi_margin_px: Option<usize>,
+}
+
+impl DiscConfig {
+    /// Reads a profile file; errors name the file and, from the TOML parser, the line.
+    pub fn read(path: &std::path::Path) -> Result<Self, Error> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| Error::Input(format!("{}: {e}", path.display())))?;
+        toml::from_str(&text).map_err(|e| Error::Input(format!("{}: {e}", path.display())))
+    }
+
+    /// The set-up it describes, checked.
+    pub fn setup(&self) -> Result<DiscSetup, Error> {
+        let d = DiscSetup::default();
+        let s = &self.segmentation;
+        let ds = &d.segmentation;
+        let f = self.focal_px.unwrap_or(d.intrinsics.fx_px);
+        let [cx, cy] = self
+            .principal_point_px
+            .unwrap_or([d.intrinsics.cx_px, d.intrinsics.cy_px]);
+        let [dmin, dmax] = self
+            .disparities
+            .unwrap_or([d.min_disparity, d.max_disparity]);
+        let [ww, wh] = self.window.unwrap_or([d.window.0, d.window.1]);
+        let setup = DiscSetup {
+            intrinsics: Intrinsics::new(f, f, cx, cy),
+            baseline_mm: self.baseline_mm.unwrap_or(d.baseline_mm),
+            scan_line_angle_deg: self.scan_line_angle_deg.unwrap_or(d.scan_line_angle_deg),
+            min_disparity: dmin,
+            max_disparity: dmax,
+            window: (ww, wh),
+            median_radius_px: self.median_radius_px.unwrap_or(d.median_radius_px),
+            mean_radius_px: self.mean_radius_px.unwrap_or(d.mean_radius_px),
+            grid_step_px: self.grid_step_px.unwrap_or(d.grid_step_px),
+            fill_sigma_px: self.fill_sigma_px.unwrap_or(d.fill_sigma_px),
+            segmentation: DiscParams {
+                min_gray: s.min_gray.unwrap_or(ds.min_gray),
+                max_gray: s.max_gray.unwrap_or(ds.max_gray),
+                erosion_px: s.erosion_px.unwrap_or(ds.erosion_px),
+                ring_fraction: s.ring_fraction.unwrap_or(ds.ring_fraction),
+                min_area_px: s.min_area_px.unwrap_or(ds.min_area_px),
+                expected_disparity_px: 0.5 * f64::from(dmin + dmax),
+                disparity_tolerance_px: s
+                    .disparity_tolerance_px
+                    .unwrap_or(ds.disparity_tolerance_px),
+                max_dy_px: s.max_dy_px.unwrap_or(ds.max_dy_px),
+                track_radius_px: s.track_radius_px.unwrap_or(ds.track_radius_px),
+                roi_margin_px: s.roi_margin_px.unwrap_or(ds.roi_margin_px),
+            },
+        };
+        let finite = [
+            f,
+            cx,
+            cy,
+            setup.baseline_mm,
+            setup.scan_line_angle_deg,
+            setup.fill_sigma_px,
+        ]
+        .iter()
+        .all(|v| v.is_finite());
+        if !finite || f <= 0.0 || setup.baseline_mm <= 0.0 {
+            return Err(Error::Input(
+                "the profile's focal length and baseline must be finite and > 0, and no value NaN"
+                    .into(),
+            ));
+        }
+        if dmin > dmax || ww % 2 == 0 || wh % 2 == 0 || setup.grid_step_px == 0 {
+            return Err(Error::Input(
+                "the profile needs disparities [min, max] with min ≤ max, an odd window and a grid step ≥ 1"
+                    .into(),
+            ));
+        }
+        Ok(setup)
+    }
+
+    /// The light schedule.
+    pub fn schedule(&self) -> phyllo_analysis::growth::LightSchedule {
+        phyllo_analysis::growth::LightSchedule {
+            on_h: self.lights_on_h.unwrap_or(6.0),
+            off_h: self.lights_off_h.unwrap_or(22.0),
+        }
+    }
+
+    /// The RGR running-mean window (h), if any.
+    pub fn running_mean_h(&self) -> Option<f64> {
+        let w = self.rgr_running_mean_h.unwrap_or(2.5);
+        (w > 0.0).then_some(w)
+    }
+}

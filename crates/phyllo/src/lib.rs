@@ -17,6 +17,10 @@
 //! - [`analysis`]: leaf-angle distributions, KS tests, periods ([`phyllo_analysis`]).
 //! - [`inspect`]: what is in an image file (size, type, value range, unknown pixels, hash).
 //! - [`preview`]: colour-mapped 8-bit previews of float maps (disparity, depth).
+//! - [`flow`]: 3 or 5 stage frames → small-baseline flow, depth, points.
+//! - [`mosaic`]: a views file of a pan/tilt head → world-frame cloud, block-mean mesh, height map.
+//! - [`discs`]: a leaf-disc stereo pair → A2D and A3D per disc (GROWSCREEN 3D).
+//! - [`campaign`]: layout, captures and a set-up profile → observations, growth, statistics.
 //!
 //! ```
 //! use phyllo::image::GrayF32;
@@ -37,6 +41,7 @@ pub use phyllo_stereo as stereo_match;
 pub use phyllo_synth as synth;
 
 pub mod calibration;
+pub mod campaign;
 pub mod discs;
 pub mod flow;
 pub mod inspect;
