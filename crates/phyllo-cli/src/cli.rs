@@ -51,6 +51,9 @@ pub enum Command {
     /// and flow-depth points or depth map) into one world-frame point cloud; optionally the
     /// seed's block-mean mesh over the pan/tilt grid and a height map of the outer canopy.
     Mosaic(MosaicArgs),
+    /// Leaf-disc growth (GROWSCREEN 3D): per stereo pair of a captures list, each disc's A2D
+    /// and 3D area A3D; growth rates per plant; group statistics per capture time; plots.
+    Discs(DiscsArgs),
     /// Leaf angles of stereo pairs: per leaf patch (automatic segments or manual regions) its
     /// zenith, azimuth, 3D area and fit quality, and the area-weighted distributions.
     LeafAngles(LeafAnglesArgs),
@@ -229,6 +232,9 @@ pub enum BenchCommand {
     /// Median time of the small-baseline flow over --runs runs (frames loaded first), as one
     /// JSON line with pixel-frames per second, to set beside scripts/peers/farneback_flow.py.
     Flow(BenchFlowArgs),
+    /// Median time of measuring all discs of one stereo pair (images loaded first), as one
+    /// JSON line with discs per second.
+    Discs(BenchDiscsArgs),
     /// Median time of the Felzenszwalb segmentation over --runs runs (image loaded first), as
     /// one JSON line, to set beside scikit-image's felzenszwalb.
     Segment(BenchSegmentArgs),
@@ -294,6 +300,39 @@ pub struct FlowDepthArgs {
     /// Flow settings.
     #[command(flatten)]
     pub settings: FlowSettings,
+}
+
+/// `phyllo discs`.
+#[derive(Debug, Args)]
+pub struct DiscsArgs {
+    /// Captures CSV: capture,time_h,plate,well,first,second[,first_reference,second_reference]
+    /// (image paths relative to it).
+    pub captures: PathBuf,
+    /// Plate layout CSV: plate,well,treatment,genotype,leaf,position.
+    #[arg(long)]
+    pub layout: PathBuf,
+    /// Set-up profile (TOML; every key optional, the seed's values by default).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Output folder: observations.csv, growth.csv, statistics.json, statistics.md,
+    /// a2d.svg, a3d.svg, rgr.svg.
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+/// `phyllo bench discs`.
+#[derive(Debug, Args)]
+pub struct BenchDiscsArgs {
+    /// First image of the pair.
+    pub first: PathBuf,
+    /// Second image.
+    pub second: PathBuf,
+    /// Set-up profile (TOML).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Timed runs after one warm-up run. Default 5.
+    #[arg(long, default_value_t = 5)]
+    pub runs: usize,
 }
 
 /// `phyllo mosaic`.

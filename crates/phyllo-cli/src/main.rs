@@ -8,9 +8,11 @@ mod calibrate;
 mod cli;
 mod convert;
 mod demo;
+mod discs;
 mod flow;
 mod info;
 mod leaf;
+mod plot;
 mod rectify;
 mod stereo;
 mod synth;
@@ -39,6 +41,8 @@ fn main() -> ExitCode {
         cli::Command::Bench(cli::BenchCommand::Flow(a)) => flow::bench(a),
         cli::Command::FlowDepth(a) => flow::run(a, args.json),
         cli::Command::Mosaic(a) => flow::mosaic(a, args.json),
+        cli::Command::Discs(a) => discs::run(a, args.json),
+        cli::Command::Bench(cli::BenchCommand::Discs(a)) => discs::bench(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -35,7 +35,13 @@ pub struct Well {
 /// (plate, well) → its description.
 pub type Layout = BTreeMap<(String, String), Well>;
 
-fn csv_rows(path: &Path) -> Result<(Vec<String>, Vec<(usize, Vec<String>)>), Error> {
+/// A CSV's header and its rows with their 1-based line numbers.
+type CsvRows = (Vec<String>, Vec<(usize, Vec<String>)>);
+
+/// Known discs of one well: (index, centroid in px).
+type KnownDiscs = Vec<(u64, (f64, f64))>;
+
+fn csv_rows(path: &Path) -> Result<CsvRows, Error> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| Error::Input(format!("{}: {e}", path.display())))?;
     let mut lines = text
@@ -261,7 +267,7 @@ pub fn run(layout: &Layout, captures: &[Capture], config: &DiscConfig) -> Result
     let setup = config.setup()?;
     let mut observations = Vec::new();
     // Known discs per (plate, well): (index, centroid).
-    let mut known: BTreeMap<(String, String), Vec<(u64, (f64, f64))>> = BTreeMap::new();
+    let mut known: BTreeMap<(String, String), KnownDiscs> = BTreeMap::new();
     let mut order: Vec<&Capture> = captures.iter().collect();
     order.sort_by(|a, b| a.time_h.total_cmp(&b.time_h));
     for cap in order {

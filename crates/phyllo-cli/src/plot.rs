@@ -1,0 +1,150 @@
+//! Small SVG line plots: series of means with ±SE bands over time, with night shading.
+
+/// One series: a name and points (x, mean, standard error).
+pub struct Series {
+    pub name: String,
+    pub points: Vec<(f64, f64, f64)>,
+}
+
+const COLOURS: [&str; 6] = [
+    "#1b9e77", "#d95f02", "#7570b3", "#e7298a", "#66a61e", "#e6ab02",
+];
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+}
+
+/// A plot of `series` against time (h), nights shaded, as an SVG document.
+pub fn time_plot(title: &str, y_label: &str, series: &[Series], nights: &[(f64, f64)]) -> String {
+    let (w, h) = (720.0, 360.0);
+    let (l, r, t, b) = (70.0, 150.0, 40.0, 50.0);
+    let pts = series
+        .iter()
+        .flat_map(|s| s.points.iter())
+        .filter(|p| p.1.is_finite());
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for p in pts {
+        let se = if p.2.is_finite() { p.2 } else { 0.0 };
+        x0 = x0.min(p.0);
+        x1 = x1.max(p.0);
+        y0 = y0.min(p.1 - se);
+        y1 = y1.max(p.1 + se);
+    }
+    if x0 > x1 {
+        (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
+    }
+    if x1 - x0 < 1e-9 {
+        x1 = x0 + 1.0;
+    }
+    let pad = 0.05 * (y1 - y0).max(1e-9);
+    let (y0, y1) = (y0 - pad, y1 + pad);
+    let sx = |x: f64| l + (x - x0) / (x1 - x0) * (w - l - r);
+    let sy = |y: f64| h - b - (y - y0) / (y1 - y0) * (h - t - b);
+    let mut s = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n\
+         <rect width=\"{w}\" height=\"{h}\" fill=\"white\"/>\n\
+         <text x=\"{}\" y=\"22\" font-size=\"15\" text-anchor=\"middle\">{}</text>\n",
+        (l + w - r) / 2.0,
+        esc(title)
+    );
+    for &(a, c) in nights {
+        let (a, c) = (a.max(x0), c.min(x1));
+        if c > a {
+            s += &format!(
+                "<rect x=\"{:.1}\" y=\"{t}\" width=\"{:.1}\" height=\"{:.1}\" fill=\"#d8d8e8\"/>\n",
+                sx(a),
+                sx(c) - sx(a),
+                h - t - b
+            );
+        }
+    }
+    // Axes and ticks.
+    s += &format!(
+        "<line x1=\"{l}\" y1=\"{0}\" x2=\"{1}\" y2=\"{0}\" stroke=\"black\"/>\n<line x1=\"{l}\" y1=\"{t}\" x2=\"{l}\" y2=\"{0}\" stroke=\"black\"/>\n",
+        h - b,
+        w - r
+    );
+    for i in 0..=5 {
+        let xv = x0 + (x1 - x0) * f64::from(i) / 5.0;
+        let yv = y0 + (y1 - y0) * f64::from(i) / 5.0;
+        s += &format!(
+            "<text x=\"{:.1}\" y=\"{}\" text-anchor=\"middle\">{xv:.1}</text>\n<text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>\n",
+            sx(xv),
+            h - b + 18.0,
+            l - 6.0,
+            sy(yv) + 4.0,
+            format_value(yv)
+        );
+    }
+    s += &format!(
+        "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">time (h)</text>\n<text x=\"16\" y=\"{}\" transform=\"rotate(-90 16 {})\" text-anchor=\"middle\">{}</text>\n",
+        (l + w - r) / 2.0,
+        h - 10.0,
+        (t + h - b) / 2.0,
+        (t + h - b) / 2.0,
+        esc(y_label)
+    );
+    for (k, ser) in series.iter().enumerate() {
+        let c = COLOURS[k % COLOURS.len()];
+        let p: Vec<&(f64, f64, f64)> = ser.points.iter().filter(|p| p.1.is_finite()).collect();
+        if p.len() > 1 {
+            let upper: Vec<String> = p
+                .iter()
+                .map(|q| format!("{:.1},{:.1}", sx(q.0), sy(q.1 + q.2.max(0.0))))
+                .collect();
+            let lower: Vec<String> = p
+                .iter()
+                .rev()
+                .map(|q| format!("{:.1},{:.1}", sx(q.0), sy(q.1 - q.2.max(0.0))))
+                .collect();
+            s += &format!(
+                "<polygon points=\"{} {}\" fill=\"{c}\" fill-opacity=\"0.2\" stroke=\"none\"/>\n",
+                upper.join(" "),
+                lower.join(" ")
+            );
+        }
+        let line: Vec<String> = p
+            .iter()
+            .map(|q| format!("{:.1},{:.1}", sx(q.0), sy(q.1)))
+            .collect();
+        s += &format!(
+            "<polyline points=\"{}\" fill=\"none\" stroke=\"{c}\" stroke-width=\"2\"/>\n",
+            line.join(" ")
+        );
+        for q in &p {
+            s += &format!(
+                "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"3\" fill=\"{c}\"/>\n",
+                sx(q.0),
+                sy(q.1)
+            );
+        }
+        s += &format!(
+            "<rect x=\"{}\" y=\"{}\" width=\"12\" height=\"12\" fill=\"{c}\"/><text x=\"{}\" y=\"{}\">{}</text>\n",
+            w - r + 12.0,
+            t + 20.0 * k as f64,
+            w - r + 30.0,
+            t + 20.0 * k as f64 + 10.0,
+            esc(&ser.name)
+        );
+    }
+    s += &format!(
+        "<rect x=\"{}\" y=\"{}\" width=\"12\" height=\"12\" fill=\"#d8d8e8\"/><text x=\"{}\" y=\"{}\">night</text>\n</svg>\n",
+        w - r + 12.0,
+        t + 20.0 * series.len() as f64,
+        w - r + 30.0,
+        t + 20.0 * series.len() as f64 + 10.0
+    );
+    s
+}
+
+fn format_value(v: f64) -> String {
+    if v.abs() >= 100.0 {
+        format!("{v:.0}")
+    } else if v.abs() >= 1.0 {
+        format!("{v:.2}")
+    } else {
+        format!("{v:.3}")
+    }
+}

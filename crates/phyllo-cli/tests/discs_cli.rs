@@ -1,0 +1,234 @@
+//! `phyllo discs` on a small rendered campaign: two treatments × three wells × three capture
+//! times (control discs grow 2 %/h, treated ones not), a 640×480 set-up profile (f = 1750 px,
+//! 20 mm stage, discs at 115 mm: disparity ≈ 304 px); plus the errors a user meets.
+
+#![allow(
+    clippy::unwrap_used,
+    reason = "test code: a failed unwrap is a failed test"
+)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use nalgebra::{Isometry3, Point3, Vector3};
+use phyllo::camera::{Camera, Distortion, Intrinsics};
+use phyllo::image::io::{self, DynImage};
+use phyllo::synth::render::{RenderSettings, View, render};
+use phyllo::synth::scene::{Kind, Light, Object, Scene};
+use phyllo::synth::shape::Shape;
+use phyllo::synth::texture::{Albedo, Texture};
+
+fn phyllo(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_phyllo"))
+        .args(args)
+        .output()
+        .expect("run phyllo")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn s(p: &Path) -> String {
+    p.display().to_string()
+}
+
+const PROFILE: &str = "focal_px = 1750\nprincipal_point_px = [319.5, 239.5]\nscan_line_angle_deg = 0\n\
+disparities = [260, 340]\nrgr_running_mean_h = 0\n[segmentation]\nmin_area_px = 500\n";
+
+/// Renders the pair of one disc of `radius_mm` (or of the empty well) into `dir/name_{1,2}.png`.
+fn pair(dir: &Path, name: &str, radius_mm: Option<f64>, seed: u64) -> (String, String) {
+    let mut objects = vec![Object {
+        id: 1,
+        name: "water".into(),
+        kind: Kind::Background,
+        shape: Shape::Rect {
+            width_mm: 200.0,
+            height_mm: 200.0,
+        },
+        texture: Texture::Noise {
+            rgb: [0.1, 0.11, 0.12],
+            variation: 0.2,
+            feature_mm: 2.0,
+            nir: 0.05,
+            seed: 3,
+        },
+        world_from_object: Isometry3::translation(0.0, 0.0, -5.0),
+    }];
+    if let Some(r) = radius_mm {
+        objects.push(Object {
+            id: 2,
+            name: "disc".into(),
+            kind: Kind::Disc,
+            shape: Shape::Disc { radius_mm: r },
+            texture: Texture::Noise {
+                rgb: [0.75, 0.75, 0.72],
+                variation: 0.35,
+                feature_mm: 1.0,
+                nir: 0.8,
+                seed,
+            },
+            world_from_object: Isometry3::identity(),
+        });
+    }
+    let scene = Scene::new(
+        objects,
+        Light {
+            toward_light: [0.1, 0.2, 1.0],
+            ambient: 0.55,
+            shadows: false,
+        },
+        Albedo {
+            rgb: [0.1, 0.1, 0.1],
+            nir: 0.05,
+        },
+    );
+    let cam = Camera::new(
+        640,
+        480,
+        Intrinsics::new(1750.0, 1750.0, 319.5, 239.5),
+        Distortion::NONE,
+    )
+    .unwrap();
+    let x_eye = -150.0 * 115.0 / 1750.0;
+    let first = View::look_at(
+        cam,
+        Point3::new(x_eye, 0.0, 115.0),
+        Point3::new(x_eye, 0.0, 0.0),
+        Vector3::y(),
+    );
+    let second = first.moved_along_x(20.0);
+    let settings = RenderSettings {
+        samples_per_axis: 2,
+        ..RenderSettings::default()
+    };
+    let mut out = Vec::new();
+    for (k, v) in [first, second].iter().enumerate() {
+        let r = render(&scene, v, &settings);
+        let p = dir.join(format!("{name}_{}.png", k + 1));
+        io::write(&p, &DynImage::GrayU8(r.gray)).unwrap();
+        out.push(p.file_name().unwrap().to_string_lossy().into_owned());
+    }
+    (out[0].clone(), out[1].clone())
+}
+
+#[test]
+fn a_rendered_campaign_gives_growth_and_statistics() {
+    let dir = scratch("discs_cli");
+    std::fs::write(dir.join("discs.toml"), PROFILE).unwrap();
+    let mut layout = String::from("plate,well,treatment,genotype,leaf,position\n");
+    let mut captures = String::from("capture,time_h,plate,well,first,second\n");
+    for w in 0..6 {
+        let treatment = if w < 3 { "control" } else { "glyphosate" };
+        layout += &format!("P1,A{w},{treatment},Col-0,3,middle\n");
+        for (k, t) in [0.0f64, 1.5, 3.0].into_iter().enumerate() {
+            let r0 = 3.6 + 0.2 * f64::from(w);
+            let rate = if w < 3 { 0.02 } else { 0.0 };
+            let r = r0 * (rate * t / 2.0).exp();
+            let (a, b) = pair(&dir, &format!("w{w}_t{k}"), Some(r), 10 + w as u64);
+            captures += &format!("c{k},{t},P1,A{w},{a},{b}\n");
+        }
+    }
+    // One empty well: an INVALID pair.
+    layout += "P1,B0,control,Col-0,3,tip\n";
+    let (a, b) = pair(&dir, "empty", None, 1);
+    captures += &format!("c0,0,P1,B0,{a},{b}\n");
+    std::fs::write(dir.join("layout.csv"), layout).unwrap();
+    std::fs::write(dir.join("captures.csv"), captures).unwrap();
+    let out = dir.join("out");
+    let o = phyllo(&[
+        "--json",
+        "discs",
+        &s(&dir.join("captures.csv")),
+        "--layout",
+        &s(&dir.join("layout.csv")),
+        "--config",
+        &s(&dir.join("discs.toml")),
+        "-o",
+        &s(&out),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(summary["valid"].as_u64(), Some(18));
+    assert_eq!(summary["invalid"].as_u64(), Some(1));
+    assert_eq!(summary["plants"].as_u64(), Some(6));
+    let obs = std::fs::read_to_string(out.join("observations.csv")).unwrap();
+    assert!(
+        obs.lines()
+            .any(|l| l.contains("P1,B0") && l.contains("INVALID: no disc")),
+        "{obs}"
+    );
+    // Growth: control 2 %/h, treated 0 %/h, from A3D.
+    let growth = std::fs::read_to_string(out.join("growth.csv")).unwrap();
+    for line in growth.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let rgr: f64 = f[4].parse().unwrap();
+        let expected = if f[1] == "control" { 2.0 } else { 0.0 };
+        assert!((rgr - expected).abs() < 0.15, "{line}");
+    }
+    assert_eq!(growth.lines().count(), 1 + 6 * 2);
+    let stats: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("statistics.json")).unwrap())
+            .unwrap();
+    let per_time = stats["statistics"].as_array().unwrap();
+    assert_eq!(per_time.len(), 3);
+    assert_eq!(per_time[2]["n"], serde_json::json!([3, 3]));
+    assert!(per_time[2]["anova"][1].as_f64().unwrap() <= 1.0);
+    for svg in ["a2d.svg", "a3d.svg", "rgr.svg"] {
+        let text = std::fs::read_to_string(out.join(svg)).unwrap();
+        assert!(
+            text.starts_with("<svg") && text.contains("polyline"),
+            "{svg}"
+        );
+    }
+}
+
+#[test]
+fn campaign_errors_name_the_file_and_line() {
+    let dir = scratch("discs_cli_bad");
+    std::fs::write(dir.join("discs.toml"), PROFILE).unwrap();
+    std::fs::write(
+        dir.join("layout.csv"),
+        "plate,well,treatment,genotype,leaf,position\nP1,A0,control,Col-0,3,middle\nP1,A1,control,Col-0,3,petiole\n",
+    )
+    .unwrap();
+    let (a, b) = pair(&dir, "w", Some(4.0), 2);
+    std::fs::write(
+        dir.join("captures.csv"),
+        format!("capture,time_h,plate,well,first,second,first_reference,second_reference\nc0,0,P1,A0,{a},{b},ref1.png,ref2.png\n"),
+    )
+    .unwrap();
+    let run = |layout: &str| {
+        let o = phyllo(&[
+            "discs",
+            &s(&dir.join("captures.csv")),
+            "--layout",
+            &s(&dir.join(layout)),
+            "--config",
+            &s(&dir.join("discs.toml")),
+            "-o",
+            &s(&dir.join("out")),
+        ]);
+        assert!(!o.status.success());
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let e = run("layout.csv");
+    assert!(
+        e.contains("layout.csv") && e.contains("line 3") && e.contains("petiole"),
+        "{e}"
+    );
+    std::fs::write(
+        dir.join("layout2.csv"),
+        "plate,well,treatment,genotype,leaf,position\nP1,A0,control,Col-0,3,middle\n",
+    )
+    .unwrap();
+    let e = run("layout2.csv");
+    assert!(e.contains("ref1.png"), "missing reference not named: {e}");
+    // A bad profile value names the file.
+    std::fs::write(dir.join("discs.toml"), "focal_px = \"wide\"\n").unwrap();
+    let e = run("layout2.csv");
+    assert!(e.contains("discs.toml"), "{e}");
+}
