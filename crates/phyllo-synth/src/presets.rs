@@ -3,6 +3,7 @@
 //! | preset | what |
 //! |---|---|
 //! | `chessboard` | 20 stereo views of a 9×6 (inner corners) board of 25 mm squares, random poses, a lens with barrel distortion |
+//! | `disc-pair` | one GROWSCREEN 3D pair: three leaf discs at 112 mm, 1280×960, f = 3500 px, 20 mm stage |
 //! | `small-baseline` | a textured surface, three leaves and a background seen by one camera on a stage: 5 frames 2 mm apart at 200–400 mm (shift : distance ≈ 1 : 100) |
 //! | `leaflet-pairs` | the seed's §5.1 Fig. 3 set-up: a horizontal reference plate and a leaflet at zenith 0°–80°, seen by a converging stereo rig (b = 130 mm, 7.6°) from 20°–70° below horizontal |
 //! | `canopy` | 12 soybean-like plants (3 trifoliate leaves each) on soil, leaflet zenith ~ N(45°, 15°) clipped to [0°, 85°], azimuth uniform, parallel stereo rig (b = 200 mm) |
@@ -23,7 +24,7 @@ use crate::shape::{Shape, leaf_outline};
 use crate::texture::{Albedo, LEAF_GREEN, Texture};
 
 /// The preset names.
-pub const PRESETS: [&str; 7] = [
+pub const PRESETS: [&str; 8] = [
     "chessboard",
     "small-baseline",
     "leaflet-pairs",
@@ -31,6 +32,7 @@ pub const PRESETS: [&str; 7] = [
     "drought",
     "leaf-movement",
     "plate",
+    "disc-pair",
 ];
 
 /// Options of the presets that have them.
@@ -85,6 +87,7 @@ pub fn preset_with(name: &str, seed: u64, options: &PresetOptions) -> Result<Vec
         "leaf-movement" => leaf_movement(seed),
         "plate" => plate(seed, 72.0, 1.5),
         "cylinder-target" => Ok(vec![cylinder_target(seed)?]),
+        "disc-pair" => Ok(vec![disc_pair(seed)?]),
         _ => Err(SynthError::UnknownPreset {
             name: name.to_string(),
             available: PRESETS.join(", "),
@@ -669,6 +672,88 @@ pub fn plate(seed: u64, duration_h: f64, step_h: f64) -> Result<Vec<Shot>> {
         });
     }
     Ok(shots)
+}
+
+/// One GROWSCREEN 3D acquisition as the seed's set-up sees it: a 1280×960 NIR camera
+/// (f = 3500 px) 112 mm above three floating leaf discs (8–10 mm, slightly bent), shifted by a
+/// stage 20 mm along x for the second image (disparity ≈ 625 px, inside the seed's 620..680).
+pub fn disc_pair(seed: u64) -> Result<Shot> {
+    let cam = Camera::new(
+        1280,
+        960,
+        Intrinsics::new(3500.0, 3500.0, 639.5, 479.5),
+        Distortion::NONE,
+    )?;
+    let (distance, baseline_mm) = (112.0, 20.0);
+    let mut rng = Rng::new(seed);
+    // The first camera sits so that the discs' column is 310 px right of the image centre.
+    let x_eye = -310.0 * distance / 3500.0;
+    let mut objects = vec![object(
+        1,
+        "water".into(),
+        Kind::Background,
+        Shape::Rect {
+            width_mm: 200.0,
+            height_mm: 200.0,
+        },
+        noise([0.1, 0.11, 0.12], 0.2, 2.0, 0.05, seed ^ 0x3A7E),
+        Isometry3::translation(0.0, 0.0, -4.0),
+    )];
+    for (i, y) in [-9.0f64, 0.0, 9.0].into_iter().enumerate() {
+        let radius = rng.range(4.0, 5.0);
+        let outline: Vec<[f64; 2]> = (0..96)
+            .map(|j| {
+                let a = std::f64::consts::TAU * f64::from(j) / 96.0;
+                [radius * a.cos(), radius * a.sin()]
+            })
+            .collect();
+        objects.push(object(
+            2 + i as u16,
+            format!("disc_{i}"),
+            Kind::Disc,
+            Shape::BentPolygon {
+                outline,
+                radius_mm: rng.range(30.0, 80.0),
+            },
+            noise(
+                [0.75, 0.75, 0.72],
+                0.35,
+                1.0,
+                0.8,
+                seed ^ (0xD15C + i as u64),
+            ),
+            Isometry3::from_parts(
+                Translation3::new(0.0, y * (1.0 + 0.02 * rng.range(-1.0, 1.0)), 0.0),
+                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), rng.range(0.0, 6.28)),
+            ),
+        ));
+    }
+    let first = View::look_at(
+        cam,
+        Point3::new(x_eye, 0.0, distance),
+        Point3::new(x_eye, 0.0, 0.0),
+        Vector3::y(),
+    );
+    let second = first.moved_along_x(baseline_mm);
+    Ok(Shot {
+        name: String::new(),
+        scene: Scene::new(
+            objects,
+            Light {
+                toward_light: [0.1, 0.2, 1.0],
+                ambient: 0.55,
+                shadows: false,
+            },
+            Albedo {
+                rgb: [0.1, 0.1, 0.1],
+                nir: 0.05,
+            },
+        ),
+        views: vec![("first".into(), first), ("second".into(), second)],
+        stereo: Some(StereoRig::parallel(cam, baseline_mm)?),
+        rectified_baseline_mm: Some(baseline_mm),
+        board_corners_world: Vec::new(),
+    })
 }
 
 /// A stand of soybean-like plants; leaflet zenith ~ N(mean, sd) clipped to [0°, 85°].

@@ -316,10 +316,17 @@ pub fn run(layout: &Layout, captures: &[Capture], config: &DiscConfig) -> Result
             continue;
         }
         let list = known.entry(key).or_default();
+        // Each known disc is claimed by at most one disc of this capture.
+        let mut used: Vec<u64> = Vec::new();
         for d in m.discs {
             let c = d.disc.centroid_px;
-            let id = match phyllo_segment::discs::track(list, c, setup.segmentation.track_radius_px)
-            {
+            let free: KnownDiscs = list
+                .iter()
+                .filter(|e| !used.contains(&e.0))
+                .copied()
+                .collect();
+            let radius = setup.segmentation.track_radius_px;
+            let id = match phyllo_segment::discs::track(&free, c, radius) {
                 Some(id) => {
                     if let Some(e) = list.iter_mut().find(|e| e.0 == id) {
                         e.1 = c;
@@ -332,6 +339,7 @@ pub fn run(layout: &Layout, captures: &[Capture], config: &DiscConfig) -> Result
                     id
                 }
             };
+            used.push(id);
             let status = match &d.status {
                 DiscStatus::Valid => "VALID".to_string(),
                 DiscStatus::Invalid(r) => format!("INVALID: {r}"),
