@@ -724,7 +724,10 @@ pub fn disc_pair(seed: u64) -> Result<Shot> {
             ),
             Isometry3::from_parts(
                 Translation3::new(0.0, y * (1.0 + 0.02 * rng.range(-1.0, 1.0)), 0.0),
-                UnitQuaternion::from_axis_angle(&Vector3::z_axis(), rng.range(0.0, 6.28)),
+                UnitQuaternion::from_axis_angle(
+                    &Vector3::z_axis(),
+                    rng.range(0.0, std::f64::consts::TAU),
+                ),
             ),
         ));
     }
