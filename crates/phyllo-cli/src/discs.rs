@@ -60,17 +60,21 @@ fn observations_csv(c: &Campaign) -> String {
 }
 
 fn growth_csv(c: &Campaign) -> String {
-    let mut s =
-        String::from("plant_id,treatment,time_h,rgr_a2d_percent_per_h,rgr_a3d_percent_per_h\n");
+    let mut s = String::from(
+        "plant_id,treatment,time_h,rgr_a2d_percent_per_h,rgr_a3d_percent_per_h,\
+         rgr_a2d_percent_per_day,rgr_a3d_percent_per_day\n",
+    );
     for g in &c.growth {
         let _ = writeln!(
             s,
-            "{},{},{:.3},{:.4},{:.4}",
+            "{},{},{:.3},{:.4},{:.4},{:.3},{:.3}",
             csv_field(&g.plant_id),
             csv_field(&g.treatment),
             g.time_h,
             g.rgr_a2d_percent_per_h,
-            g.rgr_a3d_percent_per_h
+            g.rgr_a3d_percent_per_h,
+            24.0 * g.rgr_a2d_percent_per_h,
+            24.0 * g.rgr_a3d_percent_per_h
         );
     }
     s

@@ -168,6 +168,8 @@ fn a_rendered_campaign_gives_growth_and_statistics() {
         let rgr: f64 = f[4].parse().unwrap();
         let expected = if f[1] == "control" { 2.0 } else { 0.0 };
         assert!((rgr - expected).abs() < 0.15, "{line}");
+        let per_day: f64 = f[6].parse().unwrap();
+        assert!((per_day - 24.0 * rgr).abs() < 0.01, "{line}");
     }
     assert_eq!(growth.lines().count(), 1 + 6 * 2);
     let stats: serde_json::Value =
