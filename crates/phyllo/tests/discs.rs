@@ -1,7 +1,7 @@
 //! The leaf-disc pipeline on rendered targets like the seed's set-up calibration (§5.4):
 //! paper discs of 5, 7.5 and 10 mm diameter, flat and glued onto a cylinder of 8.25 mm
 //! radius, inclined −36°..+36°, at 107–122 mm from a 1280×960 camera (f = 3500 px) that a
-//! stage shifts by 20 mm. Bar of issue 8: the fit A3D = a·A_true has |a − 1| < 0.01 and
+//! stage shifts by 20 mm: 96 targets, as many as the seed used. Bar of issue 8: the fit A3D = a·A_true has |a − 1| < 0.01 and
 //! R² > 0.995.
 
 #![allow(
@@ -20,14 +20,27 @@ use phyllo::synth::texture::{Albedo, Texture};
 
 const F_PX: f64 = 3500.0;
 
+/// The rows 240..720 of the seed's 1280×960 sensor (the band the disc occupies): half the
+/// pixels to render, the same optics.
 fn camera() -> Camera {
     Camera::new(
         1280,
-        960,
-        Intrinsics::new(F_PX, F_PX, 639.5, 479.5),
+        480,
+        Intrinsics::new(F_PX, F_PX, 639.5, 239.5),
         Distortion::NONE,
     )
     .unwrap()
+}
+
+/// The seed's profile for this camera band, with a disparity range that covers 107–122 mm.
+fn setup() -> DiscSetup {
+    DiscSetup {
+        intrinsics: Intrinsics::new(F_PX, F_PX, 639.5, 239.5),
+        min_disparity: 540,
+        max_disparity: 680,
+        scan_line_angle_deg: 0.0,
+        ..DiscSetup::default()
+    }
 }
 
 /// A disc target: diameter (mm), on a cylinder or flat, inclination (°), distance (mm).
@@ -112,22 +125,24 @@ fn views(distance_mm: f64) -> (View, View) {
 
 #[test]
 fn disc_targets_give_their_true_area() {
-    let setup = DiscSetup {
-        min_disparity: 540,
-        max_disparity: 680,
-        scan_line_angle_deg: 0.0,
-        ..DiscSetup::default()
-    };
+    let setup = setup();
+    // One sample per pixel keeps the 192 renders of 1280×960 quick; the disc edges alias a
+    // little, which the fit absorbs.
     let settings = RenderSettings {
-        samples_per_axis: 2,
+        samples_per_axis: 1,
         ..RenderSettings::default()
     };
     let mut rows = Vec::new();
-    let mut k = 0;
+    let mut k = 0u32;
+    // 3 sizes × 2 mountings × 8 inclinations (−36°..+36° in 12° steps, 0° twice) × 2 distance
+    // sets = 96 targets, distances spread over 107–122 mm.
     for diameter in [5.0, 7.5, 10.0] {
         for cylinder in [false, true] {
-            for inclination in [-36.0, 0.0, 36.0] {
-                let distance = 107.0 + 15.0 * f64::from(k % 4) / 3.0;
+            for inclination in [
+                -36.0, -24.0, -12.0, 0.0, 12.0, 24.0, 36.0, 0.0, -36.0, -24.0, -12.0, 0.0, 12.0,
+                24.0, 36.0, 0.0,
+            ] {
+                let distance = 107.0 + 15.0 * f64::from((k * 7) % 16) / 15.0;
                 k += 1;
                 let scene = target(diameter, cylinder, inclination, distance);
                 let (v1, v2) = views(distance);
@@ -186,7 +201,7 @@ fn a_pair_without_discs_is_invalid() {
     };
     let a = render(&empty, &v1, &settings).gray_linear;
     let b = render(&empty, &v2, &settings).gray_linear;
-    let m = measure_pair(&a, &b, None, &DiscSetup::default()).unwrap();
+    let m = measure_pair(&a, &b, None, &setup()).unwrap();
     assert!(m.discs.is_empty());
     assert!(m.invalid.unwrap().contains("no disc"));
     // Mismatched sizes are an error.
@@ -213,12 +228,7 @@ fn measure(diameter_mm: f64, distance_mm: f64, setup: &DiscSetup) -> (f64, f64, 
 #[test]
 fn sinking_water_changes_a2d_but_not_a3d() {
     // The camera stays; the water (and the disc on it) sinks by 5 mm.
-    let setup = DiscSetup {
-        min_disparity: 540,
-        max_disparity: 680,
-        scan_line_angle_deg: 0.0,
-        ..DiscSetup::default()
-    };
+    let setup = setup();
     let (_, a3d_0, px_0) = measure(8.0, 110.0, &setup);
     let (_, a3d_1, px_1) = measure(8.0, 115.0, &setup);
     let perspective = (110.0f64 / 115.0).powi(2);
@@ -239,12 +249,7 @@ fn sinking_water_changes_a2d_but_not_a3d() {
 fn growth_rate_of_a_growing_disc_is_recovered() {
     use phyllo::analysis::growth::rgr_percent_per_h;
     use phyllo::synth::presets::plate_rgr_percent_per_h;
-    let setup = DiscSetup {
-        min_disparity: 540,
-        max_disparity: 680,
-        scan_line_angle_deg: 0.0,
-        ..DiscSetup::default()
-    };
+    let setup = setup();
     // Captures every 1.5 h from 03:00 to 12:00: night (0.8 %/h) then day (2.0 %/h).
     let times: Vec<f64> = (0..7).map(|i| 3.0 + 1.5 * f64::from(i)).collect();
     let area0 = std::f64::consts::PI * 16.0; // 8 mm disc
