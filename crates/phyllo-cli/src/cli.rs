@@ -318,6 +318,9 @@ pub struct DiscsArgs {
     /// a2d.svg, a3d.svg, rgr.svg.
     #[arg(short, long)]
     pub output: PathBuf,
+    /// Also write each disc's ROI crop and mask (PNG) into OUT/crops/.
+    #[arg(long)]
+    pub crops: bool,
 }
 
 /// `phyllo bench discs`.

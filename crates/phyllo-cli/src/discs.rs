@@ -168,7 +168,9 @@ pub fn run(a: &DiscsArgs, json: bool) -> Result<()> {
     if captures.is_empty() {
         bail!("{}: no captures", a.captures.display());
     }
-    let c = campaign::run(&layout, &captures, &cfg).context("the campaign failed")?;
+    let crops = a.crops.then(|| a.output.join("crops"));
+    let c =
+        campaign::run(&layout, &captures, &cfg, crops.as_deref()).context("the campaign failed")?;
     std::fs::create_dir_all(&a.output)
         .with_context(|| format!("cannot create {}", a.output.display()))?;
     let mut outputs = Vec::new();

@@ -149,8 +149,12 @@ fn a_rendered_campaign_gives_growth_and_statistics() {
         &s(&dir.join("discs.toml")),
         "-o",
         &s(&out),
+        "--crops",
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let crop = io::read(out.join("crops/c2_P1-A0-1.png")).unwrap();
+    let mask = io::read(out.join("crops/c2_P1-A0-1_mask.png")).unwrap();
+    assert_eq!(crop.size(), mask.size());
     let summary: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(summary["valid"].as_u64(), Some(18));
     assert_eq!(summary["invalid"].as_u64(), Some(1));

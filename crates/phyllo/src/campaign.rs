@@ -262,8 +262,17 @@ fn gray(path: &Path) -> Result<phyllo_image::GrayF32, Error> {
     })
 }
 
-/// Runs a campaign.
-pub fn run(layout: &Layout, captures: &[Capture], config: &DiscConfig) -> Result<Campaign, Error> {
+/// Runs a campaign. With `crops`, each measured disc's ROI of the first image and its mask
+/// are written there as `CAPTURE_PLANT.png` and `CAPTURE_PLANT_mask.png` (8-bit; ':' in the
+/// plant id becomes '-'), for storage beside the table. The ROI is found after the scan-line
+/// rotation and cut from the unrotated image: off by at most the rotation's displacement
+/// (about 1 px at the corners of a 1280×960 image for −0.09°).
+pub fn run(
+    layout: &Layout,
+    captures: &[Capture],
+    config: &DiscConfig,
+    crops: Option<&Path>,
+) -> Result<Campaign, Error> {
     let setup = config.setup()?;
     let mut observations = Vec::new();
     // Known discs per (plate, well): (index, centroid).
@@ -345,6 +354,14 @@ pub fn run(layout: &Layout, captures: &[Capture], config: &DiscConfig) -> Result
                 DiscStatus::Invalid(r) => format!("INVALID: {r}"),
             };
             let mut o = base(format!("{}:{}:{id}", cap.plate, cap.well), status);
+            if let Some(dir) = crops {
+                write_crops(
+                    dir,
+                    &format!("{}_{}", cap.capture, o.plant_id.replace(':', "-")),
+                    &a,
+                    &d.disc,
+                )?;
+            }
             o.a2d_px = d.a2d_px;
             o.a2d_mm2 = d.a2d_mm2;
             o.a3d_mm2 = d.a3d_mm2;
@@ -358,6 +375,35 @@ pub fn run(layout: &Layout, captures: &[Capture], config: &DiscConfig) -> Result
         growth,
         statistics,
     })
+}
+
+fn write_crops(
+    dir: &Path,
+    stem: &str,
+    image: &phyllo_image::GrayF32,
+    disc: &phyllo_segment::discs::Disc,
+) -> Result<(), Error> {
+    use phyllo_image::io::{DynImage, write};
+    std::fs::create_dir_all(dir).map_err(|e| Error::Input(format!("{}: {e}", dir.display())))?;
+    let roi = disc.roi;
+    let (w, h) = image.size();
+    let crop = phyllo_image::Image::from_fn(roi.width, roi.height, |x, y| {
+        image[((x + roi.x).min(w - 1), (y + roi.y).min(h - 1))]
+            .round()
+            .clamp(0.0, 255.0) as u8
+    });
+    let mask = disc.mask.map(|m| if m { 255u8 } else { 0 });
+    for (name, img) in [
+        (format!("{stem}.png"), crop),
+        (format!("{stem}_mask.png"), mask),
+    ] {
+        let p = dir.join(name);
+        write(&p, &DynImage::GrayU8(img)).map_err(|source| Error::Image {
+            path: p.clone(),
+            source,
+        })?;
+    }
+    Ok(())
 }
 
 fn growth_rates(obs: &[Observation], running_mean_h: Option<f64>) -> Vec<Growth> {
