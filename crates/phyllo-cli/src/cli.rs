@@ -109,6 +109,10 @@ pub struct LeafAnglesArgs {
     /// Print the time of every stage.
     #[arg(long)]
     pub timings: bool,
+    /// Also write one point cloud per pair (points_NNN.ply: binary PLY, mm, rectified left
+    /// camera frame, colour and the `patch_id` of the kept patch each point belongs to).
+    #[arg(long)]
+    pub points: bool,
     /// Output folder: patches.csv, summary.json, one overlay PNG per pair.
     #[arg(short, long)]
     pub output: PathBuf,

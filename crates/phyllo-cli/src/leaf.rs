@@ -175,6 +175,11 @@ pub fn run(a: &LeafAnglesArgs, json: bool) -> Result<()> {
         let out = a.output.join(format!("overlay_{k:03}.png"));
         io::write(&out, &DynImage::RgbU8(overlay(&res)))
             .with_context(|| format!("cannot write {}", out.display()))?;
+        if a.points {
+            let ply = a.output.join(format!("points_{k:03}.ply"));
+            phyllo::geometry::ply::write(&ply, &res.cloud())
+                .with_context(|| format!("cannot write {}", ply.display()))?;
+        }
         summaries.push(PairSummary {
             left: lp.display().to_string(),
             right: rp.display().to_string(),

@@ -382,6 +382,7 @@ fn leaf_angles_of_a_manual_region_against_a_reference_board() {
         &roi,
         "--north",
         "0,-1,0",
+        "--points",
         "-o",
         &s(&dir.join("out")),
     ]);
@@ -389,6 +390,16 @@ fn leaf_angles_of_a_manual_region_against_a_reference_board() {
     let csv = std::fs::read_to_string(dir.join("out/patches.csv")).unwrap();
     let row: Vec<&str> = csv.lines().nth(1).unwrap().split(',').collect();
     assert_eq!(row[3], "leaflet-1");
+    // The point cloud labels the region's points with its patch id.
+    let cloud = phyllo::geometry::ply::read(&dir.join("out/points_000.ply")).unwrap();
+    let ids = cloud.patch_ids.unwrap();
+    let in_patch = ids.iter().filter(|&&i| i.to_string() == row[2]).count();
+    let pixels: usize = row[5].parse().unwrap();
+    assert_eq!(
+        in_patch, pixels,
+        "points with the patch id vs the patch's pixels with points"
+    );
+    assert!(ids.iter().all(|&i| i == 0 || i.to_string() == row[2]));
     let zenith: f64 = row[7].parse().unwrap();
     assert!(
         (zenith - 60.0).abs() < 1.0,

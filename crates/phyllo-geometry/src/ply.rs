@@ -54,6 +54,9 @@ pub struct PointCloud {
     pub confidence: Option<Vec<f32>>,
     /// Unit normals.
     pub normals: Option<Vec<[f32; 3]>>,
+    /// A label per point (e.g. the leaf patch it belongs to; 0 for none), written as the
+    /// `int` property `patch_id`.
+    pub patch_ids: Option<Vec<i32>>,
     /// Free-text comment lines for the header (frame, unit, provenance).
     pub comments: Vec<String>,
 }
@@ -95,6 +98,7 @@ impl PointCloud {
             ("colors", self.colors.as_ref().map(Vec::len)),
             ("confidence", self.confidence.as_ref().map(Vec::len)),
             ("normals", self.normals.as_ref().map(Vec::len)),
+            ("patch_ids", self.patch_ids.as_ref().map(Vec::len)),
         ];
         for (what, len) in lens {
             if let Some(got) = len
@@ -135,6 +139,9 @@ pub fn write(path: &Path, cloud: &PointCloud) -> Result<(), PlyError> {
     if cloud.normals.is_some() {
         header += "property float nx\nproperty float ny\nproperty float nz\n";
     }
+    if cloud.patch_ids.is_some() {
+        header += "property int patch_id\n";
+    }
     header += "end_header\n";
     w.write_all(header.as_bytes()).map_err(io)?;
     let mut rec = Vec::with_capacity(31);
@@ -153,6 +160,9 @@ pub fn write(path: &Path, cloud: &PointCloud) -> Result<(), PlyError> {
             for v in nrm[i] {
                 rec.extend_from_slice(&v.to_le_bytes());
             }
+        }
+        if let Some(ids) = &cloud.patch_ids {
+            rec.extend_from_slice(&ids[i].to_le_bytes());
         }
         w.write_all(&rec).map_err(io)?;
     }
@@ -268,7 +278,9 @@ pub fn read(path: &Path) -> Result<PointCloud, PlyError> {
     let colour = idx("red").zip(idx("green")).zip(idx("blue"));
     let conf = idx("confidence");
     let normal = idx("nx").zip(idx("ny")).zip(idx("nz"));
+    let patch = idx("patch_id");
     let mut cloud = PointCloud {
+        patch_ids: patch.map(|_| Vec::with_capacity(n.min(1 << 24))),
         colors: colour.map(|_| Vec::with_capacity(n.min(1 << 24))),
         confidence: conf.map(|_| Vec::with_capacity(n.min(1 << 24))),
         normals: normal.map(|_| Vec::with_capacity(n.min(1 << 24))),
@@ -313,6 +325,9 @@ pub fn read(path: &Path) -> Result<PointCloud, PlyError> {
         }
         if let (Some(c), Some(((a, b), d))) = (cloud.normals.as_mut(), normal) {
             c.push([vals[a] as f32, vals[b] as f32, vals[d] as f32]);
+        }
+        if let (Some(c), Some(i)) = (cloud.patch_ids.as_mut(), patch) {
+            c.push(vals[i] as i32);
         }
     }
     Ok(cloud)
@@ -372,6 +387,7 @@ mod tests {
             colors: Some(vec![[10, 200, 30], [0, 0, 255]]),
             confidence: Some(vec![0.99, 0.5]),
             normals: Some(vec![[0.0, 0.0, -1.0], [0.6, 0.0, -0.8]]),
+            patch_ids: Some(vec![7, 0]),
             comments: vec!["frame: left camera, mm".into()],
         };
         write(&p, &cloud).unwrap();
@@ -383,7 +399,7 @@ mod tests {
             .position(|w| w == b"end_header\n")
             .unwrap()
             + 11;
-        assert_eq!(bytes.len() - header_end, 2 * (12 + 3 + 4 + 12));
+        assert_eq!(bytes.len() - header_end, 2 * (12 + 3 + 4 + 12 + 4));
         let mismatched = PointCloud {
             colors: Some(vec![[0, 0, 0]]),
             ..cloud

@@ -302,6 +302,8 @@ pub struct LeafAngles {
     pub disparity: phyllo_image::GrayF32,
     /// Segment labels (0 = not foliage or no disparity).
     pub labels: Image<u32>,
+    /// Point map (mm) in the rectified left camera's frame.
+    pub points: Image<[f32; 3]>,
     /// One row per segment.
     pub rows: Vec<PatchRow>,
     /// Seconds per stage: rectify, match, segment, planes.
@@ -515,6 +517,7 @@ pub fn analyze_pair(
         left_rgb: lrgb,
         disparity: d.disparity,
         labels,
+        points,
         rows,
         timings_s: [
             (t1 - t0).as_secs_f64(),
@@ -523,6 +526,46 @@ pub fn analyze_pair(
             (t4 - t3).as_secs_f64(),
         ],
     })
+}
+
+impl LeafAngles {
+    /// The valid 3D points with their colour and the id of the kept patch they belong to (0
+    /// for points outside kept patches), in the rectified left camera's frame (mm).
+    pub fn cloud(&self) -> phyllo_geometry::ply::PointCloud {
+        let kept: std::collections::BTreeSet<u32> =
+            self.rows.iter().filter(|r| r.kept).map(|r| r.id).collect();
+        let (w, h) = self.points.size();
+        let mut cloud = phyllo_geometry::ply::PointCloud {
+            colors: Some(Vec::new()),
+            patch_ids: Some(Vec::new()),
+            comments: vec![
+                "phyllo leaf-angles: points with the id of their leaf patch (0: none)".into(),
+                "frame: rectified left camera (x right, y down, z forward); unit: mm".into(),
+            ],
+            ..phyllo_geometry::ply::PointCloud::default()
+        };
+        for y in 0..h {
+            for x in 0..w {
+                let p = self.points[(x, y)];
+                if !p.iter().all(|c| c.is_finite()) {
+                    continue;
+                }
+                let label = self.labels[(x, y)];
+                cloud.points_mm.push(p);
+                if let Some(c) = cloud.colors.as_mut() {
+                    c.push(self.left_rgb.get(x, y).unwrap_or([0, 0, 0]));
+                }
+                if let Some(ids) = cloud.patch_ids.as_mut() {
+                    ids.push(if kept.contains(&label) {
+                        label as i32
+                    } else {
+                        0
+                    });
+                }
+            }
+        }
+        cloud
+    }
 }
 
 /// The left image with every kept patch coloured by its zenith (viridis over 0°–90°,
