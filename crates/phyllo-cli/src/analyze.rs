@@ -201,6 +201,44 @@ pub fn run(a: &AnalyzeArgs, json: bool) -> Result<()> {
     }
     std::fs::create_dir_all(&a.output)
         .with_context(|| format!("cannot create {}", a.output.display()))?;
+    // Plots: area-weighted zenith (10°) and azimuth (30°) histograms per group.
+    let zen_groups: Vec<(String, Vec<f64>)> = summaries
+        .iter()
+        .map(|g| (g.group.clone(), g.zenith_share_10deg.clone()))
+        .collect();
+    let zen_edges: Vec<f64> = (0..=9).map(|i| 10.0 * f64::from(i)).collect();
+    let az_edges: Vec<f64> = (0..=12).map(|i| 30.0 * f64::from(i)).collect();
+    let az_groups: Vec<(String, Vec<f64>)> = by_group
+        .iter()
+        .map(|(g, rs)| {
+            let (az, aw): (Vec<f64>, Vec<f64>) = rs
+                .iter()
+                .filter_map(|r| r.azimuth_deg.map(|v| (v, r.area_mm2)))
+                .unzip();
+            (g.clone(), histogram(&az, &aw, 0.0, 360.0, 30.0).share)
+        })
+        .collect();
+    let mut plots = vec![
+        (
+            "zenith.svg",
+            crate::plot::bar_plot(
+                "Zenith angle distribution",
+                "zenith (°)",
+                &zen_edges,
+                &zen_groups,
+            ),
+        ),
+        (
+            "azimuth.svg",
+            crate::plot::bar_plot(
+                "Azimuth distribution",
+                "azimuth (° from north)",
+                &az_edges,
+                &az_groups,
+            ),
+        ),
+    ];
+    let mut mta_series: Vec<crate::plot::Series> = Vec::new();
     let mut tracked = Vec::new();
     if let Some(times) = &times {
         // MTA per time point and group, with the running mean and the FWHM.
@@ -225,10 +263,12 @@ pub fn run(a: &AnalyzeArgs, json: bool) -> Result<()> {
                 })
                 .collect();
             let run = running_mean(&t, &mta, a.window_h);
+            let mut points = Vec::new();
             for (k, v) in at.values().enumerate() {
                 let (z, w): (Vec<f64>, Vec<f64>) =
                     v.1.iter().map(|r| (r.zenith_deg, r.area_mm2)).unzip();
                 let f = fwhm_deg(&histogram(&z, &w, 0.0, 90.0, 10.0));
+                points.push((t[k], run[k], f.map_or(0.0, |x| x / 2.0)));
                 let _ = writeln!(
                     series,
                     "{g},{:.4},{},{:.3},{:.3},{}",
@@ -239,6 +279,10 @@ pub fn run(a: &AnalyzeArgs, json: bool) -> Result<()> {
                     f.map_or(String::new(), |x| format!("{x:.2}"))
                 );
             }
+            mta_series.push(crate::plot::Series {
+                name: g.clone(),
+                points,
+            });
         }
         std::fs::write(a.output.join("series.csv"), series).context("cannot write series.csv")?;
         // Tracked manual regions: angle over time and dominant periods.
@@ -278,6 +322,21 @@ pub fn run(a: &AnalyzeArgs, json: bool) -> Result<()> {
                 period_after_split_h: after,
             });
         }
+    }
+    if !mta_series.is_empty() {
+        plots.push((
+            "mta.svg",
+            crate::plot::time_plot(
+                "Mean tilt angle (running mean; band: FWHM of the zenith distribution)",
+                "MTA (°)",
+                &mta_series,
+                &[],
+            ),
+        ));
+    }
+    for (name, svg) in &plots {
+        let p = a.output.join(name);
+        std::fs::write(&p, svg).with_context(|| format!("cannot write {}", p.display()))?;
     }
     let summary = serde_json::json!({
         "tables": a.tables.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),

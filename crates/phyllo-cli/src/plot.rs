@@ -148,3 +148,83 @@ fn format_value(v: f64) -> String {
         format!("{v:.3}")
     }
 }
+
+/// A grouped bar chart: `shares[g][b]` for bins `[edges[b], edges[b + 1])`, one colour per
+/// group, as an SVG document.
+pub fn bar_plot(
+    title: &str,
+    x_label: &str,
+    edges: &[f64],
+    groups: &[(String, Vec<f64>)],
+) -> String {
+    let (w, h) = (720.0, 360.0);
+    let (l, r, t, b) = (70.0, 150.0, 40.0, 50.0);
+    let bins = edges.len().saturating_sub(1).max(1);
+    let y1 = groups
+        .iter()
+        .flat_map(|g| g.1.iter().copied())
+        .filter(|v| v.is_finite())
+        .fold(0.0f64, f64::max)
+        .max(1e-9)
+        * 1.1;
+    let bw = (w - l - r) / bins as f64;
+    let gw = bw * 0.8 / groups.len().max(1) as f64;
+    let sy = |y: f64| h - b - y / y1 * (h - t - b);
+    let mut s = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n\
+         <rect width=\"{w}\" height=\"{h}\" fill=\"white\"/>\n\
+         <text x=\"{}\" y=\"22\" font-size=\"15\" text-anchor=\"middle\">{}</text>\n\
+         <line x1=\"{l}\" y1=\"{2}\" x2=\"{3}\" y2=\"{2}\" stroke=\"black\"/>\n<line x1=\"{l}\" y1=\"{t}\" x2=\"{l}\" y2=\"{2}\" stroke=\"black\"/>\n",
+        (l + w - r) / 2.0,
+        esc(title),
+        h - b,
+        w - r
+    );
+    for (k, (name, shares)) in groups.iter().enumerate() {
+        let c = COLOURS[k % COLOURS.len()];
+        for (i, v) in shares.iter().enumerate().take(bins) {
+            if !v.is_finite() {
+                continue;
+            }
+            let x = l + bw * i as f64 + bw * 0.1 + gw * k as f64;
+            s += &format!(
+                "<rect x=\"{x:.1}\" y=\"{:.1}\" width=\"{gw:.1}\" height=\"{:.1}\" fill=\"{c}\"/>\n",
+                sy(*v),
+                h - b - sy(*v)
+            );
+        }
+        s += &format!(
+            "<rect x=\"{}\" y=\"{}\" width=\"12\" height=\"12\" fill=\"{c}\"/><text x=\"{}\" y=\"{}\">{}</text>\n",
+            w - r + 12.0,
+            t + 20.0 * k as f64,
+            w - r + 30.0,
+            t + 20.0 * k as f64 + 10.0,
+            esc(name)
+        );
+    }
+    for (i, e) in edges.iter().enumerate() {
+        s += &format!(
+            "<text x=\"{:.1}\" y=\"{}\" text-anchor=\"middle\">{e:.0}</text>\n",
+            l + bw * i as f64,
+            h - b + 18.0
+        );
+    }
+    for i in 0..=4 {
+        let yv = y1 * f64::from(i) / 4.0;
+        s += &format!(
+            "<text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>\n",
+            l - 6.0,
+            sy(yv) + 4.0,
+            format_value(yv)
+        );
+    }
+    s += &format!(
+        "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{}</text>\n<text x=\"16\" y=\"{}\" transform=\"rotate(-90 16 {})\" text-anchor=\"middle\">area-weighted share</text>\n</svg>\n",
+        (l + w - r) / 2.0,
+        h - 10.0,
+        esc(x_label),
+        (t + h - b) / 2.0,
+        (t + h - b) / 2.0
+    );
+    s
+}

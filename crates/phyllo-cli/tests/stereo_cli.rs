@@ -478,6 +478,16 @@ fn analyze_groups_and_time_series() {
     );
     let p = v["ks_tests"][0]["p"].as_f64().unwrap();
     assert!(p < 0.01, "KS P {p}");
+    // Histograms as SVG: one bar per group and bin that has a share.
+    let zen = std::fs::read_to_string(dir.join("report/zenith.svg")).unwrap();
+    assert!(
+        zen.starts_with("<svg") && zen.contains("control") && zen.matches("<rect x").count() > 8
+    );
+    assert!(
+        std::fs::read_to_string(dir.join("report/azimuth.svg"))
+            .unwrap()
+            .starts_with("<svg")
+    );
 
     // A tracked leaflet: 4 h period until 06:00, 70 min after, every 15 min.
     let mut csv = String::from(header);
@@ -511,6 +521,8 @@ fn analyze_groups_and_time_series() {
         "{r}"
     );
     assert!(dir.join("report2/series.csv").is_file());
+    let mta_svg = std::fs::read_to_string(dir.join("report2/mta.svg")).unwrap();
+    assert!(mta_svg.contains("polyline") && mta_svg.contains("polygon"));
     // A malformed table names the file and line.
     std::fs::write(
         dir.join("bad.csv"),
