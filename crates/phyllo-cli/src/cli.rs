@@ -75,9 +75,14 @@ pub struct LeafAnglesArgs {
     /// with it.
     #[arg(long)]
     pub rig: PathBuf,
-    /// Image pairs: LEFT RIGHT [LEFT RIGHT ...].
-    #[arg(required = true, num_args = 2..)]
+    /// Image pairs: LEFT RIGHT [LEFT RIGHT ...], or one folder: its images whose names hold
+    /// "left" are paired with the same names with "right" (sorted by name).
+    #[arg(required = true, num_args = 1..)]
     pub pairs: Vec<PathBuf>,
+    /// Settings file (TOML) with optional [ransac], [segmentation] and [filters] tables (the
+    /// seed's values by default); see docs/leaf-angles.md. Recorded in summary.json.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
     /// Disparity range MIN:MAX (px, rectified).
     #[arg(long, allow_hyphen_values = true)]
     pub disparities: String,

@@ -50,13 +50,120 @@ struct PairSummary {
     timings_s: [f64; 4],
 }
 
-pub fn run(a: &LeafAnglesArgs, json: bool) -> Result<()> {
-    if !a.pairs.len().is_multiple_of(2) {
+/// The optional settings file of `phyllo leaf-angles`.
+#[derive(Debug, Default, serde::Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+struct ConfigFile {
+    #[serde(default)]
+    ransac: RansacFile,
+    #[serde(default)]
+    segmentation: SegmentationFile,
+    #[serde(default)]
+    filters: FiltersFile,
+}
+
+#[derive(Debug, Default, serde::Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+struct RansacFile {
+    iterations: Option<usize>,
+    seed: Option<u64>,
+    inlier_mm: Option<f64>,
+}
+
+#[derive(Debug, Default, serde::Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+struct SegmentationFile {
+    sigma: Option<f32>,
+    k: Option<f32>,
+    min_size: Option<usize>,
+}
+
+#[derive(Debug, Default, serde::Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+struct FiltersFile {
+    max_variance_mm2: Option<f64>,
+    area_mm2: Option<[f64; 2]>,
+    max_zenith_deg: Option<f64>,
+    pixels_at_691x461: Option<[f64; 2]>,
+    min_inlier_share: Option<f64>,
+    azimuth_zenith_deg: Option<[f64; 2]>,
+}
+
+fn read_config(path: Option<&std::path::Path>) -> Result<ConfigFile> {
+    let Some(p) = path else {
+        return Ok(ConfigFile::default());
+    };
+    let text =
+        std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
+    let c: ConfigFile = toml::from_str(&text).map_err(|e| anyhow!("{}: {e}", p.display()))?;
+    let f = &c.filters;
+    let all = [
+        f.max_variance_mm2,
+        f.max_zenith_deg,
+        f.min_inlier_share,
+        c.ransac.inlier_mm,
+    ]
+    .into_iter()
+    .flatten()
+    .chain(f.area_mm2.into_iter().flatten())
+    .chain(f.pixels_at_691x461.into_iter().flatten())
+    .chain(f.azimuth_zenith_deg.into_iter().flatten());
+    for v in all {
+        if !v.is_finite() || v < 0.0 {
+            bail!(
+                "{}: every number must be finite and ≥ 0 (found {v})",
+                p.display()
+            );
+        }
+    }
+    Ok(c)
+}
+
+/// The pairs: the arguments two by two, or the left/right images of one folder.
+fn pairs(args: &[std::path::PathBuf]) -> Result<Vec<(std::path::PathBuf, std::path::PathBuf)>> {
+    if let [dir] = args
+        && dir.is_dir()
+    {
+        let mut out = Vec::new();
+        let mut names: Vec<std::path::PathBuf> = std::fs::read_dir(dir)
+            .with_context(|| format!("cannot list {}", dir.display()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.is_file())
+            .collect();
+        names.sort();
+        for p in &names {
+            let Some(name) = p.file_name().and_then(|n| n.to_str()) else {
+                continue;
+            };
+            if !name.contains("left") {
+                continue;
+            }
+            let right = p.with_file_name(name.replacen("left", "right", 1));
+            if !right.is_file() {
+                bail!("{}: no {} beside it", p.display(), right.display());
+            }
+            out.push((p.clone(), right));
+        }
+        if out.is_empty() {
+            bail!("{}: no images whose names hold \"left\"", dir.display());
+        }
+        return Ok(out);
+    }
+    if !args.len().is_multiple_of(2) {
         bail!(
-            "give the images as pairs: LEFT RIGHT [LEFT RIGHT ...] ({} images given)",
-            a.pairs.len()
+            "give the images as pairs: LEFT RIGHT [LEFT RIGHT ...], or one folder ({} paths given)",
+            args.len()
         );
     }
+    Ok(args
+        .chunks(2)
+        .map(|p| (p[0].clone(), p[1].clone()))
+        .collect())
+}
+
+pub fn run(a: &LeafAnglesArgs, json: bool) -> Result<()> {
+    let pairs = pairs(&a.pairs)?;
+    let file = read_config(a.config.as_deref())?;
     let (min_disparity, max_disparity) = range(&a.disparities)?;
     let (window_width, window_height) = window(&a.window)?;
     let reference = match (&a.reference_roi, &a.reference_normal) {
@@ -94,6 +201,10 @@ pub fn run(a: &LeafAnglesArgs, json: bool) -> Result<()> {
             Ok(r)
         })
         .transpose()?;
+    let fh = FhParams::default();
+    let rp = RansacParams::default();
+    let pf = PatchFilters::default();
+    let (fs, ff) = (&file.segmentation, &file.filters);
     let config = LeafAngleConfig {
         matching: MatchParams {
             window_width,
@@ -103,14 +214,31 @@ pub fn run(a: &LeafAnglesArgs, json: bool) -> Result<()> {
             ..MatchParams::default()
         },
         foliage: FoliageParams::default(),
-        segmentation: FhParams::default(),
+        segmentation: FhParams {
+            sigma: fs.sigma.unwrap_or(fh.sigma),
+            k: fs.k.unwrap_or(fh.k),
+            min_size: fs.min_size.unwrap_or(fh.min_size),
+        },
         ransac: RansacParams {
             rule: a
                 .inlier_mm
+                .or(file.ransac.inlier_mm)
                 .map_or(InlierRule::OneSd, InlierRule::ThresholdMm),
-            ..RansacParams::default()
+            iterations: file.ransac.iterations.unwrap_or(rp.iterations),
+            seed: file.ransac.seed.unwrap_or(rp.seed),
         },
-        filters: PatchFilters::default(),
+        filters: PatchFilters {
+            max_variance_mm2: ff.max_variance_mm2.unwrap_or(pf.max_variance_mm2),
+            area_mm2: ff.area_mm2.map_or(pf.area_mm2, |v| (v[0], v[1])),
+            max_zenith_deg: ff.max_zenith_deg.unwrap_or(pf.max_zenith_deg),
+            pixels_at_691x461: ff
+                .pixels_at_691x461
+                .map_or(pf.pixels_at_691x461, |v| (v[0], v[1])),
+            min_inlier_share: ff.min_inlier_share.unwrap_or(pf.min_inlier_share),
+            azimuth_zenith_deg: ff
+                .azimuth_zenith_deg
+                .map_or(pf.azimuth_zenith_deg, |v| (v[0], v[1])),
+        },
     };
     std::fs::create_dir_all(&a.output)
         .with_context(|| format!("cannot create {}", a.output.display()))?;
@@ -119,8 +247,7 @@ pub fn run(a: &LeafAnglesArgs, json: bool) -> Result<()> {
     );
     let mut summaries = Vec::new();
     let mut warnings = Vec::new();
-    for (k, pair) in a.pairs.chunks(2).enumerate() {
-        let (lp, rp) = (&pair[0], &pair[1]);
+    for (k, (lp, rp)) in pairs.iter().enumerate() {
         let (l, r) = (read_rgb_u8(lp)?, read_rgb_u8(rp)?);
         if l.size() != r.size() {
             bail!("{} and {} differ in size", lp.display(), rp.display());
@@ -194,7 +321,12 @@ pub fn run(a: &LeafAnglesArgs, json: bool) -> Result<()> {
         });
     }
     std::fs::write(a.output.join("patches.csv"), csv).context("cannot write patches.csv")?;
-    let summary = serde_json::json!({ "pairs": summaries, "warnings": warnings });
+    let summary = serde_json::json!({
+        "pairs": summaries,
+        "warnings": warnings,
+        "parameters": format!("{config:?}"),
+        "config_file": a.config.as_ref().map(|p| p.display().to_string()),
+    });
     std::fs::write(
         a.output.join("summary.json"),
         serde_json::to_string_pretty(&summary)?,

@@ -405,6 +405,51 @@ fn leaf_angles_of_a_manual_region_against_a_reference_board() {
         (zenith - 60.0).abs() < 1.0,
         "zenith {zenith} (true 60°): {csv}"
     );
+    // A folder of left/right images and a settings file: a zenith limit of 50° rejects the
+    // 60° leaflet; an unknown key names the file.
+    let folder = dir.join("pairs");
+    std::fs::create_dir_all(&folder).unwrap();
+    std::fs::copy(sd.join("left.png"), folder.join("t0_left.png")).unwrap();
+    std::fs::copy(sd.join("right.png"), folder.join("t0_right.png")).unwrap();
+    std::fs::write(
+        dir.join("leaf.toml"),
+        "[filters]\nmax_zenith_deg = 50\n[ransac]\nseed = 7\n",
+    )
+    .unwrap();
+    let args = |cfg: &str, out: &str| {
+        vec![
+            "leaf-angles".to_string(),
+            "--rig".into(),
+            s(&sd.join("rig.toml")),
+            s(&folder),
+            "--disparities".into(),
+            "150:450".into(),
+            "--rois".into(),
+            s(&dir.join("rois.json")),
+            "--reference-roi".into(),
+            roi.clone(),
+            "--north".into(),
+            "0,-1,0".into(),
+            "--config".into(),
+            s(&dir.join(cfg)),
+            "-o".into(),
+            s(&dir.join(out)),
+        ]
+    };
+    let a1 = args("leaf.toml", "out3");
+    let o = phyllo(&a1.iter().map(String::as_str).collect::<Vec<_>>());
+    ok(&o);
+    let csv3 = std::fs::read_to_string(dir.join("out3/patches.csv")).unwrap();
+    let row3: Vec<&str> = csv3.lines().nth(1).unwrap().split(',').collect();
+    assert!(
+        row3[0].ends_with("t0_left.png") && row3[11] == "false" && row3[12] == "zenith",
+        "{csv3}"
+    );
+    std::fs::write(dir.join("bad.toml"), "[filters]\nmax_zenit_deg = 50\n").unwrap();
+    let a2 = args("bad.toml", "out4");
+    let o = phyllo(&a2.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("bad.toml"));
     // A reference region without 3D points is a clear error.
     let o = phyllo(&[
         "leaf-angles",
