@@ -6,35 +6,15 @@
     reason = "test code: a failed unwrap is a failed test"
 )]
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::PathBuf;
 
 use phyllo::image::io::{self, DynImage};
 
-fn phyllo(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_phyllo"))
-        .args(args)
-        .output()
-        .expect("run phyllo")
-}
+mod common;
+use common::{phyllo, s, scratch, stderr};
 
 fn set_dir() -> PathBuf {
     phyllo_testutil::data("opencv_stereo_chessboard_9x6")
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("scratch folder");
-    dir
-}
-
-fn s(p: &Path) -> String {
-    p.display().to_string()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
 #[test]

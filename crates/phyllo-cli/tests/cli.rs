@@ -1,16 +1,11 @@
 //! The `phyllo` binary, run as a user would.
 
 use std::path::PathBuf;
-use std::process::{Command, Output};
 
 use phyllo::image::io::{self, DynImage};
 
-fn phyllo(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_phyllo"))
-        .args(args)
-        .output()
-        .expect("run phyllo")
-}
+mod common;
+use common::{phyllo, scratch};
 
 fn data(rel: &str) -> String {
     let dir = std::env::var_os("PHYLLO_DATA_DIR")
@@ -19,13 +14,6 @@ fn data(rel: &str) -> String {
     let p = dir.join(rel);
     assert!(p.is_file(), "test fixture {} is missing", p.display());
     p.display().to_string()
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("scratch folder");
-    dir
 }
 
 #[test]

@@ -7,8 +7,7 @@
     reason = "test code: a failed unwrap is a failed test"
 )]
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::path::Path;
 
 use nalgebra::{Isometry3, Point3, Vector3};
 use phyllo::camera::{Camera, Distortion, Intrinsics};
@@ -18,23 +17,8 @@ use phyllo::synth::scene::{Kind, Light, Object, Scene};
 use phyllo::synth::shape::Shape;
 use phyllo::synth::texture::{Albedo, Texture};
 
-fn phyllo(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_phyllo"))
-        .args(args)
-        .output()
-        .expect("run phyllo")
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn s(p: &Path) -> String {
-    p.display().to_string()
-}
+mod common;
+use common::{phyllo, s, scratch};
 
 const PROFILE: &str = "focal_px = 1750\nprincipal_point_px = [319.5, 239.5]\nscan_line_angle_deg = 0\n\
 disparities = [260, 340]\nrgr_running_mean_h = 0\n[segmentation]\nmin_area_px = 500\n";

@@ -5,37 +5,13 @@
     reason = "test code: a failed unwrap is a failed test"
 )]
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Command;
 
 use phyllo::image::io;
 use phyllo_testutil::peer_python;
 
-fn phyllo(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_phyllo"))
-        .args(args)
-        .output()
-        .expect("run phyllo")
-}
-
-fn data(rel: &str) -> String {
-    phyllo_testutil::data(rel).display().to_string()
-}
-
-fn scratch(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn s(p: &Path) -> String {
-    p.display().to_string()
-}
-
-fn ok(o: &Output) {
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-}
+mod common;
+use common::{data, ok, phyllo, s, scratch};
 
 #[test]
 fn middlebury_disparity_and_point_cloud() {
