@@ -3,7 +3,6 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
-use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use phyllo::campaign::{self, Campaign};
@@ -14,6 +13,7 @@ use serde::Serialize;
 use crate::cli::{BenchDiscsArgs, DiscsArgs};
 use crate::info::emit;
 use crate::plot::{Series, time_plot};
+use crate::stereo::timed_runs;
 
 fn config(path: Option<&Path>) -> Result<DiscConfig> {
     match path {
@@ -289,15 +289,7 @@ pub fn bench(a: &BenchDiscsArgs) -> Result<()> {
         |p: &Path| io::read_gray_f32(p).with_context(|| format!("cannot read {}", p.display()));
     let (f, s) = (read(&a.first)?, read(&a.second)?);
     let m = measure_pair(&f, &s, None, &setup)?;
-    let mut times = Vec::with_capacity(a.runs);
-    for _ in 0..a.runs {
-        let t = Instant::now();
-        let r = measure_pair(&f, &s, None, &setup)?;
-        times.push(t.elapsed().as_secs_f64() * 1e3);
-        std::hint::black_box(r);
-    }
-    times.sort_by(f64::total_cmp);
-    let median_ms = times[times.len() / 2];
+    let (median_ms, min_ms) = timed_runs(a.runs, || Ok(measure_pair(&f, &s, None, &setup)?))?;
     let line = BenchLine {
         tool: "phyllo",
         width: f.width(),
@@ -311,7 +303,7 @@ pub fn bench(a: &BenchDiscsArgs) -> Result<()> {
         threads: phyllo::stereo_match::threads(),
         runs: a.runs,
         median_ms,
-        min_ms: times[0],
+        min_ms,
         discs_per_s: m.discs.len() as f64 / (median_ms / 1e3),
     };
     println!("{}", serde_json::to_string(&line).context("cannot encode")?);

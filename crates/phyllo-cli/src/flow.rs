@@ -1,7 +1,5 @@
 //! `phyllo flow-depth` and `phyllo bench flow`.
 
-use std::time::Instant;
-
 use anyhow::{Context, Result, bail};
 use phyllo::flow::{self, FlowInput, Optics};
 use phyllo::image::io::{self, DynImage};
@@ -10,7 +8,7 @@ use serde::Serialize;
 
 use crate::cli::{BenchFlowArgs, FlowDepthArgs, FlowSettings, MosaicArgs};
 use crate::info::emit;
-use crate::stereo::{ensure_parent, write_map};
+use crate::stereo::{ensure_parent, timed_runs, write_map};
 
 fn params(s: &FlowSettings) -> FlowParams {
     FlowParams {
@@ -137,15 +135,8 @@ pub fn bench(a: &BenchFlowArgs) -> Result<()> {
         .collect::<Result<Vec<_>>>()?;
     let p = params(&a.settings);
     estimate_flow(&frames, &p).context("flow failed")?;
-    let mut times = Vec::with_capacity(a.runs);
-    for _ in 0..a.runs {
-        let t = Instant::now();
-        let f = estimate_flow(&frames, &p).context("flow failed")?;
-        times.push(t.elapsed().as_secs_f64() * 1e3);
-        std::hint::black_box(f);
-    }
-    times.sort_by(f64::total_cmp);
-    let median_ms = times[times.len() / 2];
+    let (median_ms, min_ms) =
+        timed_runs(a.runs, || estimate_flow(&frames, &p).context("flow failed"))?;
     let (w, h) = frames[0].size();
     let line = BenchLine {
         tool: "phyllo",
@@ -157,7 +148,7 @@ pub fn bench(a: &BenchFlowArgs) -> Result<()> {
         threads: phyllo::stereo_match::threads(),
         runs: a.runs,
         median_ms,
-        min_ms: times[0],
+        min_ms,
         pixel_frames_per_s: (w * h * frames.len()) as f64 / (median_ms / 1e3),
     };
     println!("{}", serde_json::to_string(&line).context("cannot encode")?);

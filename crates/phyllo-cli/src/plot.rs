@@ -120,23 +120,23 @@ pub fn time_plot(title: &str, y_label: &str, series: &[Series], nights: &[(f64, 
                 sy(q.1)
             );
         }
-        s += &format!(
-            "<rect x=\"{}\" y=\"{}\" width=\"12\" height=\"12\" fill=\"{c}\"/><text x=\"{}\" y=\"{}\">{}</text>\n",
-            w - r + 12.0,
-            t + 20.0 * k as f64,
-            w - r + 30.0,
-            t + 20.0 * k as f64 + 10.0,
-            esc(&ser.name)
-        );
+        s += &legend_entry(w - r, t, k, c, &ser.name);
     }
-    s += &format!(
-        "<rect x=\"{}\" y=\"{}\" width=\"12\" height=\"12\" fill=\"#d8d8e8\"/><text x=\"{}\" y=\"{}\">night</text>\n</svg>\n",
-        w - r + 12.0,
-        t + 20.0 * series.len() as f64,
-        w - r + 30.0,
-        t + 20.0 * series.len() as f64 + 10.0
-    );
+    s += &legend_entry(w - r, t, series.len(), "#d8d8e8", "night");
+    s += "</svg>\n";
     s
+}
+
+/// Line `k` of the legend right of the plot area (which ends at `x_px`, starts at `top_px`).
+fn legend_entry(x_px: f64, top_px: f64, k: usize, colour: &str, name: &str) -> String {
+    let y = top_px + 20.0 * k as f64;
+    format!(
+        "<rect x=\"{}\" y=\"{y}\" width=\"12\" height=\"12\" fill=\"{colour}\"/><text x=\"{}\" y=\"{}\">{}</text>\n",
+        x_px + 12.0,
+        x_px + 30.0,
+        y + 10.0,
+        esc(name)
+    )
 }
 
 fn format_value(v: f64) -> String {
@@ -193,14 +193,7 @@ pub fn bar_plot(
                 h - b - sy(*v)
             );
         }
-        s += &format!(
-            "<rect x=\"{}\" y=\"{}\" width=\"12\" height=\"12\" fill=\"{c}\"/><text x=\"{}\" y=\"{}\">{}</text>\n",
-            w - r + 12.0,
-            t + 20.0 * k as f64,
-            w - r + 30.0,
-            t + 20.0 * k as f64 + 10.0,
-            esc(name)
-        );
+        s += &legend_entry(w - r, t, k, c, name);
     }
     for (i, e) in edges.iter().enumerate() {
         s += &format!(

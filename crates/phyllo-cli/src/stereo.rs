@@ -162,6 +162,23 @@ pub fn reconstruct(a: &ReconstructArgs, json: bool) -> Result<()> {
     })
 }
 
+/// Runs `f` `runs` times (at least once) and gives the median and the smallest time (ms);
+/// each result is kept alive until timed. The benchmarks' one timing loop.
+pub fn timed_runs<T>(runs: usize, mut f: impl FnMut() -> Result<T>) -> Result<(f64, f64)> {
+    if runs == 0 {
+        bail!("--runs must be at least 1");
+    }
+    let mut times = Vec::with_capacity(runs);
+    for _ in 0..runs {
+        let t = Instant::now();
+        let r = f()?;
+        times.push(t.elapsed().as_secs_f64() * 1e3);
+        std::hint::black_box(r);
+    }
+    times.sort_by(f64::total_cmp);
+    Ok((times[times.len() / 2], times[0]))
+}
+
 #[derive(Serialize)]
 struct BenchLine {
     tool: &'static str,
@@ -198,14 +215,8 @@ pub fn bench(a: &BenchStereoArgs) -> Result<()> {
         ..MatchParams::default()
     };
     match_pair(&l, &r, &p).context("matching failed")?;
-    let mut times = Vec::with_capacity(a.runs);
-    for _ in 0..a.runs {
-        let t = Instant::now();
-        let d = match_pair(&l, &r, &p).context("matching failed")?;
-        times.push(t.elapsed().as_secs_f64() * 1e3);
-        std::hint::black_box(d);
-    }
-    times.sort_by(f64::total_cmp);
+    let (median_ms, min_ms) =
+        timed_runs(a.runs, || match_pair(&l, &r, &p).context("matching failed"))?;
     let line = BenchLine {
         tool: "phyllo",
         width: l.width(),
@@ -215,8 +226,8 @@ pub fn bench(a: &BenchStereoArgs) -> Result<()> {
         criterion: a.criterion.clone(),
         threads: phyllo::stereo_match::threads(),
         runs: a.runs,
-        median_ms: times[times.len() / 2],
-        min_ms: times[0],
+        median_ms,
+        min_ms,
     };
     println!("{}", serde_json::to_string(&line).context("cannot encode")?);
     Ok(())
@@ -252,13 +263,7 @@ pub fn bench_segment(a: &BenchSegmentArgs) -> Result<()> {
         other => segment_gray(&other.to_gray_f32(), &p),
     };
     let first = run();
-    let mut times = Vec::with_capacity(a.runs);
-    for _ in 0..a.runs {
-        let t = Instant::now();
-        std::hint::black_box(run());
-        times.push(t.elapsed().as_secs_f64() * 1e3);
-    }
-    times.sort_by(f64::total_cmp);
+    let (median_ms, _) = timed_runs(a.runs, || Ok(run()))?;
     let (width, height) = img.size();
     let line = SegmentLine {
         tool: "phyllo",
@@ -266,7 +271,7 @@ pub fn bench_segment(a: &BenchSegmentArgs) -> Result<()> {
         height,
         segments: first.count,
         runs: a.runs,
-        median_ms: times[times.len() / 2],
+        median_ms,
     };
     println!("{}", serde_json::to_string(&line).context("cannot encode")?);
     Ok(())

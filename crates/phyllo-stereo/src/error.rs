@@ -74,6 +74,9 @@ pub enum StereoError {
         /// Index of the frame.
         index: usize,
     },
+    /// An image filter refused its input (after the checks above, an internal error).
+    #[error(transparent)]
+    Image(#[from] phyllo_image::ImageError),
     /// A camera or rig problem.
     #[error(transparent)]
     Camera(#[from] phyllo_camera::CameraError),

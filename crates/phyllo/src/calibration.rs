@@ -195,11 +195,17 @@ struct Detected {
     corners: Result<BoardCorners, String>,
 }
 
-fn detect_one(p: &Path, board: &Board, options: &DetectOptions) -> Result<Detected, Error> {
-    let sha256 = crate::inspect::file_sha256(p).map_err(|source| Error::Image {
-        path: p.to_path_buf(),
+/// The SHA-256 of a file (hex), its errors as [`Error::Image`] naming the file: the input
+/// hash every pipeline records.
+pub(crate) fn file_hash(path: &Path) -> Result<String, Error> {
+    crate::inspect::file_sha256(path).map_err(|source| Error::Image {
+        path: path.to_path_buf(),
         source,
-    })?;
+    })
+}
+
+fn detect_one(p: &Path, board: &Board, options: &DetectOptions) -> Result<Detected, Error> {
+    let sha256 = file_hash(p)?;
     let img = read_gray_u8(p)?;
     let size = (img.width() as u32, img.height() as u32);
     Ok(Detected {

@@ -16,7 +16,7 @@ use phyllo_analysis::groups::{anova, cv_percent, levene, mean, outliers, pairwis
 use phyllo_analysis::growth::rgr_series;
 use serde::Serialize;
 
-use crate::calibration::Error;
+use crate::calibration::{Error, file_hash};
 use crate::discs::{DiscConfig, DiscStatus, measure_pair};
 
 /// One well of the layout.
@@ -294,16 +294,7 @@ pub fn run(
         };
         let m = measure_pair(&a, &b, refs.as_ref().map(|(x, y)| (x, y)), &setup)
             .map_err(|e| Error::Input(format!("capture {}: {e}", cap.capture)))?;
-        let hashes = (
-            crate::inspect::file_sha256(&cap.first).map_err(|source| Error::Image {
-                path: cap.first.clone(),
-                source,
-            })?,
-            crate::inspect::file_sha256(&cap.second).map_err(|source| Error::Image {
-                path: cap.second.clone(),
-                source,
-            })?,
-        );
+        let hashes = (file_hash(&cap.first)?, file_hash(&cap.second)?);
         let base = |plant_id: String, status: String| Observation {
             capture: cap.capture.clone(),
             time_h: cap.time_h,

@@ -572,7 +572,8 @@ impl DiscConfig {
                 erosion_px: s.erosion_px.unwrap_or(ds.erosion_px),
                 ring_fraction: s.ring_fraction.unwrap_or(ds.ring_fraction),
                 min_area_px: s.min_area_px.unwrap_or(ds.min_area_px),
-                expected_disparity_px: 0.5 * f64::from(dmin + dmax),
+                // measure_pair derives it from the disparity range.
+                expected_disparity_px: ds.expected_disparity_px,
                 disparity_tolerance_px: s
                     .disparity_tolerance_px
                     .unwrap_or(ds.disparity_tolerance_px),

@@ -3,7 +3,7 @@
 //! structure-tensor flow → depth `Z = −f·V_x/u_x`, point map and point cloud in the camera
 //! frame of the central frame, with the inputs' hashes and the settings recorded.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use phyllo_camera::rigfile::{self, Rig};
@@ -14,7 +14,7 @@ use phyllo_stereo::flow::{self, Flow, FlowParams};
 use phyllo_stereo::triangulate::PointMap;
 use serde::Serialize;
 
-use crate::calibration::Error;
+use crate::calibration::{Error, file_hash};
 
 /// Where the focal length comes from.
 #[derive(Clone, Debug)]
@@ -93,13 +93,6 @@ pub struct FlowRecord {
     pub flow_s: f64,
 }
 
-fn sha(path: &Path) -> Result<String, Error> {
-    crate::inspect::file_sha256(path).map_err(|source| Error::Image {
-        path: path.to_path_buf(),
-        source,
-    })
-}
-
 /// Runs the pipeline.
 pub fn run(input: &FlowInput) -> Result<FlowRun, Error> {
     if input.exposures == 0 {
@@ -164,7 +157,7 @@ pub fn run(input: &FlowInput) -> Result<FlowRun, Error> {
                 Rig::Mono(c) => c,
                 Rig::Stereo(s) => s.left,
             };
-            (cam, Some((path.display().to_string(), sha(path)?)))
+            (cam, Some((path.display().to_string(), file_hash(path)?)))
         }
     };
     let undistort = camera.distortion != phyllo_camera::Distortion::NONE;
@@ -195,7 +188,7 @@ pub fn run(input: &FlowInput) -> Result<FlowRun, Error> {
         flow::support_point_map(&fl, &k, input.step_mm).map_err(|e| Error::Input(e.to_string()))?;
     let mut hashes = Vec::with_capacity(input.frames.len());
     for p in &input.frames {
-        hashes.push((p.display().to_string(), sha(p)?));
+        hashes.push((p.display().to_string(), file_hash(p)?));
     }
     let record = FlowRecord {
         frames: hashes,

@@ -39,7 +39,7 @@ use phyllo_geometry::mosaic::{self, HeightMap, Mesh, MosaicView, PanTiltHead};
 use phyllo_geometry::ply::PointCloud;
 use serde::{Deserialize, Serialize};
 
-use crate::calibration::Error;
+use crate::calibration::{Error, file_hash};
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -272,10 +272,7 @@ pub fn load_views(views: &Views) -> Result<Vec<(MosaicView, String)>, Error> {
                 MosaicView::from_points(*pan, *tilt, &cloud.points_mm, views.focal_px, pp, (w, h))
             }
         };
-        let hash = crate::inspect::file_sha256(&path).map_err(|source| Error::Image {
-            path: path.clone(),
-            source,
-        })?;
+        let hash = file_hash(&path)?;
         out.push((view, hash));
     }
     Ok(out)
@@ -311,13 +308,7 @@ pub fn run(
         None => None,
     };
     let record = MosaicRecord {
-        views_file: (
-            views_path.display().to_string(),
-            crate::inspect::file_sha256(views_path).map_err(|source| Error::Image {
-                path: views_path.to_path_buf(),
-                source,
-            })?,
-        ),
+        views_file: (views_path.display().to_string(), file_hash(views_path)?),
         views: views
             .views
             .iter()

@@ -14,7 +14,7 @@ use phyllo_stereo::matcher::{Disparity, MatchParams, match_pair};
 use phyllo_stereo::triangulate::{PointMap, Rectified};
 use serde::Serialize;
 
-use crate::calibration::{Error, rgb_u8_of};
+use crate::calibration::{Error, file_hash, rgb_u8_of};
 
 /// How the pair is to be treated.
 #[derive(Clone, Debug)]
@@ -74,10 +74,6 @@ fn image_err(path: &Path) -> impl FnOnce(phyllo_image::ImageError) -> Error + '_
         path: path.to_path_buf(),
         source,
     }
-}
-
-fn sha(path: &Path) -> Result<String, Error> {
-    crate::inspect::file_sha256(path).map_err(image_err(path))
 }
 
 /// Reads the pair, rectifies it when needed, and matches it.
@@ -151,12 +147,12 @@ pub fn run(input: &StereoInput) -> Result<StereoRun, Error> {
         .filter(|v| v.is_finite())
         .count();
     let record = StereoRecord {
-        left: (input.left.display().to_string(), sha(&input.left)?),
-        right: (input.right.display().to_string(), sha(&input.right)?),
+        left: (input.left.display().to_string(), file_hash(&input.left)?),
+        right: (input.right.display().to_string(), file_hash(&input.right)?),
         rig: input
             .rig
             .as_ref()
-            .map(|p| Ok::<_, Error>((p.display().to_string(), sha(p)?)))
+            .map(|p| Ok::<_, Error>((p.display().to_string(), file_hash(p)?)))
             .transpose()?,
         rectified_here,
         params: format!("{:?}", input.params),

@@ -74,26 +74,26 @@ pub fn for_frames(frames: usize) -> Option<FilterSet> {
 /// The plain filter set for `frames` frames (3 or 5): central differences `(−1, 0, 1)/2`
 /// and binomial smoothing, the yardstick the optimized kernels are measured against.
 pub fn plain(frames: usize) -> Option<FilterSet> {
-    let r_t = match frames {
-        3 => 1,
-        5 => 2,
-        _ => return None,
-    };
-    // Central difference (d₁ = 1/2, d₂ = 0) with binomial smoothing (1 4 6 4 1)/16 in space;
-    // (1 2 1)/4 in time for 3 frames.
-    let spatial = Kernel1 {
+    let (spatial, temporal) = plain_kernels(frames)?;
+    Some(FilterSet::from_kernels(&spatial, &temporal))
+}
+
+/// Central difference (d₁ = 1/2, d₂ = 0) with binomial smoothing (1 4 6 4 1)/16 in space and
+/// in time for 5 frames; (1 2 1)/4 in time for 3 frames.
+fn plain_kernels(frames: usize) -> Option<(Kernel1, Kernel1)> {
+    let binomial = Kernel1 {
         derivative: vec![0.5, 0.0],
         smoothing: vec![0.25, 0.0625],
     };
-    let temporal = if r_t == 1 {
-        Kernel1 {
+    let temporal = match frames {
+        3 => Kernel1 {
             derivative: vec![0.5],
             smoothing: vec![0.25],
-        }
-    } else {
-        spatial.clone()
+        },
+        5 => binomial.clone(),
+        _ => return None,
     };
-    Some(FilterSet::from_kernels(&spatial, &temporal))
+    Some((binomial, temporal))
 }
 
 /// Half-kernels: `derivative[j−1] = d_j`, `smoothing[j−1] = p_j` for j = 1..=r.
@@ -299,19 +299,8 @@ pub fn filter_cost(frames: usize, params: &[f64]) -> Option<f64> {
 
 /// The cost of the [`plain`] filters for `frames` frames.
 pub fn plain_cost(frames: usize) -> Option<f64> {
-    let binomial = Kernel1 {
-        derivative: vec![0.5, 0.0],
-        smoothing: vec![0.25, 0.0625],
-    };
-    let temporal = match frames {
-        3 => Kernel1 {
-            derivative: vec![0.5],
-            smoothing: vec![0.25],
-        },
-        5 => binomial.clone(),
-        _ => return None,
-    };
-    Some(cost(&binomial, &temporal, &samples()))
+    let (spatial, temporal) = plain_kernels(frames)?;
+    Some(cost(&spatial, &temporal, &samples()))
 }
 
 /// Derives the free parameters of the filter set for `frames` frames (3 or 5) by minimizing

@@ -31,6 +31,7 @@ use phyllo_image::filter::gaussian::{
     convolve_separable, gaussian_blur, gaussian_high_pass, gaussian_kernel,
 };
 use phyllo_image::filter::normconv::fill_unknown;
+use phyllo_image::resample::sample_bilinear;
 use phyllo_image::{GrayF32, Image};
 use rayon::prelude::*;
 
@@ -318,8 +319,7 @@ pub fn estimate_flow(frames: &[GrayF32], params: &FlowParams) -> Result<Flow> {
         Some(s) => frames
             .iter()
             .map(|f| gaussian_high_pass(f, s))
-            .collect::<std::result::Result<_, _>>()
-            .map_err(|e| invalid("prefilter_sigma_px", s, leak(e)))?,
+            .collect::<std::result::Result<_, _>>()?,
         None => frames.to_vec(),
     };
     // Gaussian pyramid, finest first.
@@ -404,11 +404,6 @@ fn correct_support(flow: &mut Flow, sigma: f64) {
     flow.ux_px = out;
 }
 
-fn leak(e: phyllo_image::ImageError) -> &'static str {
-    // Parameter errors of the image filters are already checked above; keep the message.
-    Box::leak(e.to_string().into_boxed_str())
-}
-
 /// Halves the resolution: Gaussian σ = 1 px, then every second pixel.
 fn downsample(f: &GrayF32) -> GrayF32 {
     let blurred = gaussian_blur(f, 1.0, Border::Reflect101).unwrap_or_else(|_| f.clone());
@@ -427,31 +422,23 @@ fn upsample_flow(coarse: &Flow, w: usize, h: usize, sigma: f64) -> Result<(GrayF
         }
     });
     let fill = |u: &GrayF32| -> Result<GrayF32> {
-        let filled = fill_unknown(u, &certainty, 2.0 * sigma)
-            .map_err(|e| invalid("tensor_sigma_px", sigma, leak(e)))?;
+        let filled = fill_unknown(u, &certainty, 2.0 * sigma)?;
         Ok(filled.map(|v| if v.is_finite() { v } else { 0.0 }))
     };
     let (ux, uy) = (fill(&coarse.ux_px)?, fill(&coarse.uy_px)?);
+    let (cw, ch) = coarse.ux_px.size();
     let up = |u: &GrayF32| {
         GrayF32::from_fn(w, h, |x, y| {
             let xs = (x as f32 + 0.5) / 2.0 - 0.5;
             let ys = (y as f32 + 0.5) / 2.0 - 0.5;
-            2.0 * bilinear_clamped(u, xs, ys)
+            let (xc, yc) = (
+                xs.clamp(0.0, (cw - 1) as f32),
+                ys.clamp(0.0, (ch - 1) as f32),
+            );
+            2.0 * sample_bilinear(u, xc, yc).unwrap_or(0.0)
         })
     };
     Ok((up(&ux), up(&uy)))
-}
-
-fn bilinear_clamped(img: &GrayF32, x: f32, y: f32) -> f32 {
-    let (w, h) = img.size();
-    let x = x.clamp(0.0, (w - 1) as f32);
-    let y = y.clamp(0.0, (h - 1) as f32);
-    let (x0, y0) = (x.floor() as usize, y.floor() as usize);
-    let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
-    let (fx, fy) = (x - x0 as f32, y - y0 as f32);
-    let top = img[(x0, y0)] * (1.0 - fx) + img[(x1, y0)] * fx;
-    let bottom = img[(x0, y1)] * (1.0 - fx) + img[(x1, y1)] * fx;
-    top * (1.0 - fy) + bottom * fy
 }
 
 /// Keys' cubic convolution weights (a = −0.5) for the fractional offset `t` ∈ [0, 1).
@@ -544,7 +531,6 @@ fn temporal(frames: &[GrayF32], taps: &[f32]) -> GrayF32 {
 
 /// One level: derivatives, tensor, TLS solution and confidence.
 fn tensor_flow(frames: &[GrayF32], set: &kernels::FilterSet, params: &FlowParams) -> Result<Flow> {
-    let map = |e: phyllo_image::ImageError| invalid("kernel", 0.0, leak(e));
     let smooth_t = temporal(frames, &set.temporal_smoothing);
     // Equilibration: I_t scaled to the noise level of I_x and I_y; u is scaled back below.
     let balance = set.noise_balance();
@@ -555,18 +541,18 @@ fn tensor_flow(frames: &[GrayF32], set: &kernels::FilterSet, params: &FlowParams
         .collect();
     let deriv_t = temporal(frames, &taps_t);
     let (d, p) = (&set.spatial_derivative, &set.spatial_smoothing);
-    let ix = convolve_separable(&smooth_t, d, p, Border::Reflect101).map_err(map)?;
-    let iy = convolve_separable(&smooth_t, p, d, Border::Reflect101).map_err(map)?;
-    let it = convolve_separable(&deriv_t, p, p, Border::Reflect101).map_err(map)?;
+    let ix = convolve_separable(&smooth_t, d, p, Border::Reflect101)?;
+    let iy = convolve_separable(&smooth_t, p, d, Border::Reflect101)?;
+    let it = convolve_separable(&deriv_t, p, p, Border::Reflect101)?;
     drop((smooth_t, deriv_t));
-    let g = gaussian_kernel(params.tensor_sigma_px).map_err(map)?;
+    let g = gaussian_kernel(params.tensor_sigma_px)?;
     let product = |a: &GrayF32, b: &GrayF32| -> Result<GrayF32> {
         let mut prod = a.clone();
         prod.as_mut_slice()
             .par_iter_mut()
             .zip(b.as_slice())
             .for_each(|(x, y)| *x *= y);
-        convolve_separable(&prod, &g, &g, Border::Reflect101).map_err(map)
+        Ok(convolve_separable(&prod, &g, &g, Border::Reflect101)?)
     };
     let jxx = product(&ix, &ix)?;
     let jxy = product(&ix, &iy)?;
@@ -579,8 +565,8 @@ fn tensor_flow(frames: &[GrayF32], set: &kernels::FilterSet, params: &FlowParams
     let mut ix2 = ix.clone();
     ix2.as_mut_slice().par_iter_mut().for_each(|x| *x *= *x);
     let central = {
-        let gi = gaussian_kernel(params.tensor_sigma_px / 2.0).map_err(map)?;
-        convolve_separable(&ix2, &gi, &gi, Border::Reflect101).map_err(map)?
+        let gi = gaussian_kernel(params.tensor_sigma_px / 2.0)?;
+        convolve_separable(&ix2, &gi, &gi, Border::Reflect101)?
     };
     // Where the window's estimate of u_x applies: for a flow varying linearly across the
     // window, u_x(est) = u_x(p) + ∇u_x·A with A = first row of J_s⁻¹·Σ w·δ·(I_x², I_x I_y)
@@ -598,9 +584,9 @@ fn tensor_flow(frames: &[GrayF32], set: &kernels::FilterSet, params: &FlowParams
         .for_each(|(x, y)| *x *= y);
     let moment = |img: &GrayF32, along_x: bool| -> Result<GrayF32> {
         if along_x {
-            convolve_separable(img, &g_moment, &g, Border::Reflect101).map_err(map)
+            Ok(convolve_separable(img, &g_moment, &g, Border::Reflect101)?)
         } else {
-            convolve_separable(img, &g, &g_moment, Border::Reflect101).map_err(map)
+            Ok(convolve_separable(img, &g, &g_moment, Border::Reflect101)?)
         }
     };
     let mxx_x = moment(&ix2, true)?;
