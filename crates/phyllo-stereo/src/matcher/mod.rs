@@ -35,6 +35,9 @@ use rayon::prelude::*;
 
 use crate::error::{Result, StereoError};
 
+#[cfg(target_arch = "x86_64")]
+mod avx2;
+
 /// The matching criterion.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Criterion {
@@ -225,7 +228,7 @@ fn row_stats(img: &GrayF32, y: usize, n: usize, m: usize) -> RowStats {
 /// Geometry of the padded, reversed right rows: `R(x − d)` for disparity index `di` is at
 /// `pad + (w − 1 − x) + d_min + di` in the padded reversed row.
 #[derive(Clone, Copy)]
-struct Layout {
+pub(super) struct Layout {
     w: usize,
     nd: usize,
     n: usize,
@@ -269,7 +272,7 @@ fn update_columns(col: &mut [f32], lay: Layout, l: &[f32], r_rev: &[f32], sign: 
 }
 
 /// The per-row outputs of the sweep.
-struct RowOut<'a> {
+pub(super) struct RowOut<'a> {
     /// Best disparity index per x (−1: none).
     best_i: &'a mut [i32],
     best: &'a mut [f32],
@@ -283,7 +286,7 @@ struct RowOut<'a> {
 }
 
 /// The rows entering and leaving the window when it moves down one row.
-struct RowDelta<'a> {
+pub(super) struct RowDelta<'a> {
     l_new: &'a [f32],
     r_new: &'a [f32],
     l_old: &'a [f32],
@@ -292,7 +295,7 @@ struct RowDelta<'a> {
 }
 
 /// Per-pixel factors of the score `(S − a_L·s_R) · b_L · i_R`.
-struct ScoreTerms<'a> {
+pub(super) struct ScoreTerms<'a> {
     a_left: &'a [f32],
     b_left: &'a [f32],
     s_right_rev: &'a [f32],
@@ -306,12 +309,66 @@ struct ScoreTerms<'a> {
 /// neighbours and second best, and for the left-right check the best score among the right
 /// pixel's candidates within `t` disparities of the left peak.
 ///
-/// Per pixel there are two passes over the disparities: one fused loop for sums, scores and
-/// right maxima, and one for the peak. `ring` holds the score rows of the last 2t + 1 pixels
-/// (slot `x mod (2t + 1)`), so the left-right check needs no per-disparity index tracking.
+/// Per pixel there is one pass over the disparities, eight at a time ([`pixel_pass`]): the
+/// column and window sums, the score, the right maxima and the left peak, all in one loop.
+/// `ring` holds the score rows of the last 2t + 1 pixels (slot `x mod (2t + 1)`), so the
+/// left-right check needs no per-disparity index tracking.
 #[allow(clippy::too_many_arguments, reason = "one row's buffers")]
-#[multiversion(targets("x86_64+avx2+fma", "x86_64+sse4.2"))]
 fn sweep_row(
+    col: &mut [f32],
+    delta: Option<&RowDelta<'_>>,
+    lay: Layout,
+    terms: &ScoreTerms<'_>,
+    s: &mut [f32],
+    ring: &mut [f32],
+    t: usize,
+    out: &mut RowOut<'_>,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if avx2::sweep_row(col, delta, lay, terms, s, ring, t, out) {
+        return;
+    }
+    sweep_row_with(Portable, col, delta, lay, terms, s, ring, t, out);
+}
+
+/// One pixel's pass over its disparities: the portable definition or a SIMD version of it.
+trait PixelPass: Copy {
+    /// See [`pixel_pass`].
+    fn run<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
+        self,
+        cx: &mut [f32],
+        s: &mut [f32],
+        row: &mut [f32],
+        rb: &mut [f32],
+        st: &Streams<'_>,
+        sc: &PixelScore,
+    ) -> Option<Peak>;
+}
+
+/// [`pixel_pass`] as written, for any CPU.
+#[derive(Clone, Copy)]
+struct Portable;
+
+impl PixelPass for Portable {
+    #[inline(always)]
+    fn run<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
+        self,
+        cx: &mut [f32],
+        s: &mut [f32],
+        row: &mut [f32],
+        rb: &mut [f32],
+        st: &Streams<'_>,
+        sc: &PixelScore,
+    ) -> Option<Peak> {
+        pixel_pass::<MOVE, SAD, CENTRED>(cx, s, row, rb, st, sc)
+    }
+}
+
+/// The body of [`sweep_row`] for one implementation of the pixel pass.
+#[allow(clippy::too_many_arguments, reason = "one row's buffers")]
+#[inline(always)]
+fn sweep_row_with<P: PixelPass>(
+    pass: P,
     col: &mut [f32],
     delta: Option<&RowDelta<'_>>,
     lay: Layout,
@@ -369,47 +426,31 @@ fn sweep_row(
         } else {
             let lo = (d_lo - i64::from(lay.d_min)) as usize;
             let hi = (d_hi - i64::from(lay.d_min)) as usize;
-            row[..lo].fill(f32::NEG_INFINITY);
-            row[hi + 1..].fill(f32::NEG_INFINITY);
             let b = lay.base(xc);
-            move_columns(
-                &mut cx[..lo],
-                &mut s[..lo],
-                &leave[..lo],
-                &rn[..lo],
-                &ro[..lo],
-                ln,
-                lo_v,
-                sad,
-            );
-            move_columns(
-                &mut cx[hi + 1..],
-                &mut s[hi + 1..],
-                &leave[hi + 1..],
-                &rn[hi + 1..],
-                &ro[hi + 1..],
-                ln,
-                lo_v,
-                sad,
-            );
-            let (a_l, b_l) = (terms.a_left[xc], terms.b_left[xc]);
-            let r = lo..hi + 1;
             let st = Streams {
-                leave: &leave[r.clone()],
-                rn: &rn[r.clone()],
-                ro: &ro[r.clone()],
-                sr: &terms.s_right_rev[b + lo..b + hi + 1],
-                ir: &terms.i_right_rev[b + lo..b + hi + 1],
+                leave,
+                rn,
+                ro,
+                sr: &terms.s_right_rev[b..b + stride],
+                ir: &terms.i_right_rev[b..b + stride],
             };
-            // Right to left: the entry of right pixel xr = xc − d is at pad + w − 1 − xr = b + di.
-            let rbs = &mut out.rb[b + lo..b + hi + 1];
-            let (cr, sr_, rr) = (&mut cx[r.clone()], &mut s[r.clone()], &mut row[r.clone()]);
-            match (sad, terms.centred) {
-                (true, _) => fused::<true, false>(cr, sr_, rr, rbs, &st, ln, lo_v, a_l, b_l),
-                (false, true) => fused::<false, true>(cr, sr_, rr, rbs, &st, ln, lo_v, a_l, b_l),
-                (false, false) => fused::<false, false>(cr, sr_, rr, rbs, &st, ln, lo_v, a_l, b_l),
-            }
-            if let Some(peak) = row_peak(row) {
+            let sc = PixelScore {
+                ln,
+                lo: lo_v,
+                a_l: terms.a_left[xc],
+                b_l: terms.b_left[xc],
+                lo_i: lo,
+                hi_i: hi,
+            };
+            let rbs = &mut out.rb[b..b + stride];
+            let peak = match (delta.is_some(), sad, terms.centred) {
+                (false, _, true) => pass.run::<false, false, true>(cx, s, row, rbs, &st, &sc),
+                (false, _, false) => pass.run::<false, false, false>(cx, s, row, rbs, &st, &sc),
+                (true, true, _) => pass.run::<true, true, false>(cx, s, row, rbs, &st, &sc),
+                (true, false, true) => pass.run::<true, false, true>(cx, s, row, rbs, &st, &sc),
+                (true, false, false) => pass.run::<true, false, false>(cx, s, row, rbs, &st, &sc),
+            };
+            if let Some(peak) = peak {
                 record_peak(out, xc, row, &peak, lo, hi);
             }
         }
@@ -430,13 +471,26 @@ fn sweep_row(
     }
 }
 
-/// The read-only streams of the fused loop, all of one length.
-struct Streams<'a> {
+/// The read-only streams of one pixel's pass, all `stride` long: the column leaving the
+/// horizontal window, the right rows entering and leaving the vertical window, and the right
+/// windows' score factors.
+pub(super) struct Streams<'a> {
     leave: &'a [f32],
     rn: &'a [f32],
     ro: &'a [f32],
     sr: &'a [f32],
     ir: &'a [f32],
+}
+
+/// One pixel's scalars for its pass: the left values entering and leaving the column, its
+/// score factors, and its valid disparity indices `lo_i..=hi_i`.
+pub(super) struct PixelScore {
+    ln: f32,
+    lo: f32,
+    a_l: f32,
+    b_l: f32,
+    lo_i: usize,
+    hi_i: usize,
 }
 
 /// Column and horizontal window updates only (disparities that are not scored here).
@@ -466,50 +520,122 @@ fn move_columns(
     }
 }
 
-/// The fused loop: column update, horizontal window sum, score, right-to-left maximum.
-#[allow(clippy::too_many_arguments, reason = "the loop's streams")]
+/// Lane-wise maximum written as a compare and select, which compiles to one `max`
+/// instruction (`f32::max` adds NaN handling; scores are never NaN).
 #[inline(always)]
-fn fused<const SAD: bool, const CENTRED: bool>(
+fn vmax(a: f32, b: f32) -> f32 {
+    if a > b { a } else { b }
+}
+
+/// One pixel's pass over its disparities, eight lanes at a time and all in one loop: the
+/// column moves down a row (`MOVE`), the horizontal window sum, the score into `row`, the
+/// right-to-left maxima `rb`, and the left peak with each lane's best, second best and the
+/// first index of its best. Disparities outside `lo_i..=hi_i` are moved but not scored
+/// (−∞ in `row`).
+///
+/// The row's second best — the best score at least 2 indices from the peak — is the best lane
+/// value over all lanes, except that a lane whose best sits next to or at the peak contributes
+/// its second best instead (its other entries lie ≥ 7 indices from the peak).
+#[inline(always)]
+fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
     cx: &mut [f32],
     s: &mut [f32],
     row: &mut [f32],
     rb: &mut [f32],
     st: &Streams<'_>,
-    ln: f32,
-    lo: f32,
-    a_l: f32,
-    b_l: f32,
-) {
-    let len = cx.len();
-    let (s, row, rb) = (&mut s[..len], &mut row[..len], &mut rb[..len]);
-    let (leave, rn, ro, sr, ir) = (
-        &st.leave[..len],
-        &st.rn[..len],
-        &st.ro[..len],
-        &st.sr[..len],
-        &st.ir[..len],
-    );
-    // Two loops with few streams each, so that every pointer stays in a register.
-    for k in 0..len {
-        cx[k] += if SAD {
-            (ln - rn[k]).abs() - (lo - ro[k]).abs()
-        } else {
-            ln * rn[k] - lo * ro[k]
-        };
+    sc: &PixelScore,
+) -> Option<Peak> {
+    let (cx, _) = cx.as_chunks_mut::<8>();
+    let nb = cx.len();
+    let s = &mut s.as_chunks_mut::<8>().0[..nb];
+    let row = &mut row.as_chunks_mut::<8>().0[..nb];
+    let rb = &mut rb.as_chunks_mut::<8>().0[..nb];
+    let leave = &st.leave.as_chunks::<8>().0[..nb];
+    let rn = &st.rn.as_chunks::<8>().0[..nb];
+    let ro = &st.ro.as_chunks::<8>().0[..nb];
+    let sr = &st.sr.as_chunks::<8>().0[..nb];
+    let ir = &st.ir.as_chunks::<8>().0[..nb];
+    let (ln, lo, a_l, b_l) = (sc.ln, sc.lo, sc.a_l, sc.b_l);
+    let (jlo, jhi) = (sc.lo_i / 8, sc.hi_i / 8);
+    let mut b1 = [f32::NEG_INFINITY; 8];
+    let mut b2 = [f32::NEG_INFINITY; 8];
+    let mut bi = [0i32; 8];
+    for j in 0..nb {
+        let mut sv = [0.0f32; 8];
+        for k in 0..8 {
+            let c = if MOVE {
+                cx[j][k]
+                    + if SAD {
+                        (ln - rn[j][k]).abs() - (lo - ro[j][k]).abs()
+                    } else {
+                        ln * rn[j][k] - lo * ro[j][k]
+                    }
+            } else {
+                cx[j][k]
+            };
+            if MOVE {
+                cx[j][k] = c;
+            }
+            sv[k] = s[j][k] + c - leave[j][k];
+            s[j][k] = sv[k];
+        }
+        if j < jlo || j > jhi {
+            row[j] = [f32::NEG_INFINITY; 8];
+            continue;
+        }
+        let mut v = [0.0f32; 8];
+        for k in 0..8 {
+            v[k] = if CENTRED {
+                (sv[k] - a_l * sr[j][k]) * b_l * ir[j][k]
+            } else {
+                sv[k] * b_l * ir[j][k]
+            };
+        }
+        if j == jlo || j == jhi {
+            for (k, vk) in v.iter_mut().enumerate() {
+                let i = 8 * j + k;
+                if i < sc.lo_i || i > sc.hi_i {
+                    *vk = f32::NEG_INFINITY;
+                }
+            }
+        }
+        row[j] = v;
+        let base = (8 * j) as i32;
+        for k in 0..8 {
+            rb[j][k] = vmax(rb[j][k], v[k]);
+            let lower = if v[k] < b1[k] { v[k] } else { b1[k] };
+            b2[k] = vmax(b2[k], lower);
+            bi[k] = if v[k] > b1[k] { base + k as i32 } else { bi[k] };
+            b1[k] = vmax(v[k], b1[k]);
+        }
     }
-    let cx: &[f32] = cx;
-    for k in 0..len {
-        let sv = s[k] + cx[k] - leave[k];
-        s[k] = sv;
-        let v = if CENTRED {
-            (sv - a_l * sr[k]) * b_l * ir[k]
-        } else {
-            sv * b_l * ir[k]
-        };
-        row[k] = v;
-        // f32::max, not a select: a select becomes a masked store, slow on AMD CPUs.
-        rb[k] = rb[k].max(v);
+    finish_peak(b1, b2, bi)
+}
+
+/// The row's peak from each lane's best `b1`, second best `b2` and first index of its best
+/// `bi` (see [`pixel_pass`]); `None` when no disparity was scored.
+#[inline(always)]
+fn finish_peak(b1: [f32; 8], b2: [f32; 8], bi: [i32; 8]) -> Option<Peak> {
+    let best = b1.iter().copied().fold(f32::NEG_INFINITY, vmax);
+    if !best.is_finite() {
+        return None;
     }
+    let mut index = i32::MAX;
+    for k in 0..8 {
+        if b1[k] == best {
+            index = index.min(bi[k]);
+        }
+    }
+    let mut second = f32::NEG_INFINITY;
+    for k in 0..8 {
+        let near = (bi[k] - index).abs() <= 1;
+        second = vmax(second, if near { b2[k] } else { b1[k] });
+    }
+    Some(Peak {
+        best,
+        index: index as usize,
+        second,
+    })
 }
 
 /// For pixel `x0` with left peak `d0`: the best score of its right pixel `x0 − d0` among the
@@ -547,75 +673,12 @@ fn lr_candidates(
 }
 
 /// A score row's peak.
-struct Peak {
+pub(super) struct Peak {
     best: f32,
     index: usize,
     /// The best score at least 2 indices from the peak.
     second: f32,
 }
-
-/// Eight values from a slice of at least eight.
-#[inline(always)]
-fn f8(v: &[f32]) -> [f32; 8] {
-    let mut a = [0.0f32; 8];
-    a.copy_from_slice(&v[..8]);
-    a
-}
-
-/// Peak and second best of a score row (length a multiple of 8, −∞ where invalid).
-///
-/// Eight lanes keep their best and second best values (float max/min only, so they stay in
-/// vector registers). The peak is the first index holding the best lane value. The row's
-/// second best — the best score at least 2 indices from the peak — is the best lane value
-/// over all lanes, except that a lane whose best sits at the peak or next to it contributes
-/// its second best instead (which then lies ≥ 7 indices from the peak, or ties its best).
-#[inline(always)]
-fn row_peak(row: &[f32]) -> Option<Peak> {
-    let mut b1 = [f32::NEG_INFINITY; 8];
-    let mut b2 = [f32::NEG_INFINITY; 8];
-    for c in row.chunks_exact(8) {
-        let x = f8(c);
-        for k in 0..8 {
-            let lower = if x[k] < b1[k] { x[k] } else { b1[k] };
-            b2[k] = if lower > b2[k] { lower } else { b2[k] };
-            b1[k] = if x[k] > b1[k] { x[k] } else { b1[k] };
-        }
-    }
-    let best = b1
-        .iter()
-        .copied()
-        .fold(f32::NEG_INFINITY, |a, v| if v > a { v } else { a });
-    if !best.is_finite() {
-        return None;
-    }
-    // The first index holding the best value: scan the lanes that hold it.
-    let mut index = usize::MAX;
-    for k in 0..8 {
-        if b1[k] == best
-            && let Some(j) = row[k..].iter().step_by(8).position(|&v| v == best)
-        {
-            index = index.min(k + 8 * j);
-        }
-    }
-    // Lanes whose best sits at the peak or next to it contribute their second best.
-    let mut near = [false; 8];
-    for i in [index.wrapping_sub(1), index, index + 1] {
-        if i < row.len() && row[i] == b1[i % 8] {
-            near[i % 8] = true;
-        }
-    }
-    let mut second = f32::NEG_INFINITY;
-    for k in 0..8 {
-        let v = if near[k] { b2[k] } else { b1[k] };
-        second = if v > second { v } else { second };
-    }
-    Some(Peak {
-        best,
-        index,
-        second,
-    })
-}
-
 #[inline(always)]
 fn record_peak(out: &mut RowOut<'_>, xc: usize, row: &[f32], peak: &Peak, lo: usize, hi: usize) {
     let bi = peak.index;

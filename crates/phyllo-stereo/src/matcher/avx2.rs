@@ -1,0 +1,304 @@
+//! The per-pixel pass of the matcher written with AVX2 intrinsics.
+//!
+//! The portable [`super::pixel_pass`] is the definition; this is the same arithmetic, in the
+//! same order, on eight lanes at a time, so the two give identical bits (a test checks it).
+//! Written out by hand because the compiler does not vectorise the fused loop with its lane
+//! peaks: it falls back to scalar code and masked stores, four times slower.
+//!
+//! The only unsafe operations are unaligned loads and stores of `[f32; 8]` chunks through
+//! their own pointers, and the call into this module, which happens only after
+//! `is_x86_feature_detected!` confirmed AVX2 and FMA.
+#![allow(unsafe_code, reason = "SIMD intrinsics; see the module docs")]
+
+use std::arch::x86_64::{
+    __m256, _CMP_EQ_OQ, _CMP_GT_OQ, _CMP_LE_OQ, _mm256_add_ps, _mm256_and_ps, _mm256_andnot_ps,
+    _mm256_blendv_ps, _mm256_cmp_ps, _mm256_cvtss_f32, _mm256_loadu_ps, _mm256_max_ps,
+    _mm256_min_ps, _mm256_mul_ps, _mm256_permute_ps, _mm256_permute2f128_ps, _mm256_set1_ps,
+    _mm256_setr_ps, _mm256_storeu_ps, _mm256_sub_ps,
+};
+
+use super::{Layout, Peak, PixelScore, RowDelta, RowOut, ScoreTerms, Streams};
+
+#[inline(always)]
+fn load(v: &[f32; 8]) -> __m256 {
+    // SAFETY: the pointer addresses eight valid f32; AVX is enabled in every caller
+    // (`pixel_pass` below, reached only after feature detection).
+    unsafe { _mm256_loadu_ps(v.as_ptr()) }
+}
+
+#[inline(always)]
+fn store(v: &mut [f32; 8], x: __m256) {
+    // SAFETY: as in `load`, for a unique borrow of eight f32.
+    unsafe { _mm256_storeu_ps(v.as_mut_ptr(), x) }
+}
+
+/// See [`super::pixel_pass`]; identical results.
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA.
+#[target_feature(enable = "avx2,fma")]
+pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
+    cx: &mut [f32],
+    s: &mut [f32],
+    row: &mut [f32],
+    rb: &mut [f32],
+    st: &Streams<'_>,
+    sc: &PixelScore,
+) -> Option<Peak> {
+    let (cx, _) = cx.as_chunks_mut::<8>();
+    let nb = cx.len();
+    let s = &mut s.as_chunks_mut::<8>().0[..nb];
+    let row = &mut row.as_chunks_mut::<8>().0[..nb];
+    let rb = &mut rb.as_chunks_mut::<8>().0[..nb];
+    let leave = &st.leave.as_chunks::<8>().0[..nb];
+    let rn = &st.rn.as_chunks::<8>().0[..nb];
+    let ro = &st.ro.as_chunks::<8>().0[..nb];
+    let sr = &st.sr.as_chunks::<8>().0[..nb];
+    let ir = &st.ir.as_chunks::<8>().0[..nb];
+    let (ln, lo) = (_mm256_set1_ps(sc.ln), _mm256_set1_ps(sc.lo));
+    let (a_l, b_l) = (_mm256_set1_ps(sc.a_l), _mm256_set1_ps(sc.b_l));
+    let (lo_f, hi_f) = (
+        _mm256_set1_ps(sc.lo_i as f32),
+        _mm256_set1_ps(sc.hi_i as f32),
+    );
+    let sign = _mm256_set1_ps(-0.0);
+    let neg = _mm256_set1_ps(f32::NEG_INFINITY);
+    let eight = _mm256_set1_ps(8.0);
+    let (jlo, jhi) = (sc.lo_i / 8, sc.hi_i / 8);
+    let mut b1 = neg;
+    let mut b2 = neg;
+    let mut bi = _mm256_set1_ps(0.0);
+    let mut kidx = _mm256_setr_ps(0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0);
+    for j in 0..nb {
+        let mut c = load(&cx[j]);
+        if MOVE {
+            let step = if SAD {
+                let dn = _mm256_andnot_ps(sign, _mm256_sub_ps(ln, load(&rn[j])));
+                let dp = _mm256_andnot_ps(sign, _mm256_sub_ps(lo, load(&ro[j])));
+                _mm256_sub_ps(dn, dp)
+            } else {
+                _mm256_sub_ps(
+                    _mm256_mul_ps(ln, load(&rn[j])),
+                    _mm256_mul_ps(lo, load(&ro[j])),
+                )
+            };
+            c = _mm256_add_ps(c, step);
+            store(&mut cx[j], c);
+        }
+        let sv = _mm256_sub_ps(_mm256_add_ps(load(&s[j]), c), load(&leave[j]));
+        store(&mut s[j], sv);
+        if j < jlo || j > jhi {
+            store(&mut row[j], neg);
+            kidx = _mm256_add_ps(kidx, eight);
+            continue;
+        }
+        let num = if CENTRED {
+            _mm256_sub_ps(sv, _mm256_mul_ps(a_l, load(&sr[j])))
+        } else {
+            sv
+        };
+        let mut v = _mm256_mul_ps(_mm256_mul_ps(num, b_l), load(&ir[j]));
+        if j == jlo || j == jhi {
+            let ok = _mm256_and_ps(
+                _mm256_cmp_ps::<{ _CMP_GT_OQ }>(kidx, _mm256_sub_ps(lo_f, _mm256_set1_ps(0.5))),
+                _mm256_cmp_ps::<{ _CMP_GT_OQ }>(_mm256_add_ps(hi_f, _mm256_set1_ps(0.5)), kidx),
+            );
+            v = _mm256_blendv_ps(neg, v, ok);
+        }
+        store(&mut row[j], v);
+        // max(a, b) is `a > b ? a : b`, as the portable `vmax`.
+        let r = _mm256_max_ps(load(&rb[j]), v);
+        store(&mut rb[j], r);
+        b2 = _mm256_max_ps(b2, _mm256_min_ps(v, b1));
+        bi = _mm256_blendv_ps(bi, kidx, _mm256_cmp_ps::<{ _CMP_GT_OQ }>(v, b1));
+        b1 = _mm256_max_ps(v, b1);
+        kidx = _mm256_add_ps(kidx, eight);
+    }
+    finish(b1, b2, bi)
+}
+
+/// Every lane set to the largest lane.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+fn spread_max(v: __m256) -> __m256 {
+    let m = _mm256_max_ps(v, _mm256_permute2f128_ps::<1>(v, v));
+    let m = _mm256_max_ps(m, _mm256_permute_ps::<0b01_00_11_10>(m));
+    _mm256_max_ps(m, _mm256_permute_ps::<0b10_11_00_01>(m))
+}
+
+/// Every lane set to the smallest lane.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+fn spread_min(v: __m256) -> __m256 {
+    let m = _mm256_min_ps(v, _mm256_permute2f128_ps::<1>(v, v));
+    let m = _mm256_min_ps(m, _mm256_permute_ps::<0b01_00_11_10>(m));
+    _mm256_min_ps(m, _mm256_permute_ps::<0b10_11_00_01>(m))
+}
+
+/// [`super::finish_peak`] without branches: the same peak, index and second best.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+fn finish(b1: __m256, b2: __m256, bi: __m256) -> Option<Peak> {
+    let best = spread_max(b1);
+    let top = _mm256_cvtss_f32(best);
+    if !top.is_finite() {
+        return None;
+    }
+    let at_best = _mm256_cmp_ps::<{ _CMP_EQ_OQ }>(b1, best);
+    let idx = _mm256_blendv_ps(_mm256_set1_ps(f32::MAX), bi, at_best);
+    let index = spread_min(idx);
+    let off = _mm256_andnot_ps(_mm256_set1_ps(-0.0), _mm256_sub_ps(bi, index));
+    let near = _mm256_cmp_ps::<{ _CMP_LE_OQ }>(off, _mm256_set1_ps(1.0));
+    let second = spread_max(_mm256_blendv_ps(b1, b2, near));
+    Some(Peak {
+        best: top,
+        index: _mm256_cvtss_f32(index) as usize,
+        second: _mm256_cvtss_f32(second),
+    })
+}
+
+/// [`super::pixel_pass`] through this module's AVX2 version. Only [`sweep_row`] makes one,
+/// after checking the CPU.
+#[derive(Clone, Copy)]
+struct Avx2(());
+
+impl super::PixelPass for Avx2 {
+    #[inline(always)]
+    fn run<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
+        self,
+        cx: &mut [f32],
+        s: &mut [f32],
+        row: &mut [f32],
+        rb: &mut [f32],
+        st: &Streams<'_>,
+        sc: &PixelScore,
+    ) -> Option<Peak> {
+        // SAFETY: an `Avx2` exists only inside `sweep_row`'s feature check.
+        unsafe { pixel_pass::<MOVE, SAD, CENTRED>(cx, s, row, rb, st, sc) }
+    }
+}
+
+/// Sweeps one row with the AVX2 pixel pass when the CPU has AVX2 and FMA; `false` (nothing
+/// done) otherwise.
+#[allow(clippy::too_many_arguments, reason = "one row's buffers")]
+pub(super) fn sweep_row(
+    col: &mut [f32],
+    delta: Option<&RowDelta<'_>>,
+    lay: Layout,
+    terms: &ScoreTerms<'_>,
+    s: &mut [f32],
+    ring: &mut [f32],
+    t: usize,
+    out: &mut RowOut<'_>,
+) -> bool {
+    if !(is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")) {
+        return false;
+    }
+    // SAFETY: the features were just checked.
+    unsafe { sweep_avx2(col, delta, lay, terms, s, ring, t, out) };
+    true
+}
+
+#[allow(clippy::too_many_arguments, reason = "one row's buffers")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn sweep_avx2(
+    col: &mut [f32],
+    delta: Option<&RowDelta<'_>>,
+    lay: Layout,
+    terms: &ScoreTerms<'_>,
+    s: &mut [f32],
+    ring: &mut [f32],
+    t: usize,
+    out: &mut RowOut<'_>,
+) {
+    super::sweep_row_with(Avx2(()), col, delta, lay, terms, s, ring, t, out);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{PixelScore, Streams};
+
+    /// A small deterministic generator (xorshift) for test buffers.
+    fn buffer(seed: &mut u64, len: usize, scale: f32) -> Vec<f32> {
+        (0..len)
+            .map(|_| {
+                *seed ^= *seed << 13;
+                *seed ^= *seed >> 7;
+                *seed ^= *seed << 17;
+                ((*seed >> 40) as f32 / (1u64 << 24) as f32) * scale
+            })
+            .collect()
+    }
+
+    /// The AVX2 pass gives the portable pass's bits: every buffer it writes and the peak.
+    #[test]
+    fn avx2_pass_is_the_portable_pass() {
+        if !(is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")) {
+            return;
+        }
+        let mut seed = 0x5eed_u64;
+        let stride = 40;
+        for (lo_i, hi_i) in [(0, 39), (0, 36), (3, 39), (9, 22), (17, 17), (7, 8)] {
+            for kind in 0..5 {
+                let cx0 = buffer(&mut seed, stride, 3000.0);
+                let s0 = buffer(&mut seed, stride, 20000.0);
+                let rb0 = buffer(&mut seed, stride, 1.0);
+                // Integer images as 8-bit, ties included: scores repeat.
+                let rn: Vec<f32> = buffer(&mut seed, stride, 4.0)
+                    .iter()
+                    .map(|v| v.floor())
+                    .collect();
+                let ro = buffer(&mut seed, stride, 255.0);
+                let leave = buffer(&mut seed, stride, 3000.0);
+                let sr = buffer(&mut seed, stride, 500.0);
+                let ir: Vec<f32> = vec![1.0 / 64.0; stride];
+                let st = Streams {
+                    leave: &leave,
+                    rn: &rn,
+                    ro: &ro,
+                    sr: &sr,
+                    ir: &ir,
+                };
+                let sc = PixelScore {
+                    ln: 3.0,
+                    lo: 250.0,
+                    a_l: 1.5,
+                    b_l: 0.01,
+                    lo_i,
+                    hi_i,
+                };
+                let run = |simd: bool| {
+                    let (mut cx, mut s, mut rb) = (cx0.clone(), s0.clone(), rb0.clone());
+                    let mut row = vec![0.0f32; stride];
+                    macro_rules! pass {
+                        ($m:literal, $sad:literal, $c:literal) => {
+                            if simd {
+                                // SAFETY: the features were checked above.
+                                unsafe {
+                                    super::pixel_pass::<$m, $sad, $c>(
+                                        &mut cx, &mut s, &mut row, &mut rb, &st, &sc,
+                                    )
+                                }
+                            } else {
+                                super::super::pixel_pass::<$m, $sad, $c>(
+                                    &mut cx, &mut s, &mut row, &mut rb, &st, &sc,
+                                )
+                            }
+                        };
+                    }
+                    let peak = match kind {
+                        0 => pass!(true, false, false),
+                        1 => pass!(true, false, true),
+                        2 => pass!(true, true, false),
+                        3 => pass!(false, false, false),
+                        _ => pass!(false, false, true),
+                    };
+                    let peak = peak.map(|p| (p.best.to_bits(), p.index, p.second.to_bits()));
+                    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    (peak, bits(&cx), bits(&s), bits(&row), bits(&rb))
+                };
+                assert_eq!(run(true), run(false), "range {lo_i}..={hi_i}, kind {kind}");
+            }
+        }
+    }
+}
