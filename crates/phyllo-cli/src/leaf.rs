@@ -243,7 +243,7 @@ pub fn run(a: &LeafAnglesArgs, json: bool) -> Result<()> {
     std::fs::create_dir_all(&a.output)
         .with_context(|| format!("cannot create {}", a.output.display()))?;
     let mut csv = String::from(
-        "left,right,id,region,pixels,pixels_with_points,area_mm2,zenith_deg,azimuth_deg,variance_mm2,inlier_share,kept,rejected_by\n",
+        "left,right,id,region,pixels,pixels_with_points,area_mm2,zenith_deg,azimuth_deg,variance_mm2,rms_mm,inlier_share,kept,rejected_by,centroid_x_mm,centroid_y_mm,centroid_z_mm,u_px,v_px\n",
     );
     let mut summaries = Vec::new();
     let mut warnings = Vec::new();
@@ -271,7 +271,7 @@ pub fn run(a: &LeafAnglesArgs, json: bool) -> Result<()> {
         for row in &res.rows {
             let _ = writeln!(
                 csv,
-                "{},{},{},{},{},{},{:.1},{:.2},{},{:.4},{:.3},{},{}",
+                "{},{},{},{},{},{},{:.1},{:.2},{},{:.4},{:.4},{:.3},{},{},{},{:.1},{:.1}",
                 lp.display(),
                 rp.display(),
                 row.id,
@@ -282,9 +282,16 @@ pub fn run(a: &LeafAnglesArgs, json: bool) -> Result<()> {
                 row.zenith_deg,
                 row.azimuth_deg.map_or(String::new(), |v| format!("{v:.2}")),
                 row.variance_mm2,
+                row.variance_mm2.sqrt(),
                 row.inlier_share,
                 row.kept,
-                row.rejected_by.unwrap_or("")
+                row.rejected_by.unwrap_or(""),
+                row.centroid_mm.map_or(",,".to_string(), |c| format!(
+                    "{:.2},{:.2},{:.2}",
+                    c[0], c[1], c[2]
+                )),
+                row.centroid_px[0],
+                row.centroid_px[1]
             );
         }
         let kept: Vec<_> = res.rows.iter().filter(|r| r.kept).collect();

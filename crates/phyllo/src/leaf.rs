@@ -28,6 +28,12 @@ pub struct Patch {
     /// 3D area from the point map's own triangles (mm²; holes where the disparity is
     /// missing do not count).
     pub mesh_area_mm2: f64,
+    /// The mean pixel position of the patch in the left image (px).
+    pub centroid_px: [f64; 2],
+    /// Where the patch's normal ends in the left image (px): the projection of the plane
+    /// centroid moved along the normal (turned towards the camera) by half the square root of
+    /// the patch's area. For drawing; `None` without a plane or behind the camera.
+    pub normal_tip_px: Option<[f64; 2]>,
 }
 
 /// The area (mm²) the given pixels cover on the plane `n·P = n·c` of a pinhole camera with
@@ -128,6 +134,25 @@ pub fn fit_patches(
                     camera.2,
                 )
             });
+            let n = g.pixels.len().max(1) as f64;
+            let centroid_px = g.pixels.iter().fold([0.0, 0.0], |c, &(x, y)| {
+                [c[0] + x as f64 / n, c[1] + y as f64 / n]
+            });
+            let normal_tip_px = plane.as_ref().and_then(|f| {
+                let towards = if f.normal.dot(&f.centroid_mm) > 0.0 {
+                    -f.normal
+                } else {
+                    f.normal
+                };
+                let len = 0.5 * area_mm2.max(0.0).sqrt();
+                let tip = f.centroid_mm + towards * len;
+                (tip.z > 1e-6).then(|| {
+                    [
+                        camera.0 * tip.x / tip.z + camera.1,
+                        camera.0 * tip.y / tip.z + camera.2,
+                    ]
+                })
+            });
             Patch {
                 id,
                 pixels_with_points: g.points.len(),
@@ -135,6 +160,8 @@ pub fn fit_patches(
                 plane,
                 area_mm2,
                 mesh_area_mm2,
+                centroid_px,
+                normal_tip_px,
             }
         })
         .collect()
@@ -195,6 +222,12 @@ pub struct PatchRow {
     pub kept: bool,
     /// The first filter it failed.
     pub rejected_by: Option<&'static str>,
+    /// The plane's centroid (mm, rectified left camera frame), when fitted.
+    pub centroid_mm: Option<[f64; 3]>,
+    /// The mean pixel position of the patch (px, rectified left image).
+    pub centroid_px: [f64; 2],
+    /// See [`Patch::normal_tip_px`].
+    pub normal_tip_px: Option<[f64; 2]>,
 }
 
 /// Applies the angles and filters to fitted patches, for an image of `size` px.
@@ -253,6 +286,12 @@ pub fn patch_table(
                 inlier_share: share,
                 kept: rejected_by.is_none(),
                 rejected_by,
+                centroid_mm: p
+                    .plane
+                    .as_ref()
+                    .map(|f| [f.centroid_mm.x, f.centroid_mm.y, f.centroid_mm.z]),
+                centroid_px: p.centroid_px,
+                normal_tip_px: p.normal_tip_px,
             }
         })
         .collect()
@@ -569,7 +608,9 @@ impl LeafAngles {
 }
 
 /// The left image with every kept patch coloured by its zenith (viridis over 0°–90°,
-/// half-transparent) and the rest dimmed.
+/// half-transparent) and the rest dimmed; each kept patch's normal is drawn as a white line
+/// from its centroid (a black dot), towards the camera, half the square root of its area
+/// long.
 pub fn overlay(result: &LeafAngles) -> phyllo_image::RgbU8 {
     let zen: BTreeMap<u32, f64> = result
         .rows
@@ -578,7 +619,7 @@ pub fn overlay(result: &LeafAngles) -> phyllo_image::RgbU8 {
         .map(|r| (r.id, r.zenith_deg))
         .collect();
     let (w, h) = result.left_rgb.size();
-    Image::from_fn(w, h, |x, y| {
+    let mut out = Image::from_fn(w, h, |x, y| {
         let p = result.left_rgb[(x, y)];
         match zen.get(&result.labels[(x, y)]) {
             Some(&z) => {
@@ -587,5 +628,108 @@ pub fn overlay(result: &LeafAngles) -> phyllo_image::RgbU8 {
             }
             None => p.map(|v| v / 3),
         }
-    })
+    });
+    for r in result.rows.iter().filter(|r| r.kept) {
+        if let Some(tip) = r.normal_tip_px {
+            draw_line(&mut out, r.centroid_px, tip, [255, 255, 255]);
+        }
+        let (cx, cy) = (r.centroid_px[0].round(), r.centroid_px[1].round());
+        for (dx, dy) in [(0.0, 0.0), (1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)] {
+            put(&mut out, cx + dx, cy + dy, [0, 0, 0]);
+        }
+    }
+    out
+}
+
+/// Sets one pixel if it lies inside the image.
+fn put(img: &mut phyllo_image::RgbU8, x: f64, y: f64, c: [u8; 3]) {
+    let (w, h) = img.size();
+    if x >= 0.0 && y >= 0.0 && (x as usize) < w && (y as usize) < h {
+        img[(x as usize, y as usize)] = c;
+    }
+}
+
+/// A straight line of pixels from `a` to `b` (px), one sample per pixel of its longer side.
+fn draw_line(img: &mut phyllo_image::RgbU8, a: [f64; 2], b: [f64; 2], c: [u8; 3]) {
+    let steps = (b[0] - a[0]).abs().max((b[1] - a[1]).abs()).ceil().min(1e4) as usize;
+    for k in 0..=steps {
+        let t = if steps == 0 {
+            0.0
+        } else {
+            k as f64 / steps as f64
+        };
+        let (x, y) = (a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]));
+        put(img, x.round(), y.round(), c);
+    }
+}
+
+#[cfg(test)]
+#[allow(
+    clippy::unwrap_used,
+    reason = "test code: a failed unwrap is a failed test"
+)]
+mod tests {
+    use super::*;
+    use phyllo_geometry::plane::InlierRule;
+
+    /// A 30°-tilted plane 1 m in front of a 500 px camera, one square patch: the drawn normal
+    /// ends where the true normal (towards the camera) from the centroid projects, and the
+    /// overlay shows it.
+    #[test]
+    fn patch_normal_is_drawn_where_it_projects() {
+        let (f, c) = (500.0, 50.0);
+        let t = 30.0f64.to_radians();
+        let n = Vector3::new(0.0, t.sin(), -t.cos());
+        let p0 = Vector3::new(0.0, 0.0, 1000.0);
+        let points = Image::from_fn(101, 101, |x, y| {
+            let r = Vector3::new((x as f64 - c) / f, (y as f64 - c) / f, 1.0);
+            let p = r * (n.dot(&p0) / n.dot(&r));
+            [p.x as f32, p.y as f32, p.z as f32]
+        });
+        let labels = Image::from_fn(101, 101, |x, y| {
+            u32::from((30..=70).contains(&x) && (30..=70).contains(&y))
+        });
+        let ransac = RansacParams {
+            rule: InlierRule::ThresholdMm(0.5),
+            ..RansacParams::default()
+        };
+        let patches = fit_patches(&points, &labels, &ransac, (f, c, c));
+        assert_eq!(patches.len(), 1);
+        let p = &patches[0];
+        assert!((p.centroid_px[0] - 50.0).abs() < 1e-9 && (p.centroid_px[1] - 50.0).abs() < 1e-9);
+        let fit = p.plane.as_ref().unwrap();
+        let tip = fit.centroid_mm + n * (0.5 * p.area_mm2.sqrt());
+        let want = [f * tip.x / tip.z + c, f * tip.y / tip.z + c];
+        let got = p.normal_tip_px.unwrap();
+        assert!(
+            (got[0] - want[0]).abs() < 0.1 && (got[1] - want[1]).abs() < 0.1,
+            "tip {got:?}, want {want:?}"
+        );
+        // The tip is a visible distance away: the normal leans 30° off the view axis.
+        assert!((got[1] - 50.0).abs() > 5.0, "tip {got:?}");
+        let frame = phyllo_geometry::plane::ReferenceFrame::new(
+            Vector3::new(0.0, 0.0, -1.0),
+            Vector3::new(0.0, -1.0, 0.0),
+        )
+        .unwrap();
+        let filters = PatchFilters {
+            pixels_at_691x461: (0.0, 1e9),
+            area_mm2: (0.0, 1e9),
+            ..PatchFilters::default()
+        };
+        let rows = patch_table(&patches, &frame, &filters, (101, 101));
+        assert!(rows[0].kept, "{:?}", rows[0].rejected_by);
+        let result = LeafAngles {
+            left_rgb: Image::new(101, 101, [90, 160, 60]),
+            disparity: Image::new(101, 101, 1.0),
+            labels,
+            points,
+            rows,
+            timings_s: [0.0; 4],
+        };
+        let img = overlay(&result);
+        assert_eq!(img[(50, 50)], [0, 0, 0]);
+        let (tx, ty) = (want[0].round() as usize, want[1].round() as usize);
+        assert_eq!(img[(tx, ty)], [255, 255, 255]);
+    }
 }
