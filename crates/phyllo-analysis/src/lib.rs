@@ -10,11 +10,13 @@
 //! - [`growth`]: relative growth rates, their running means and night periods.
 //! - [`groups`]: outlier removal, one-way ANOVA, Levene's test, pairwise t tests with Holm's
 //!   correction, coefficients of variation.
+//! - [`resample`]: the seed's Monte-Carlo resampling of patches to a fixed leaf area.
 //! - [`special`]: log-gamma, the incomplete beta function, F and t tails.
 
 pub mod angles;
 pub mod groups;
 pub mod growth;
 pub mod ks;
+pub mod resample;
 pub mod series;
 pub mod special;

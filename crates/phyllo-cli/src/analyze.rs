@@ -8,6 +8,7 @@ use std::path::Path;
 use anyhow::{Context, Result, bail};
 use phyllo::analysis::angles::{circular_mean_deg, fwhm_deg, histogram, mean_tilt_deg};
 use phyllo::analysis::ks::ks_2samp;
+use phyllo::analysis::resample::{ResampleParams, resample};
 use phyllo::analysis::series::{dominant_period, running_mean};
 use serde::Serialize;
 
@@ -108,6 +109,61 @@ struct GroupSummary {
     zenith_share_10deg: Vec<f64>,
     azimuth_circular_mean_deg: Option<f64>,
     azimuth_resultant_length: Option<f64>,
+    /// With `--ground-mm2`: the group's patches resampled to the leaf-area budget of its
+    /// captures.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    resampled: Option<ResampledSummary>,
+}
+
+/// The Monte-Carlo resampling of one set of patches.
+#[derive(Serialize)]
+struct ResampledSummary {
+    captures: usize,
+    budget_mm2: f64,
+    repetitions: usize,
+    seed: u64,
+    budget_reached: bool,
+    mta_deg: f64,
+    mta_sd_deg: f64,
+    patches_per_draw: f64,
+    area_per_draw_mm2: f64,
+    zenith_share_10deg: Vec<f64>,
+}
+
+/// Resamples `rows` (from `captures` captures) when `--ground-mm2` is given.
+fn resampled(
+    a: &AnalyzeArgs,
+    rows: &[&Row],
+    captures: usize,
+    salt: u64,
+) -> Option<ResampledSummary> {
+    let ground = a.ground_mm2?;
+    let (z, w): (Vec<f64>, Vec<f64>) = rows.iter().map(|r| (r.zenith_deg, r.area_mm2)).unzip();
+    let p = ResampleParams {
+        budget_mm2: a.resample_share * ground * captures as f64,
+        repetitions: a.resample_runs,
+        seed: a.seed ^ salt,
+    };
+    resample(&z, &w, &p).map(|r| ResampledSummary {
+        captures,
+        budget_mm2: p.budget_mm2,
+        repetitions: p.repetitions,
+        seed: p.seed,
+        budget_reached: r.budget_reached,
+        mta_deg: r.mta_deg,
+        mta_sd_deg: r.mta_sd_deg,
+        patches_per_draw: r.patches_per_draw,
+        area_per_draw_mm2: r.area_per_draw_mm2,
+        zenith_share_10deg: r.zenith_share_10deg,
+    })
+}
+
+/// A stable 64-bit salt for a name (FNV-1a), so that each group and time point draws its own
+/// stream from the one `--seed`.
+fn salt(name: &str) -> u64 {
+    name.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    })
 }
 
 #[derive(Serialize)]
@@ -128,6 +184,14 @@ struct TrackedRegion {
 }
 
 pub fn run(a: &AnalyzeArgs, json: bool) -> Result<()> {
+    if let Some(g) = a.ground_mm2
+        && !(g.is_finite() && g > 0.0)
+    {
+        bail!("--ground-mm2 must be a positive area in mm², not {g}");
+    }
+    if !(a.resample_share.is_finite() && a.resample_share > 0.0) || a.resample_runs == 0 {
+        bail!("--resample-share must be positive and --resample-runs at least 1");
+    }
     let mut rows = Vec::new();
     for t in &a.tables {
         read_patches(t, &mut rows)?;
@@ -172,7 +236,13 @@ pub fn run(a: &AnalyzeArgs, json: bool) -> Result<()> {
                 .filter_map(|r| r.azimuth_deg.map(|v| (v, r.area_mm2)))
                 .unzip();
             let circ = circular_mean_deg(&az, &aw);
+            let captures = rs
+                .iter()
+                .map(|r| r.left.as_str())
+                .collect::<std::collections::BTreeSet<_>>()
+                .len();
             GroupSummary {
+                resampled: resampled(a, rs, captures, salt(g)),
                 group: g.clone(),
                 patches: rs.len(),
                 mta_deg: mean_tilt_deg(&zen, &area),
@@ -242,7 +312,12 @@ pub fn run(a: &AnalyzeArgs, json: bool) -> Result<()> {
     let mut tracked = Vec::new();
     if let Some(times) = &times {
         // MTA per time point and group, with the running mean and the FWHM.
-        let mut series = String::from("group,hours,patches,mta_deg,mta_running_deg,fwhm_deg\n");
+        let mut series = String::from("group,hours,patches,mta_deg,mta_running_deg,fwhm_deg");
+        if a.ground_mm2.is_some() {
+            series +=
+                ",mta_resampled_deg,mta_resampled_sd_deg,mta_resampled_running_deg,budget_reached";
+        }
+        series.push('\n');
         for (g, rs) in &by_group {
             let mut at: BTreeMap<i64, (f64, Vec<&Row>)> = BTreeMap::new();
             for r in rs {
@@ -263,13 +338,36 @@ pub fn run(a: &AnalyzeArgs, json: bool) -> Result<()> {
                 })
                 .collect();
             let run = running_mean(&t, &mta, a.window_h);
+            // Resampled per time point (the seed's §5.3), when asked for.
+            let res: Vec<Option<ResampledSummary>> = at
+                .iter()
+                .map(|(key, v)| {
+                    let captures =
+                        v.1.iter()
+                            .map(|r| r.left.as_str())
+                            .collect::<std::collections::BTreeSet<_>>()
+                            .len();
+                    resampled(a, &v.1, captures, salt(g) ^ (*key as u64))
+                })
+                .collect();
+            let res_mta: Vec<f64> = res
+                .iter()
+                .map(|r| r.as_ref().map_or(f64::NAN, |r| r.mta_deg))
+                .collect();
+            let res_run = running_mean(&t, &res_mta, a.window_h);
             let mut points = Vec::new();
             for (k, v) in at.values().enumerate() {
                 let (z, w): (Vec<f64>, Vec<f64>) =
                     v.1.iter().map(|r| (r.zenith_deg, r.area_mm2)).unzip();
                 let f = fwhm_deg(&histogram(&z, &w, 0.0, 90.0, 10.0));
-                points.push((t[k], run[k], f.map_or(0.0, |x| x / 2.0)));
-                let _ = writeln!(
+                // The plot shows the resampled MTA when resampling is on.
+                let shown = if a.ground_mm2.is_some() {
+                    res_run[k]
+                } else {
+                    run[k]
+                };
+                points.push((t[k], shown, f.map_or(0.0, |x| x / 2.0)));
+                let _ = write!(
                     series,
                     "{g},{:.4},{},{:.3},{:.3},{}",
                     t[k],
@@ -278,6 +376,17 @@ pub fn run(a: &AnalyzeArgs, json: bool) -> Result<()> {
                     run[k],
                     f.map_or(String::new(), |x| format!("{x:.2}"))
                 );
+                if a.ground_mm2.is_some() {
+                    let _ = match &res[k] {
+                        Some(r) => write!(
+                            series,
+                            ",{:.3},{:.3},{:.3},{}",
+                            r.mta_deg, r.mta_sd_deg, res_run[k], r.budget_reached
+                        ),
+                        None => write!(series, ",,,,"),
+                    };
+                }
+                series.push('\n');
             }
             mta_series.push(crate::plot::Series {
                 name: g.clone(),
@@ -344,6 +453,12 @@ pub fn run(a: &AnalyzeArgs, json: bool) -> Result<()> {
         "ks_tests": ks,
         "tracked_regions": tracked,
         "window_h": a.window_h,
+        "resampling": a.ground_mm2.map(|g| serde_json::json!({
+            "ground_mm2": g,
+            "share": a.resample_share,
+            "repetitions": a.resample_runs,
+            "seed": a.seed,
+        })),
     });
     std::fs::write(
         a.output.join("summary.json"),
@@ -361,6 +476,22 @@ pub fn run(a: &AnalyzeArgs, json: bool) -> Result<()> {
                 g.mta_deg.map_or("n/a".into(), |m| format!("{m:.1}°")),
                 g.fwhm_deg.map_or("n/a".into(), |m| format!("{m:.1}°"))
             );
+            if let Some(r) = &g.resampled {
+                let _ = writeln!(
+                    t,
+                    "  resampled to {:.0} mm² × {}: MTA {:.1}° ± {:.1}°, {:.0} patches per draw{}",
+                    r.budget_mm2,
+                    r.repetitions,
+                    r.mta_deg,
+                    r.mta_sd_deg,
+                    r.patches_per_draw,
+                    if r.budget_reached {
+                        ""
+                    } else {
+                        " (budget not reached: all patches used)"
+                    }
+                );
+            }
         }
         for k in &ks {
             let _ = writeln!(t, "KS {} vs {}: D {:.3}, P {:.3e}", k.a, k.b, k.d, k.p);

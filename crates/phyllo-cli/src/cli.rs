@@ -142,6 +142,21 @@ pub struct AnalyzeArgs {
     /// one period before, one after.
     #[arg(long)]
     pub split_h: Option<f64>,
+    /// Ground area seen in each capture (mm²). Enables the seed's Monte-Carlo resampling
+    /// (§5.3): patches drawn at random up to `--resample-share` × this area of leaf per
+    /// capture, `--resample-runs` times, so that captures with more reconstructed patches do
+    /// not weigh more.
+    #[arg(long)]
+    pub ground_mm2: Option<f64>,
+    /// Leaf area drawn per capture as a share of the ground area. Default 0.15 (the seed's).
+    #[arg(long, default_value_t = 0.15)]
+    pub resample_share: f64,
+    /// Repetitions of the draw. Default 10 (the seed's).
+    #[arg(long, default_value_t = 10)]
+    pub resample_runs: usize,
+    /// Seed of the draws.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
     /// Output folder: summary.json, series.csv.
     #[arg(short, long)]
     pub output: PathBuf,

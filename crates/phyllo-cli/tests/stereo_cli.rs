@@ -560,3 +560,74 @@ fn analyze_groups_and_time_series() {
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(e.contains("bad.csv") && e.contains("line 2"), "{e}");
 }
+
+/// `analyze --ground-mm2`: the seed's Monte-Carlo resampling. Two captures of one canopy
+/// with 200 and 30 kept patches (1000 mm² each, zenith cycling over 5°..85°): resampled to
+/// 0.15 × 100 000 mm² of leaf, both draw 15 patches, and the run is reproducible.
+#[test]
+fn analyze_resamples_to_a_leaf_area_budget() {
+    let dir = scratch("analyze_resample");
+    let header = "left,right,id,region,pixels,pixels_with_points,area_mm2,zenith_deg,azimuth_deg,variance_mm2,inlier_share,kept,rejected_by\n";
+    let mut csv = String::from(header);
+    let mut times = String::from("left,hours\n");
+    for (name, hours, n) in [("t0.png", 0.0, 200), ("t1.png", 1.0, 30)] {
+        for k in 0..n {
+            let z = 5.0 + f64::from((k * 37) % 81);
+            csv += &format!("{name},r.png,{k},,500,500,1000.0,{z:.3},,0.1,0.8,true,\n");
+        }
+        times += &format!("{name},{hours}\n");
+    }
+    std::fs::write(dir.join("patches.csv"), &csv).unwrap();
+    std::fs::write(dir.join("times.csv"), &times).unwrap();
+    let run = |out: &str| {
+        let o = phyllo(&[
+            "--json",
+            "analyze",
+            &s(&dir.join("patches.csv")),
+            "--times",
+            &s(&dir.join("times.csv")),
+            "--ground-mm2",
+            "100000",
+            "-o",
+            &s(&dir.join(out)),
+        ]);
+        ok(&o);
+        serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()
+    };
+    let v = run("report");
+    let r = &v["groups"][0]["resampled"];
+    // One group over two captures: a budget of 2 × 15 000 mm², 30 patches per draw.
+    assert_eq!(r["captures"], 2);
+    assert_eq!(r["budget_mm2"].as_f64().unwrap(), 30_000.0);
+    assert_eq!(r["patches_per_draw"].as_f64().unwrap(), 30.0);
+    assert_eq!(r["budget_reached"], true);
+    let mta = r["mta_deg"].as_f64().unwrap();
+    assert!((mta - 45.0).abs() < 5.0, "{r}");
+    assert_eq!(v["resampling"]["repetitions"], 10);
+    // Per time point: 15 patches drawn from each capture.
+    let series = std::fs::read_to_string(dir.join("report/series.csv")).unwrap();
+    let mut lines = series.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |n: &str| head.iter().position(|h| *h == n).unwrap();
+    for line in lines {
+        let f: Vec<&str> = line.split(',').collect();
+        assert_eq!(f[col("budget_reached")], "true", "{line}");
+        let sd: f64 = f[col("mta_resampled_sd_deg")].parse().unwrap();
+        // 15 of the capture's patches per draw: the draws differ.
+        assert!(sd > 0.5, "{line}");
+    }
+    // Reproducible: the same seed gives the same numbers.
+    let again = run("report_again");
+    assert_eq!(again["groups"], v["groups"]);
+    // A bad ground area is refused.
+    let o = phyllo(&[
+        "analyze",
+        &s(&dir.join("patches.csv")),
+        "--ground-mm2",
+        "0",
+        "-o",
+        &s(&dir.join("report_bad")),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--ground-mm2"));
+}
