@@ -126,6 +126,7 @@ pub fn run(args: &DemoArgs, json: bool) -> Result<()> {
         matching: MatchParams::default(),
         foliage: FoliageParams::default(),
         segmentation: FhParams::default(),
+        surface_step_px: Some(phyllo::leaf::DEFAULT_SURFACE_STEP_PX),
         ransac: RansacParams {
             rule: InlierRule::ThresholdMm(2.0),
             seed: args.seed,

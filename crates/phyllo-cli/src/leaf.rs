@@ -76,6 +76,8 @@ struct SegmentationFile {
     sigma: Option<f32>,
     k: Option<f32>,
     min_size: Option<usize>,
+    /// 0 switches the split off.
+    surface_step_px: Option<f32>,
 }
 
 #[derive(Debug, Default, serde::Deserialize, Serialize)]
@@ -102,6 +104,7 @@ fn read_config(path: Option<&std::path::Path>) -> Result<ConfigFile> {
         f.max_zenith_deg,
         f.min_inlier_share,
         c.ransac.inlier_mm,
+        c.segmentation.surface_step_px.map(f64::from),
     ]
     .into_iter()
     .flatten()
@@ -218,6 +221,11 @@ pub fn run(a: &LeafAnglesArgs, json: bool) -> Result<()> {
             sigma: fs.sigma.unwrap_or(fh.sigma),
             k: fs.k.unwrap_or(fh.k),
             min_size: fs.min_size.unwrap_or(fh.min_size),
+        },
+        surface_step_px: match fs.surface_step_px {
+            Some(v) if v <= 0.0 => None,
+            Some(v) => Some(v),
+            None => Some(phyllo::leaf::DEFAULT_SURFACE_STEP_PX),
         },
         ransac: RansacParams {
             rule: a

@@ -418,7 +418,7 @@ fn leaf_angles_of_a_manual_region_against_a_reference_board() {
     let csv3 = std::fs::read_to_string(dir.join("out3/patches.csv")).unwrap();
     let row3: Vec<&str> = csv3.lines().nth(1).unwrap().split(',').collect();
     assert!(
-        row3[0].ends_with("t0_left.png") && row3[11] == "false" && row3[12] == "zenith",
+        row3[0].ends_with("t0_left.png") && row3[12] == "false" && row3[13] == "zenith",
         "{csv3}"
     );
     std::fs::write(dir.join("bad.toml"), "[filters]\nmax_zenit_deg = 50\n").unwrap();

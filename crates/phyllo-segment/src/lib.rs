@@ -5,7 +5,9 @@
 //! - [`felzenszwalb`]: graph-based segmentation (Felzenszwalb & Huttenlocher 2004) with the
 //!   seed's σ = 0.5, k = 100, min size = 100, as scikit-image's `felzenszwalb` defines its
 //!   parameters.
+//! - [`surfaces`]: segments split where the disparity steps (one surface per segment).
 
 pub mod discs;
 pub mod felzenszwalb;
 pub mod foliage;
+pub mod surfaces;

@@ -299,23 +299,37 @@ pub fn patch_table(
 
 /// Segments the left image automatically (the seed's §5.1): Felzenszwalb labels, with the
 /// pixels outside the foliage mask or without a valid disparity removed.
+///
+/// With `surface_step_px`, segments are then split where the disparity between 4-neighbours
+/// steps by more than that ([`phyllo_segment::surfaces::split_at_steps`]), so that no patch
+/// spans two surfaces (not in the seed; [`DEFAULT_SURFACE_STEP_PX`] is phyllo's default).
 pub fn automatic_labels(
     left_rgb: &phyllo_image::RgbU8,
     disparity: &phyllo_image::GrayF32,
     foliage: &phyllo_segment::foliage::FoliageParams,
     fh: &phyllo_segment::felzenszwalb::FhParams,
+    surface_step_px: Option<f32>,
 ) -> Image<u32> {
     let mask = phyllo_segment::foliage::foliage_mask(left_rgb, foliage);
     let seg = phyllo_segment::felzenszwalb::segment_rgb(left_rgb, fh);
     let (w, h) = left_rgb.size();
-    Image::from_fn(w, h, |x, y| {
+    let labels = Image::from_fn(w, h, |x, y| {
         if mask[(x, y)] && disparity[(x, y)].is_finite() {
             seg.labels[(x, y)] + 1
         } else {
             0
         }
-    })
+    });
+    match surface_step_px {
+        Some(step) => phyllo_segment::surfaces::split_at_steps(&labels, disparity, step),
+        None => labels,
+    }
 }
+
+/// phyllo's default largest disparity step inside one leaf patch (px): see
+/// [`automatic_labels`]. On four rendered canopies (432 leaflets) it took the mean zenith
+/// error of the kept patches from +2.8° to +0.55°.
+pub const DEFAULT_SURFACE_STEP_PX: f32 = 1.0;
 
 /// Settings of the automatic leaf-angle analysis of one stereo pair.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -326,6 +340,9 @@ pub struct LeafAngleConfig {
     pub foliage: phyllo_segment::foliage::FoliageParams,
     /// Segmentation.
     pub segmentation: phyllo_segment::felzenszwalb::FhParams,
+    /// Largest disparity step between neighbours inside one patch (px); `None`: the seed's
+    /// colour segments as they are. See [`automatic_labels`].
+    pub surface_step_px: Option<f32>,
     /// Plane fits.
     pub ransac: RansacParams,
     /// Patch filters.
@@ -479,7 +496,13 @@ pub fn analyze_pair(
     let t2 = std::time::Instant::now();
     let labels = match regions {
         Some(r) => region_labels(r, &rect, lg.size()),
-        None => automatic_labels(&lrgb, &d.disparity, &config.foliage, &config.segmentation),
+        None => automatic_labels(
+            &lrgb,
+            &d.disparity,
+            &config.foliage,
+            &config.segmentation,
+            config.surface_step_px,
+        ),
     };
     let t3 = std::time::Instant::now();
     let patches = fit_patches(

@@ -5,11 +5,16 @@
 //! against the scene's true leaflet angles.
 //!
 //! Bars of the issue: MTA within 2° of the true area-weighted MTA; KS distance between the
-//! measured and the true zenith distributions below 0.1. NOT YET MET: this run keeps 36 of
-//! 195 segments and measures MTA 42.2° against the true 46.9°, KS D 0.157 — steep leaflets,
-//! seen obliquely, fail the pixel-count and area filters more often. The assertions below
-//! hold what the pipeline does now (MTA within 6°, D < 0.25), so that a regression shows;
-//! tighten them to the issue's bar as the pipeline improves.
+//! measured and the true zenith distributions below 0.1. NOT YET MET: this run keeps 40 of
+//! 1660 segments and measures MTA 42.1° against the true 46.9°, KS D 0.217. The patches are
+//! accurate (on four such canopies the kept patches' mean zenith error is +0.55°, median
+//! 0.0°); the gap is which leaflets are kept: the true MTA of the leaflets that the kept
+//! patches lie on is 40–41°. Steep leaflets, foreshortened from this 60° viewpoint and
+//! partly hidden, break into pieces that fail the pixel-count and area filters. With ~40
+//! patches of zenith SD 15° the sampling error of one canopy's MTA alone is ~2.4°, so a 2°
+//! bar also needs several canopies pooled. The assertions below hold what the pipeline does
+//! now (MTA within 6°, D < 0.25), so that a regression shows; tighten them to the issue's
+//! bar as the pipeline improves.
 //!
 //! RANSAC uses a 2 mm inlier threshold here: at this rig's depth resolution (Z ≈ 1.8 m,
 //! f·b ≈ 3.2·10⁵ px·mm, 10 % of the points more than 4 mm off) the seed's 1-SD rule lets
@@ -17,7 +22,8 @@
 
 #![allow(
     clippy::unwrap_used,
-    reason = "test code: a failed unwrap is a failed test"
+    clippy::print_stderr,
+    reason = "test code: a failed unwrap is a failed test; the figures go to the log"
 )]
 
 use nalgebra::Vector3;
@@ -63,6 +69,7 @@ fn canopy_mta_and_zenith_distribution() {
         &d.disparity,
         &FoliageParams::default(),
         &FhParams::default(),
+        Some(phyllo::leaf::DEFAULT_SURFACE_STEP_PX),
     );
     let ransac = RansacParams {
         rule: phyllo::geometry::plane::InlierRule::ThresholdMm(2.0),
@@ -107,6 +114,12 @@ fn canopy_mta_and_zenith_distribution() {
     let true_area: Vec<f64> = leaves.iter().map(|o| o.shape.area_mm2()).collect();
     let true_mta = mean_tilt_deg(&true_zen, &true_area).unwrap();
     let ks = ks_2samp(&zen, &true_zen).unwrap();
+    eprintln!(
+        "canopy: {} of {} patches kept; MTA {mta:.2}° vs true {true_mta:.2}°; KS D {:.3}",
+        kept.len(),
+        rows.len(),
+        ks.d
+    );
     assert!(
         (mta - true_mta).abs() < 6.0 && ks.d < 0.25,
         "MTA {mta:.2}° vs true {true_mta:.2}°, KS D {:.3} (P {:.3}); {} patches kept of {}",
