@@ -6,8 +6,10 @@
 //! computed from the draw; the draw is repeated (10 times in the seed) and the results
 //! averaged.
 //!
-//! Draws come from a seeded generator (SplitMix64, Steele et al. 2014), so a result is
+//! Draws come from a seeded generator ([`phyllo_image::rng::SplitMix64`]), so a result is
 //! reproducible from its parameters.
+
+use phyllo_image::rng::SplitMix64;
 
 use crate::angles::{histogram, mean_tilt_deg};
 
@@ -51,35 +53,10 @@ pub struct Resampled {
     pub budget_reached: bool,
 }
 
-/// SplitMix64: a small, well-mixed 64-bit generator.
-struct SplitMix(u64);
-
-impl SplitMix {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in `0..n` (n > 0), by rejection so that no value is favoured.
-    fn below(&mut self, n: usize) -> usize {
-        let n = n as u64;
-        let zone = u64::MAX - u64::MAX % n;
-        loop {
-            let v = self.next();
-            if v < zone {
-                return (v % n) as usize;
-            }
-        }
-    }
-}
-
 /// The indices of one draw: a random order of the patches, taken while the running area
 /// stays within the budget (a patch that would exceed it is skipped and the next tried).
 pub fn draw(area_mm2: &[f64], budget_mm2: f64, rng_seed: u64) -> Vec<usize> {
-    let mut rng = SplitMix(rng_seed);
+    let mut rng = SplitMix64(rng_seed);
     let mut order: Vec<usize> = (0..area_mm2.len()).collect();
     // Fisher–Yates.
     for i in (1..order.len()).rev() {
@@ -113,7 +90,7 @@ pub fn resample(zenith_deg: &[f64], area_mm2: &[f64], p: &ResampleParams) -> Opt
     let (mut count, mut area) = (0.0, 0.0);
     for r in 0..p.repetitions {
         // One well-separated stream per repetition.
-        let seed = SplitMix(p.seed ^ (r as u64).wrapping_mul(0xd1b5_4a32_d192_ed03)).next();
+        let seed = SplitMix64(p.seed ^ (r as u64).wrapping_mul(0xd1b5_4a32_d192_ed03)).next_u64();
         let pick = draw(area_mm2, p.budget_mm2, seed);
         let z: Vec<f64> = pick.iter().map(|&i| zenith_deg[i]).collect();
         let a: Vec<f64> = pick.iter().map(|&i| area_mm2[i]).collect();
@@ -161,8 +138,8 @@ mod tests {
 
     /// A population: zenith uniform on [0°, 90°), area 100–1100 mm², from a fixed stream.
     fn population(n: usize, seed: u64) -> (Vec<f64>, Vec<f64>) {
-        let mut g = SplitMix(seed);
-        let u = |g: &mut SplitMix| (g.next() >> 11) as f64 / (1u64 << 53) as f64;
+        let mut g = SplitMix64(seed);
+        let u = |g: &mut SplitMix64| (g.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
         (0..n)
             .map(|_| (90.0 * u(&mut g), 100.0 + 1000.0 * u(&mut g)))
             .unzip()

@@ -15,6 +15,7 @@
 //! onto the reference plane, clockwise from north, [0°, 360°).
 
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
+use phyllo_image::rng::SplitMix64;
 
 /// How RANSAC decides inliers.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -62,21 +63,6 @@ pub struct PlaneFit {
     pub inliers: Vec<bool>,
 }
 
-struct SplitMix(u64);
-
-impl SplitMix {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n as u64) as usize
-    }
-}
-
 /// Total least-squares plane of points: centroid and the eigenvector of the smallest
 /// eigenvalue of the covariance.
 pub fn pca_plane(points: &[Vector3<f64>]) -> Option<(Vector3<f64>, Vector3<f64>)> {
@@ -106,7 +92,7 @@ pub fn fit_plane(points: &[Vector3<f64>], p: &RansacParams) -> Option<PlaneFit> 
     if n < 3 {
         return None;
     }
-    let mut rng = SplitMix(p.seed);
+    let mut rng = SplitMix64(p.seed);
     let mut best: Option<(usize, Vec<bool>)> = None;
     let mut dist = vec![0.0f64; n];
     for _ in 0..p.iterations.max(1) {
@@ -267,8 +253,8 @@ mod tests {
         outliers: usize,
         seed: u64,
     ) -> Vec<Vector3<f64>> {
-        let mut r = SplitMix(seed);
-        let mut u = || (r.next() >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+        let mut r = SplitMix64(seed);
+        let mut u = || (r.next_u64() >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
         let nrm = normal.normalize();
         let a = nrm
             .cross(&Vector3::x())

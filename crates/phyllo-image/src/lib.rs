@@ -33,6 +33,7 @@ mod image;
 pub mod io;
 pub mod label;
 pub mod resample;
+pub mod rng;
 mod rows;
 #[cfg(test)]
 mod testutil;

@@ -2,38 +2,22 @@
 
 use crate::image::{GrayF32, Image, Mask};
 
-/// SplitMix64: a tiny seeded generator, so tests need no extra dependency.
-pub(crate) struct SplitMix(pub u64);
-
-impl SplitMix {
-    pub(crate) fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform on [0, 1).
-    pub(crate) fn next_f32(&mut self) -> f32 {
-        (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32
-    }
-}
+pub(crate) use crate::rng::SplitMix64 as SplitMix;
 
 /// Uniform random values on [0, 1).
 pub(crate) fn random_f32(w: usize, h: usize, seed: u64) -> GrayF32 {
     let mut r = SplitMix(seed);
-    Image::from_fn(w, h, |_, _| r.next_f32())
+    Image::from_fn(w, h, |_, _| r.uniform_f32())
 }
 
 /// Random values on [0, 1) with a share `nan_share` of NaN.
 pub(crate) fn random_f32_with_nan(w: usize, h: usize, seed: u64, nan_share: f32) -> GrayF32 {
     let mut r = SplitMix(seed);
     Image::from_fn(w, h, |_, _| {
-        if r.next_f32() < nan_share {
+        if r.uniform_f32() < nan_share {
             f32::NAN
         } else {
-            r.next_f32()
+            r.uniform_f32()
         }
     })
 }
@@ -41,7 +25,7 @@ pub(crate) fn random_f32_with_nan(w: usize, h: usize, seed: u64, nan_share: f32)
 /// Random mask with foreground share `p`.
 pub(crate) fn random_mask(w: usize, h: usize, seed: u64, p: f32) -> Mask {
     let mut r = SplitMix(seed);
-    Image::from_fn(w, h, |_, _| r.next_f32() < p)
+    Image::from_fn(w, h, |_, _| r.uniform_f32() < p)
 }
 
 /// Asserts `|a − b| ≤ rel · max(|b|, 1)` for every pixel, and NaN exactly where `b` is NaN.

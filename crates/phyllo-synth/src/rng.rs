@@ -1,25 +1,27 @@
 //! Seeded randomness: SplitMix64 (Steele, Lea & Flood 2014), small and reproducible on
 //! every platform, and a hash for procedural textures.
 
-/// A seeded generator; the same seed gives the same sequence everywhere.
+use phyllo_image::rng::SplitMix64;
+pub use phyllo_image::rng::mix;
+
+/// A seeded generator ([`SplitMix64`]) with the draws scenes need.
 #[derive(Clone, Debug)]
-pub struct Rng(u64);
+pub struct Rng(SplitMix64);
 
 impl Rng {
     /// A generator from a seed.
     pub fn new(seed: u64) -> Self {
-        Self(seed)
+        Self(SplitMix64::new(seed))
     }
 
     /// The next 64 random bits.
     pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        mix(self.0)
+        self.0.next_u64()
     }
 
     /// Uniform on [0, 1).
     pub fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+        self.0.uniform()
     }
 
     /// Uniform on [lo, hi).
@@ -33,13 +35,6 @@ impl Rng {
         let u2 = self.uniform();
         (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
     }
-}
-
-/// SplitMix64's finaliser: a good 64-bit mixing function.
-pub fn mix(mut z: u64) -> u64 {
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
 }
 
 /// A deterministic value in [0, 1) for integer lattice point `(i, j)` and a seed.

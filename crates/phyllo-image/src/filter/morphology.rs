@@ -395,7 +395,7 @@ mod tests {
             let img: Image<u8> = Image::from_fn(w, h, |_, _| (rng.next_u64() % 256) as u8);
             prop_assert_eq!(erode(&img, el), naive::<_, MinOp>(&img, el));
             prop_assert_eq!(dilate(&img, el), naive::<_, MaxOp>(&img, el));
-            let f: Image<f32> = Image::from_fn(w, h, |_, _| if rng.next_f32() < 0.2 { f32::NAN } else { rng.next_f32() });
+            let f: Image<f32> = Image::from_fn(w, h, |_, _| if rng.uniform_f32() < 0.2 { f32::NAN } else { rng.uniform_f32() });
             let (a, b) = (erode(&f, el), naive::<_, MinOp>(&f, el));
             prop_assert!(a.as_slice().iter().zip(b.as_slice()).all(|(x, y)| x == y || (x.is_nan() && y.is_nan())));
         }

@@ -113,7 +113,7 @@ mod tests {
         fn matches_naive(w in 1usize..35, h in 1usize..35, sigma in 0.5f64..3.0, seed in 0u64..) {
             let f = random_f32_with_nan(w, h, seed, 0.3).map(|v| 10.0 + v);
             let mut rng = SplitMix(seed ^ 0xABCD);
-            let c = GrayF32::from_fn(w, h, |_, _| if rng.next_f32() < 0.3 { 0.0 } else { rng.next_f32() });
+            let c = GrayF32::from_fn(w, h, |_, _| if rng.uniform_f32() < 0.3 { 0.0 } else { rng.uniform_f32() });
             assert_close(&normalized_convolution(&f, &c, sigma).expect("valid"), &naive(&f, &c, sigma), 1e-5);
         }
     }
