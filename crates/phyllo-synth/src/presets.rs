@@ -759,8 +759,36 @@ pub fn disc_pair(seed: u64) -> Result<Shot> {
     })
 }
 
-/// A stand of soybean-like plants; leaflet zenith ~ N(mean, sd) clipped to [0°, 85°].
+/// A stand of soybean-like plants; leaflet zenith ~ N(mean, sd) clipped to [0°, 85°],
+/// azimuth uniform.
 pub fn canopy(seed: u64, zenith_mean_deg: f64, zenith_sd_deg: f64) -> Result<Shot> {
+    canopy_with(seed, zenith_mean_deg, zenith_sd_deg, None)
+}
+
+/// [`canopy`] with leaflets that face one way: azimuth (degrees clockwise from north,
+/// world +y) ~ von Mises around `azimuth_mean_deg` with concentration `kappa`, as
+/// heliotropic leaflets turned towards the sun.
+pub fn canopy_facing(
+    seed: u64,
+    zenith_mean_deg: f64,
+    zenith_sd_deg: f64,
+    azimuth_mean_deg: f64,
+    kappa: f64,
+) -> Result<Shot> {
+    canopy_with(
+        seed,
+        zenith_mean_deg,
+        zenith_sd_deg,
+        Some((azimuth_mean_deg, kappa)),
+    )
+}
+
+fn canopy_with(
+    seed: u64,
+    zenith_mean_deg: f64,
+    zenith_sd_deg: f64,
+    azimuth: Option<(f64, f64)>,
+) -> Result<Shot> {
     let cam = Camera::new(
         1024,
         768,
@@ -797,7 +825,13 @@ pub fn canopy(seed: u64, zenith_mean_deg: f64, zenith_sd_deg: f64) -> Result<Sho
                 let heading = rng.range(0.0, 360.0);
                 for (k, offset) in [0.0, 100.0, -100.0].into_iter().enumerate() {
                     let zenith = (zenith_mean_deg + zenith_sd_deg * rng.normal()).clamp(0.0, 85.0);
-                    let azimuth = rng.range(0.0, 360.0);
+                    let azimuth = match azimuth {
+                        None => rng.range(0.0, 360.0),
+                        Some((mean, kappa)) => rng
+                            .von_mises(mean.to_radians(), kappa)
+                            .to_degrees()
+                            .rem_euclid(360.0),
+                    };
                     let spin = heading + offset;
                     let pose = Isometry3::from_parts(tip.into(), orient(zenith, azimuth, spin));
                     let (len, wid) = if k == 0 { (80.0, 45.0) } else { (70.0, 40.0) };
