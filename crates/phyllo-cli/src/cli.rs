@@ -262,6 +262,9 @@ pub enum BenchCommand {
     /// Median time of the Felzenszwalb segmentation over --runs runs (image loaded first), as
     /// one JSON line, to set beside scikit-image's felzenszwalb.
     Segment(BenchSegmentArgs),
+    /// Median time of the automatic leaf-angle pipeline (rectify, match, segment, planes) on
+    /// the built-in canopy rendered at the seed's 691 × 461 px, per stage, as one JSON line.
+    LeafAngles(BenchLeafArgs),
 }
 
 /// Flow settings shared by `phyllo flow-depth` and `phyllo bench flow`.
@@ -398,6 +401,23 @@ pub struct BenchFlowArgs {
     /// Flow settings.
     #[command(flatten)]
     pub settings: FlowSettings,
+}
+
+/// `phyllo bench leaf-angles`.
+#[derive(Debug, Args)]
+pub struct BenchLeafArgs {
+    /// Image width (px). Default 691 (the seed's pairs, downsampled 5× from 3456 × 2304).
+    #[arg(long, default_value_t = 691)]
+    pub width: usize,
+    /// Image height (px). Default 461.
+    #[arg(long, default_value_t = 461)]
+    pub height: usize,
+    /// Seed of the scene, the rendering and RANSAC. Default 1.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Timed runs after one warm-up run. Default 5.
+    #[arg(long, default_value_t = 5)]
+    pub runs: usize,
 }
 
 /// `phyllo bench segment`.

@@ -112,6 +112,160 @@ struct Demo {
     ks_control_vs_drought_p: f64,
 }
 
+/// The disparity search range of a rendered scene from its known depth extent (ground to the
+/// tallest leaf), with a margin.
+fn search_range(
+    rig: &phyllo::camera::StereoRig,
+    depth_mm: &phyllo::image::GrayF32,
+) -> Result<(i32, i32)> {
+    let rect = phyllo::camera::rectify::rectify(rig, phyllo::camera::rectify::Keep::ValidOnly)?;
+    let fb = rect.rig.left.intrinsics.fx_px * rect.baseline_mm;
+    let (z0, z1) = depth_mm
+        .as_slice()
+        .iter()
+        .filter(|v| v.is_finite())
+        .fold((f32::MAX, 0.0f32), |a, &v| (a.0.min(v), a.1.max(v)));
+    Ok((
+        ((fb / f64::from(z1)) * 0.85) as i32 - 8,
+        ((fb / f64::from(z0)) * 1.15) as i32 + 8,
+    ))
+}
+
+/// The leaf-angle settings of the demo: phyllo's defaults, 2 mm RANSAC inliers.
+fn demo_config(seed: u64) -> LeafAngleConfig {
+    LeafAngleConfig {
+        matching: MatchParams::default(),
+        foliage: FoliageParams::default(),
+        segmentation: FhParams::default(),
+        surface_step_px: Some(phyllo::leaf::DEFAULT_SURFACE_STEP_PX),
+        ransac: RansacParams {
+            rule: InlierRule::ThresholdMm(2.0),
+            seed,
+            ..RansacParams::default()
+        },
+        filters: PatchFilters::default(),
+    }
+}
+
+#[derive(Serialize)]
+struct LeafBenchLine {
+    tool: &'static str,
+    bench: &'static str,
+    width: usize,
+    height: usize,
+    disparities: String,
+    threads: usize,
+    runs: usize,
+    median_ms: f64,
+    median_rectify_ms: f64,
+    median_match_ms: f64,
+    median_segment_ms: f64,
+    median_planes_ms: f64,
+    patches: usize,
+    patches_kept: usize,
+}
+
+/// `phyllo bench leaf-angles`: the whole automatic pipeline (rectify, match, segment,
+/// planes) on the `canopy` scene rendered at the seed's resolution, median per stage.
+pub fn bench(a: &crate::cli::BenchLeafArgs) -> Result<()> {
+    use phyllo::camera::{Camera, Distortion, Intrinsics, StereoRig};
+    if a.runs == 0 {
+        anyhow::bail!("--runs must be at least 1");
+    }
+    if a.width < 64 || a.height < 64 {
+        anyhow::bail!("--width and --height must be at least 64 px");
+    }
+    let mut shot = phyllo::synth::presets::canopy(a.seed, 45.0, 15.0)
+        .context("cannot build the canopy scene")?;
+    let rig0 = shot.stereo.context("the canopy preset has no rig")?;
+    // The preset's camera scaled to the asked width, cropped to the asked height.
+    let k = &rig0.left.intrinsics;
+    let s = a.width as f64 / f64::from(rig0.left.width_px);
+    let cam = Camera::new(
+        a.width as u32,
+        a.height as u32,
+        Intrinsics::new(
+            k.fx_px * s,
+            k.fy_px * s,
+            (a.width as f64 - 1.0) / 2.0,
+            (a.height as f64 - 1.0) / 2.0,
+        ),
+        Distortion::NONE,
+    )?;
+    for v in &mut shot.views {
+        v.1.camera = cam;
+    }
+    let rig = StereoRig::new(cam, cam, rig0.right_from_left)?;
+    let settings = RenderSettings {
+        samples_per_axis: 2,
+        seed: a.seed,
+        ..RenderSettings::default()
+    };
+    let (lv, rv) = (&shot.views[0].1, &shot.views[1].1);
+    let (l, r) = (
+        render(&shot.scene, lv, &settings),
+        render(&shot.scene, rv, &settings),
+    );
+    let (min_disparity, max_disparity) = search_range(&rig, &l.depth_mm)?;
+    let base = demo_config(a.seed);
+    let cfg = LeafAngleConfig {
+        matching: MatchParams {
+            min_disparity,
+            max_disparity,
+            ..base.matching
+        },
+        ..base
+    };
+    let camera_from_world = lv.world_from_camera.rotation.inverse();
+    let once = || {
+        analyze_pair(
+            &l.rgb,
+            &r.rgb,
+            &rig,
+            Reference::Normal(camera_from_world * Vector3::z()),
+            North::Vector(camera_from_world * Vector3::y()),
+            None,
+            &cfg,
+        )
+        .context("leaf angles of the benchmark canopy")
+    };
+    let first = once()?;
+    let mut stages: [Vec<f64>; 4] = Default::default();
+    let (median_ms, _) = crate::stereo::timed_runs(a.runs, || {
+        let res = once()?;
+        for (v, t) in stages.iter_mut().zip(res.timings_s) {
+            v.push(t * 1e3);
+        }
+        Ok(())
+    })?;
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let [mut r0, mut m0, mut s0, mut p0] = stages;
+    let line = LeafBenchLine {
+        tool: "phyllo",
+        bench: "leaf-angles",
+        width: a.width,
+        height: a.height,
+        disparities: format!("{min_disparity}:{max_disparity}"),
+        threads: phyllo::stereo_match::threads(),
+        runs: a.runs,
+        median_ms,
+        median_rectify_ms: median(&mut r0),
+        median_match_ms: median(&mut m0),
+        median_segment_ms: median(&mut s0),
+        median_planes_ms: median(&mut p0),
+        patches: first.rows.len(),
+        patches_kept: first.rows.iter().filter(|r| r.kept).count(),
+    };
+    #[allow(clippy::print_stdout, reason = "the benchmark's one JSON line")]
+    {
+        println!("{}", serde_json::to_string(&line).context("cannot encode")?);
+    }
+    Ok(())
+}
+
 pub fn run(args: &DemoArgs, json: bool) -> Result<()> {
     let out = &args.output;
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
@@ -122,18 +276,7 @@ pub fn run(args: &DemoArgs, json: bool) -> Result<()> {
         seed: args.seed,
         ..RenderSettings::default()
     };
-    let config = LeafAngleConfig {
-        matching: MatchParams::default(),
-        foliage: FoliageParams::default(),
-        segmentation: FhParams::default(),
-        surface_step_px: Some(phyllo::leaf::DEFAULT_SURFACE_STEP_PX),
-        ransac: RansacParams {
-            rule: InlierRule::ThresholdMm(2.0),
-            seed: args.seed,
-            ..RansacParams::default()
-        },
-        filters: PatchFilters::default(),
-    };
+    let config = demo_config(args.seed);
     let mut html = String::from(
         "<!doctype html><html><head><meta charset='utf-8'><title>phyllo demo: leaf angles</title>\
          <style>body{font-family:sans-serif;max-width:1100px;margin:auto}img{max-width:32%}\
@@ -158,20 +301,11 @@ pub fn run(args: &DemoArgs, json: bool) -> Result<()> {
         );
         write_rgb(&dir.join("left.png"), &l.rgb)?;
         write_rgb(&dir.join("right.png"), &r.rgb)?;
-        // The search range from the scene's known depth extent (ground to the tallest leaf).
-        let rect =
-            phyllo::camera::rectify::rectify(&rig, phyllo::camera::rectify::Keep::ValidOnly)?;
-        let fb = rect.rig.left.intrinsics.fx_px * rect.baseline_mm;
-        let (z0, z1) = l
-            .depth_mm
-            .as_slice()
-            .iter()
-            .filter(|v| v.is_finite())
-            .fold((f32::MAX, 0.0f32), |a, &v| (a.0.min(v), a.1.max(v)));
+        let (min_disparity, max_disparity) = search_range(&rig, &l.depth_mm)?;
         let cfg = LeafAngleConfig {
             matching: MatchParams {
-                min_disparity: ((fb / f64::from(z1)) * 0.85) as i32 - 8,
-                max_disparity: ((fb / f64::from(z0)) * 1.15) as i32 + 8,
+                min_disparity,
+                max_disparity,
                 ..config.matching
             },
             ..config

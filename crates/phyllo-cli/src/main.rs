@@ -43,6 +43,7 @@ fn main() -> ExitCode {
         cli::Command::Mosaic(a) => flow::mosaic(a, args.json),
         cli::Command::Discs(a) => discs::run(a, args.json),
         cli::Command::Bench(cli::BenchCommand::Discs(a)) => discs::bench(a),
+        cli::Command::Bench(cli::BenchCommand::LeafAngles(a)) => demo::bench(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -631,3 +631,31 @@ fn analyze_resamples_to_a_leaf_area_budget() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("--ground-mm2"));
 }
+
+/// `phyllo bench leaf-angles`: one JSON line whose stage times add up to the total and
+/// whose canopy gives kept patches.
+#[test]
+fn bench_leaf_angles_reports_stages() {
+    let o = phyllo(&[
+        "bench",
+        "leaf-angles",
+        "--width",
+        "346",
+        "--height",
+        "230",
+        "--runs",
+        "1",
+    ]);
+    ok(&o);
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["width"], 346);
+    let total = v["median_ms"].as_f64().unwrap();
+    let stages: f64 = ["rectify", "match", "segment", "planes"]
+        .iter()
+        .map(|s| v[format!("median_{s}_ms")].as_f64().unwrap())
+        .sum();
+    assert!(stages > 0.0 && stages <= total * 1.05, "{v}");
+    assert!(v["patches_kept"].as_u64().unwrap() > 0, "{v}");
+    let o = phyllo(&["bench", "leaf-angles", "--width", "10"]);
+    assert!(!o.status.success());
+}
