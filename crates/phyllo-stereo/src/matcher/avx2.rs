@@ -3,7 +3,9 @@
 //! The portable [`super::pixel_pass`] is the definition; this is the same arithmetic, in the
 //! same order, on eight lanes at a time, so the two give identical bits (a test checks it).
 //! Written out by hand because the compiler does not vectorise the fused loop with its lane
-//! peaks: it falls back to scalar code and masked stores, four times slower.
+//! peaks: it falls back to scalar code and masked stores. Measured on Jadeplant-Q (659 × 497,
+//! 160 disparities, one thread, AMD EPYC Zen 1): the portable pass 196 ms, this one 69 ms;
+//! the earlier design of three separately auto-vectorised loops per pixel took 96 ms.
 //!
 //! The only unsafe operations are unaligned loads and stores of `[f32; 8]` chunks through
 //! their own pointers, and the call into this module, which happens only after
