@@ -207,22 +207,50 @@ fn box_row(col: &[f64], n: usize, out: &mut [f32]) {
     }
 }
 
-fn row_stats(img: &GrayF32, y: usize, n: usize, m: usize) -> RowStats {
-    let w = img.width();
-    let mut c1 = vec![0.0f64; w];
-    let mut c2 = vec![0.0f64; w];
-    for yy in y - m..=y + m {
-        for (x, &v) in img.row(yy).iter().enumerate() {
+impl RowStats {
+    /// The window statistics of row `y`, from the per-column sums `c1` (Σ I) and `c2`
+    /// (Σ I²) over the window's rows.
+    fn from_columns(c1: &[f64], c2: &[f64], n: usize, out: &mut RowStats) {
+        box_row(c1, n, &mut out.sum);
+        box_row(c2, n, &mut out.sum_sq);
+    }
+}
+
+/// Per-column sums Σ I and Σ I² over the 2m + 1 rows of a window, moved down one row at a
+/// time (the entering row added, the leaving one subtracted; exact in f64 for 8- and 16-bit
+/// images).
+struct ColumnSums {
+    c1: Vec<f64>,
+    c2: Vec<f64>,
+}
+
+impl ColumnSums {
+    /// The sums over rows `y − m ..= y + m`.
+    fn new(img: &GrayF32, y: usize, m: usize) -> Self {
+        let w = img.width();
+        let mut c = Self {
+            c1: vec![0.0; w],
+            c2: vec![0.0; w],
+        };
+        for yy in y - m..=y + m {
+            c.add_row(img.row(yy), 1.0);
+        }
+        c
+    }
+
+    fn add_row(&mut self, row: &[f32], sign: f64) {
+        for ((a, b), &v) in self.c1.iter_mut().zip(&mut self.c2).zip(row) {
             let v = f64::from(v);
-            c1[x] += v;
-            c2[x] += v * v;
+            *a += sign * v;
+            *b += sign * v * v;
         }
     }
-    let mut sum = vec![0.0f32; w];
-    let mut sum_sq = vec![0.0f32; w];
-    box_row(&c1, n, &mut sum);
-    box_row(&c2, n, &mut sum_sq);
-    RowStats { sum, sum_sq }
+
+    /// Moves the window from rows `y − 1 − m ..= y − 1 + m` to `y − m ..= y + m`.
+    fn advance(&mut self, img: &GrayF32, y: usize, m: usize) {
+        self.add_row(img.row(y + m), 1.0);
+        self.add_row(img.row(y - m - 1), -1.0);
+    }
 }
 
 /// Geometry of the padded, reversed right rows: `R(x − d)` for disparity index `di` is at
@@ -851,6 +879,15 @@ fn match_band(
     );
     let (mut a_left, mut b_left) = (vec![0.0f32; w], vec![0.0f32; w]);
     let (mut s_right, mut i_right) = (vec![0.0f32; w], vec![0.0f32; w]);
+    let (mut lcols, mut rcols) = (
+        ColumnSums::new(left, first, m),
+        ColumnSums::new(right, first, m),
+    );
+    let empty = || RowStats {
+        sum: vec![0.0; w],
+        sum_sq: vec![0.0; w],
+    };
+    let (mut ls, mut rs) = (empty(), empty());
     for y in first..last {
         let (r_new, r_old) = if y > first {
             (r_rev_of(y + m), r_rev_of(y - m - 1))
@@ -864,8 +901,12 @@ fn match_band(
             r_old: &r_old,
             sad,
         });
-        let ls = row_stats(left, y, n, m);
-        let rs = row_stats(right, y, n, m);
+        if y > first {
+            lcols.advance(left, y, m);
+            rcols.advance(right, y, m);
+        }
+        RowStats::from_columns(&lcols.c1, &lcols.c2, n, &mut ls);
+        RowStats::from_columns(&rcols.c1, &rcols.c2, n, &mut rs);
         // Score factors per criterion: (S − a_L·s_R)·b_L·i_R.
         let norm = |sum: f32, sq: f32, centred: bool| {
             let v = if centred { sq - sum * sum / area } else { sq };
