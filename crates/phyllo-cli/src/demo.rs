@@ -131,6 +131,37 @@ fn search_range(
     ))
 }
 
+/// The demo's measurement of a rendered pair: the search range from the scene's depth, the
+/// demo settings, and the reference (world up) and north (world +y) seen from the left view.
+fn measure_rendered(
+    l: &phyllo::synth::render::Render,
+    r: &phyllo::synth::render::Render,
+    rig: &phyllo::camera::StereoRig,
+    left_view: &phyllo::synth::render::View,
+    seed: u64,
+) -> Result<phyllo::leaf::LeafAngles> {
+    let (min_disparity, max_disparity) = search_range(rig, &l.depth_mm)?;
+    let base = demo_config(seed);
+    let cfg = LeafAngleConfig {
+        matching: MatchParams {
+            min_disparity,
+            max_disparity,
+            ..base.matching
+        },
+        ..base
+    };
+    let camera_from_world = left_view.world_from_camera.rotation.inverse();
+    Ok(analyze_pair(
+        &l.rgb,
+        &r.rgb,
+        rig,
+        Reference::Normal(camera_from_world * Vector3::z()),
+        North::Vector(camera_from_world * Vector3::y()),
+        None,
+        &cfg,
+    )?)
+}
+
 /// The leaf-angle settings of the demo: phyllo's defaults, 2 mm RANSAC inliers.
 fn demo_config(seed: u64) -> LeafAngleConfig {
     LeafAngleConfig {
@@ -207,27 +238,8 @@ pub fn bench(a: &crate::cli::BenchLeafArgs) -> Result<()> {
         render(&shot.scene, rv, &settings),
     );
     let (min_disparity, max_disparity) = search_range(&rig, &l.depth_mm)?;
-    let base = demo_config(a.seed);
-    let cfg = LeafAngleConfig {
-        matching: MatchParams {
-            min_disparity,
-            max_disparity,
-            ..base.matching
-        },
-        ..base
-    };
-    let camera_from_world = lv.world_from_camera.rotation.inverse();
     let once = || {
-        analyze_pair(
-            &l.rgb,
-            &r.rgb,
-            &rig,
-            Reference::Normal(camera_from_world * Vector3::z()),
-            North::Vector(camera_from_world * Vector3::y()),
-            None,
-            &cfg,
-        )
-        .context("leaf angles of the benchmark canopy")
+        measure_rendered(&l, &r, &rig, lv, a.seed).context("leaf angles of the benchmark canopy")
     };
     let first = once()?;
     let mut stages: [Vec<f64>; 4] = Default::default();
@@ -276,7 +288,6 @@ pub fn run(args: &DemoArgs, json: bool) -> Result<()> {
         seed: args.seed,
         ..RenderSettings::default()
     };
-    let config = demo_config(args.seed);
     let mut html = String::from(
         "<!doctype html><html><head><meta charset='utf-8'><title>phyllo demo: leaf angles</title>\
          <style>body{font-family:sans-serif;max-width:1100px;margin:auto}img{max-width:32%}\
@@ -285,7 +296,7 @@ pub fn run(args: &DemoArgs, json: bool) -> Result<()> {
          <p>phyllo-synth's <code>drought</code> preset renders a control canopy (leaflet zenith ~ N(65.5°, 10°)) \
          and a drought-stressed one (~ N(75°, 7°)), the seed's medians (§5.1). phyllo measures them with the known \
          rig: C2 stereo (17×7, parabola, left-right check), HSV foliage mask, Felzenszwalb segments \
-         (σ 0.5, k 100, min 100), RANSAC + PCA planes, the seed's patch filters.</p>",
+         (σ 0.5, k 100, min 100) split where the disparity steps by more than 1 px, RANSAC + PCA planes, the seed's patch filters.</p>",
     );
     let mut canopies = Vec::new();
     let mut measured_sets: Vec<Vec<f64>> = Vec::new();
@@ -301,26 +312,8 @@ pub fn run(args: &DemoArgs, json: bool) -> Result<()> {
         );
         write_rgb(&dir.join("left.png"), &l.rgb)?;
         write_rgb(&dir.join("right.png"), &r.rgb)?;
-        let (min_disparity, max_disparity) = search_range(&rig, &l.depth_mm)?;
-        let cfg = LeafAngleConfig {
-            matching: MatchParams {
-                min_disparity,
-                max_disparity,
-                ..config.matching
-            },
-            ..config
-        };
-        let camera_from_world = lv.world_from_camera.rotation.inverse();
-        let result = analyze_pair(
-            &l.rgb,
-            &r.rgb,
-            &rig,
-            Reference::Normal(camera_from_world * Vector3::z()),
-            North::Vector(camera_from_world * Vector3::y()),
-            None,
-            &cfg,
-        )
-        .with_context(|| format!("leaf angles of {}", shot.name))?;
+        let result = measure_rendered(&l, &r, &rig, lv, args.seed)
+            .with_context(|| format!("leaf angles of {}", shot.name))?;
         let kept: Vec<_> = result.rows.iter().filter(|r| r.kept).collect();
         let zen: Vec<f64> = kept.iter().map(|r| r.zenith_deg).collect();
         let area: Vec<f64> = kept.iter().map(|r| r.area_mm2).collect();

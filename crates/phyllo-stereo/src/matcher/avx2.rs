@@ -19,7 +19,7 @@ use std::arch::x86_64::{
     _mm256_setr_ps, _mm256_storeu_ps, _mm256_sub_ps,
 };
 
-use super::{Layout, Peak, PixelScore, RowDelta, RowOut, ScoreTerms, Streams};
+use super::{Blocks, Layout, Peak, PixelScore, RowDelta, RowOut, ScoreTerms, Streams};
 
 #[inline(always)]
 fn load(v: &[f32; 8]) -> __m256 {
@@ -47,16 +47,18 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
     st: &Streams<'_>,
     sc: &PixelScore,
 ) -> Option<Peak> {
-    let (cx, _) = cx.as_chunks_mut::<8>();
+    let Blocks {
+        cx,
+        s,
+        row,
+        rb,
+        leave,
+        rn,
+        ro,
+        sr,
+        ir,
+    } = Blocks::new(cx, s, row, rb, st);
     let nb = cx.len();
-    let s = &mut s.as_chunks_mut::<8>().0[..nb];
-    let row = &mut row.as_chunks_mut::<8>().0[..nb];
-    let rb = &mut rb.as_chunks_mut::<8>().0[..nb];
-    let leave = &st.leave.as_chunks::<8>().0[..nb];
-    let rn = &st.rn.as_chunks::<8>().0[..nb];
-    let ro = &st.ro.as_chunks::<8>().0[..nb];
-    let sr = &st.sr.as_chunks::<8>().0[..nb];
-    let ir = &st.ir.as_chunks::<8>().0[..nb];
     let (ln, lo) = (_mm256_set1_ps(sc.ln), _mm256_set1_ps(sc.lo));
     let (a_l, b_l) = (_mm256_set1_ps(sc.a_l), _mm256_set1_ps(sc.b_l));
     let (lo_f, hi_f) = (

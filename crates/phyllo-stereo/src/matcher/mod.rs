@@ -521,6 +521,44 @@ pub(super) struct PixelScore {
     hi_i: usize,
 }
 
+/// One pixel pass's buffers cut into eight-lane blocks, all as many as `cx` has.
+pub(super) struct Blocks<'a> {
+    pub(super) cx: &'a mut [[f32; 8]],
+    pub(super) s: &'a mut [[f32; 8]],
+    pub(super) row: &'a mut [[f32; 8]],
+    pub(super) rb: &'a mut [[f32; 8]],
+    pub(super) leave: &'a [[f32; 8]],
+    pub(super) rn: &'a [[f32; 8]],
+    pub(super) ro: &'a [[f32; 8]],
+    pub(super) sr: &'a [[f32; 8]],
+    pub(super) ir: &'a [[f32; 8]],
+}
+
+impl<'a> Blocks<'a> {
+    #[inline(always)]
+    pub(super) fn new(
+        cx: &'a mut [f32],
+        s: &'a mut [f32],
+        row: &'a mut [f32],
+        rb: &'a mut [f32],
+        st: &Streams<'a>,
+    ) -> Self {
+        let (cx, _) = cx.as_chunks_mut::<8>();
+        let nb = cx.len();
+        Self {
+            cx,
+            s: &mut s.as_chunks_mut::<8>().0[..nb],
+            row: &mut row.as_chunks_mut::<8>().0[..nb],
+            rb: &mut rb.as_chunks_mut::<8>().0[..nb],
+            leave: &st.leave.as_chunks::<8>().0[..nb],
+            rn: &st.rn.as_chunks::<8>().0[..nb],
+            ro: &st.ro.as_chunks::<8>().0[..nb],
+            sr: &st.sr.as_chunks::<8>().0[..nb],
+            ir: &st.ir.as_chunks::<8>().0[..nb],
+        }
+    }
+}
+
 /// Column and horizontal window updates only (disparities that are not scored here).
 #[allow(clippy::too_many_arguments, reason = "the loop's streams")]
 #[inline(always)]
@@ -573,16 +611,18 @@ fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
     st: &Streams<'_>,
     sc: &PixelScore,
 ) -> Option<Peak> {
-    let (cx, _) = cx.as_chunks_mut::<8>();
+    let Blocks {
+        cx,
+        s,
+        row,
+        rb,
+        leave,
+        rn,
+        ro,
+        sr,
+        ir,
+    } = Blocks::new(cx, s, row, rb, st);
     let nb = cx.len();
-    let s = &mut s.as_chunks_mut::<8>().0[..nb];
-    let row = &mut row.as_chunks_mut::<8>().0[..nb];
-    let rb = &mut rb.as_chunks_mut::<8>().0[..nb];
-    let leave = &st.leave.as_chunks::<8>().0[..nb];
-    let rn = &st.rn.as_chunks::<8>().0[..nb];
-    let ro = &st.ro.as_chunks::<8>().0[..nb];
-    let sr = &st.sr.as_chunks::<8>().0[..nb];
-    let ir = &st.ir.as_chunks::<8>().0[..nb];
     let (ln, lo, a_l, b_l) = (sc.ln, sc.lo, sc.a_l, sc.b_l);
     let (jlo, jhi) = (sc.lo_i / 8, sc.hi_i / 8);
     let mut b1 = [f32::NEG_INFINITY; 8];
