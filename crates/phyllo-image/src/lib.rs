@@ -10,6 +10,7 @@
 //! - [`filter`]: Gaussian, box, disc median and mean, morphology, exact distance transform,
 //!   normalized convolution.
 //! - [`label`]: connected components; [`resample`]: bilinear sampling, remap, rotation.
+//! - [`rng`]: the one seeded generator (SplitMix64) of every random algorithm in phyllo.
 //!
 //! Conventions: pixel `(x, y)` is column `x`, row `y` from the top-left; its centre is at
 //! coordinates `(x, y)`. Unknown values in float maps are NaN. Each filter documents its

@@ -2,7 +2,8 @@
 //!
 //! - [`matcher`]: block matching with the seed's C2 criterion (also ZNCC, SAD), parabola
 //!   sub-pixel refinement and the left-right check in one disparity space; disparity and
-//!   confidence maps.
+//!   confidence maps. Each pixel's pass over the disparities runs with AVX2 where the CPU has
+//!   it (picked at run time, bit-identical to the portable pass).
 //! - [`reference`]: a deliberately direct implementation of the same matcher, the yardstick of
 //!   the fast one's tests.
 //! - [`triangulate`]: disparity → depth and point maps for rectified rigs (Z = f·b/(d + doffs)),
