@@ -4,7 +4,7 @@
 //!   sub-pixel refinement and the left-right check in one disparity space; disparity and
 //!   confidence maps. Each pixel's pass over the disparities runs with AVX2 where the CPU has
 //!   it (picked at run time, bit-identical to the portable pass).
-//! - [`reference`]: a deliberately direct implementation of the same matcher, the yardstick of
+//! - [`reference`](mod@reference): a deliberately direct implementation of the same matcher, the yardstick of
 //!   the fast one's tests.
 //! - [`triangulate`]: disparity → depth and point maps for rectified rigs (Z = f·b/(d + doffs)),
 //!   and the two-ray triangulation of a general rig (the seed's §1.2.4).
