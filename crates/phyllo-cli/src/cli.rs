@@ -79,7 +79,7 @@ pub struct LeafAnglesArgs {
     /// "left" are paired with the same names with "right" (sorted by name).
     #[arg(required = true, num_args = 1..)]
     pub pairs: Vec<PathBuf>,
-    /// Settings file (TOML) with optional [ransac], [segmentation] and [filters] tables (the
+    /// Settings file (TOML) with optional `[ransac]`, `[segmentation]` and `[filters]` tables (the
     /// seed's values by default); see docs/leaf-angles.md. Recorded in summary.json.
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -332,7 +332,7 @@ pub struct FlowDepthArgs {
 /// `phyllo discs`.
 #[derive(Debug, Args)]
 pub struct DiscsArgs {
-    /// Captures CSV: capture,time_h,plate,well,first,second[,first_reference,second_reference]
+    /// Captures CSV: capture,time_h,plate,well,first,second (optional: first_reference,second_reference)
     /// (image paths relative to it).
     pub captures: PathBuf,
     /// Plate layout CSV: plate,well,treatment,genotype,leaf,position.
