@@ -389,7 +389,7 @@ fn leaf_angles_of_a_manual_region_against_a_reference_board() {
     std::fs::copy(sd.join("right.png"), folder.join("t0_right.png")).unwrap();
     std::fs::write(
         dir.join("leaf.toml"),
-        "[filters]\nmax_zenith_deg = 50\n[ransac]\nseed = 7\n",
+        "[filters]\nmax_zenith_deg = 50\n[ransac]\nseed = 7\n[segmentation]\nsurface_step_px = 0\n",
     )
     .unwrap();
     let args = |cfg: &str, out: &str| {
@@ -421,6 +421,22 @@ fn leaf_angles_of_a_manual_region_against_a_reference_board() {
         row3[0].ends_with("t0_left.png") && row3[12] == "false" && row3[13] == "zenith",
         "{csv3}"
     );
+    // The settings are recorded: the surface split is off (0).
+    let summary = std::fs::read_to_string(dir.join("out3/summary.json")).unwrap();
+    assert!(summary.contains("surface_step_px: None"), "{summary}");
+    std::fs::write(
+        dir.join("nan.toml"),
+        "[segmentation]\nsurface_step_px = nan\n",
+    )
+    .unwrap();
+    let o = phyllo(
+        &args("nan.toml", "out5")
+            .iter()
+            .map(String::as_str)
+            .collect::<Vec<_>>(),
+    );
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("nan.toml"));
     std::fs::write(dir.join("bad.toml"), "[filters]\nmax_zenit_deg = 50\n").unwrap();
     let a2 = args("bad.toml", "out4");
     let o = phyllo(&a2.iter().map(String::as_str).collect::<Vec<_>>());
