@@ -130,14 +130,15 @@ struct ResampledSummary {
     zenith_share_10deg: Vec<f64>,
 }
 
-/// Resamples `rows` (from `captures` captures) when `--ground-mm2` is given.
-fn resampled(
-    a: &AnalyzeArgs,
-    rows: &[&Row],
-    captures: usize,
-    salt: u64,
-) -> Option<ResampledSummary> {
+/// Resamples `rows` when `--ground-mm2` is given, to the leaf-area budget of the captures
+/// (left images) they come from.
+fn resampled(a: &AnalyzeArgs, rows: &[&Row], salt: u64) -> Option<ResampledSummary> {
     let ground = a.ground_mm2?;
+    let captures = rows
+        .iter()
+        .map(|r| r.left.as_str())
+        .collect::<std::collections::BTreeSet<_>>()
+        .len();
     let (z, w): (Vec<f64>, Vec<f64>) = rows.iter().map(|r| (r.zenith_deg, r.area_mm2)).unzip();
     let p = ResampleParams {
         budget_mm2: a.resample_share * ground * captures as f64,
@@ -236,13 +237,8 @@ pub fn run(a: &AnalyzeArgs, json: bool) -> Result<()> {
                 .filter_map(|r| r.azimuth_deg.map(|v| (v, r.area_mm2)))
                 .unzip();
             let circ = circular_mean_deg(&az, &aw);
-            let captures = rs
-                .iter()
-                .map(|r| r.left.as_str())
-                .collect::<std::collections::BTreeSet<_>>()
-                .len();
             GroupSummary {
-                resampled: resampled(a, rs, captures, salt(g)),
+                resampled: resampled(a, rs, salt(g)),
                 group: g.clone(),
                 patches: rs.len(),
                 mta_deg: mean_tilt_deg(&zen, &area),
@@ -341,14 +337,7 @@ pub fn run(a: &AnalyzeArgs, json: bool) -> Result<()> {
             // Resampled per time point (the seed's §5.3), when asked for.
             let res: Vec<Option<ResampledSummary>> = at
                 .iter()
-                .map(|(key, v)| {
-                    let captures =
-                        v.1.iter()
-                            .map(|r| r.left.as_str())
-                            .collect::<std::collections::BTreeSet<_>>()
-                            .len();
-                    resampled(a, &v.1, captures, salt(g) ^ (*key as u64))
-                })
+                .map(|(key, v)| resampled(a, &v.1, salt(g) ^ (*key as u64)))
                 .collect();
             let res_mta: Vec<f64> = res
                 .iter()

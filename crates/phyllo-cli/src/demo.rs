@@ -131,7 +131,7 @@ fn search_range(
     ))
 }
 
-/// The demo's measurement of a rendered pair: the search range from the scene's depth, the
+/// The demo's measurement of a rendered pair: the given search range ([`search_range`]), the
 /// demo settings, and the reference (world up) and north (world +y) seen from the left view.
 fn measure_rendered(
     l: &phyllo::synth::render::Render,
@@ -139,8 +139,8 @@ fn measure_rendered(
     rig: &phyllo::camera::StereoRig,
     left_view: &phyllo::synth::render::View,
     seed: u64,
+    (min_disparity, max_disparity): (i32, i32),
 ) -> Result<phyllo::leaf::LeafAngles> {
-    let (min_disparity, max_disparity) = search_range(rig, &l.depth_mm)?;
     let base = demo_config(seed);
     let cfg = LeafAngleConfig {
         matching: MatchParams {
@@ -239,7 +239,8 @@ pub fn bench(a: &crate::cli::BenchLeafArgs) -> Result<()> {
     );
     let (min_disparity, max_disparity) = search_range(&rig, &l.depth_mm)?;
     let once = || {
-        measure_rendered(&l, &r, &rig, lv, a.seed).context("leaf angles of the benchmark canopy")
+        measure_rendered(&l, &r, &rig, lv, a.seed, (min_disparity, max_disparity))
+            .context("leaf angles of the benchmark canopy")
     };
     let first = once()?;
     let mut stages: [Vec<f64>; 4] = Default::default();
@@ -312,8 +313,15 @@ pub fn run(args: &DemoArgs, json: bool) -> Result<()> {
         );
         write_rgb(&dir.join("left.png"), &l.rgb)?;
         write_rgb(&dir.join("right.png"), &r.rgb)?;
-        let result = measure_rendered(&l, &r, &rig, lv, args.seed)
-            .with_context(|| format!("leaf angles of {}", shot.name))?;
+        let result = measure_rendered(
+            &l,
+            &r,
+            &rig,
+            lv,
+            args.seed,
+            search_range(&rig, &l.depth_mm)?,
+        )
+        .with_context(|| format!("leaf angles of {}", shot.name))?;
         let kept: Vec<_> = result.rows.iter().filter(|r| r.kept).collect();
         let zen: Vec<f64> = kept.iter().map(|r| r.zenith_deg).collect();
         let area: Vec<f64> = kept.iter().map(|r| r.area_mm2).collect();

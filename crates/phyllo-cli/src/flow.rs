@@ -1,5 +1,7 @@
 //! `phyllo flow-depth` and `phyllo bench flow`.
 
+use std::path::Path;
+
 use anyhow::{Context, Result, bail};
 use phyllo::flow::{self, FlowInput, Optics};
 use phyllo::image::io::{self, DynImage};
@@ -28,6 +30,16 @@ struct Summary<'a> {
     points: Option<usize>,
 }
 
+/// Writes `value` as pretty JSON beside `output` (same name, `.json`); returns its path.
+fn write_sidecar(output: &Path, value: &impl Serialize) -> Result<String> {
+    let side = output.with_extension("json");
+    std::fs::write(
+        &side,
+        serde_json::to_string_pretty(value).context("cannot encode the record")?,
+    )
+    .with_context(|| format!("cannot write {}", side.display()))?;
+    Ok(side.display().to_string())
+}
 pub fn run(a: &FlowDepthArgs, json: bool) -> Result<()> {
     let optics = match (&a.rig, a.focal_px) {
         (Some(r), _) => Optics::Rig(r.clone()),
@@ -44,13 +56,7 @@ pub fn run(a: &FlowDepthArgs, json: bool) -> Result<()> {
     let run = flow::run(&input).context("small-baseline flow failed")?;
     write_map(&a.output, &run.depth_mm)?;
     let mut outputs = vec![a.output.display().to_string()];
-    let sidecar = a.output.with_extension("json");
-    std::fs::write(
-        &sidecar,
-        serde_json::to_string_pretty(&run.record).context("cannot encode the record")?,
-    )
-    .with_context(|| format!("cannot write {}", sidecar.display()))?;
-    outputs.push(sidecar.display().to_string());
+    outputs.push(write_sidecar(&a.output, &run.record)?);
     if let Some(p) = &a.confidence {
         write_map(p, &run.flow.sd_ux_px)?;
         outputs.push(p.display().to_string());
@@ -184,13 +190,7 @@ pub fn mosaic(a: &MosaicArgs, json: bool) -> Result<()> {
     ensure_parent(&a.output)?;
     phyllo::geometry::ply::write(&a.output, &run.cloud).context("cannot write the point cloud")?;
     let mut outputs = vec![a.output.display().to_string()];
-    let sidecar = a.output.with_extension("json");
-    std::fs::write(
-        &sidecar,
-        serde_json::to_string_pretty(&run.record).context("cannot encode the record")?,
-    )
-    .with_context(|| format!("cannot write {}", sidecar.display()))?;
-    outputs.push(sidecar.display().to_string());
+    outputs.push(write_sidecar(&a.output, &run.record)?);
     let (mut mesh_vertices, mut mesh_faces) = (None, None);
     if let (Some(p), Some(mesh)) = (&a.mesh, &run.mesh) {
         ensure_parent(p)?;
@@ -218,14 +218,8 @@ pub fn mosaic(a: &MosaicArgs, json: bool) -> Result<()> {
             note: "column i covers world x in [x0 + i·cell, x0 + (i+1)·cell); row j covers y in \
                    (y0 − (j+1)·cell, y0 − j·cell]; value: highest z (mm)",
         };
-        let side = p.with_extension("json");
-        std::fs::write(
-            &side,
-            serde_json::to_string_pretty(&info).context("cannot encode")?,
-        )
-        .with_context(|| format!("cannot write {}", side.display()))?;
         outputs.push(p.display().to_string());
-        outputs.push(side.display().to_string());
+        outputs.push(write_sidecar(p, &info)?);
         height_map = Some(info);
     }
     let s = MosaicSummary {

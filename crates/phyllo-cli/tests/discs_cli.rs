@@ -12,10 +12,10 @@ use std::path::Path;
 use nalgebra::{Isometry3, Point3, Vector3};
 use phyllo::camera::{Camera, Distortion, Intrinsics};
 use phyllo::image::io::{self, DynImage};
+use phyllo::synth::presets::{disc_texture, well_scene, well_water};
 use phyllo::synth::render::{RenderSettings, View, render};
-use phyllo::synth::scene::{Kind, Light, Object, Scene};
+use phyllo::synth::scene::{Kind, Object};
 use phyllo::synth::shape::Shape;
-use phyllo::synth::texture::{Albedo, Texture};
 
 mod common;
 use common::{phyllo, s, scratch};
@@ -25,51 +25,18 @@ disparities = [260, 340]\nrgr_running_mean_h = 0\n[segmentation]\nmin_area_px = 
 
 /// Renders the pair of one disc of `radius_mm` (or of the empty well) into `dir/name_{1,2}.png`.
 fn pair(dir: &Path, name: &str, radius_mm: Option<f64>, seed: u64) -> (String, String) {
-    let mut objects = vec![Object {
-        id: 1,
-        name: "water".into(),
-        kind: Kind::Background,
-        shape: Shape::Rect {
-            width_mm: 200.0,
-            height_mm: 200.0,
-        },
-        texture: Texture::Noise {
-            rgb: [0.1, 0.11, 0.12],
-            variation: 0.2,
-            feature_mm: 2.0,
-            nir: 0.05,
-            seed: 3,
-        },
-        world_from_object: Isometry3::translation(0.0, 0.0, -5.0),
-    }];
+    let mut objects = vec![well_water(-5.0, 3)];
     if let Some(r) = radius_mm {
         objects.push(Object {
             id: 2,
             name: "disc".into(),
             kind: Kind::Disc,
             shape: Shape::Disc { radius_mm: r },
-            texture: Texture::Noise {
-                rgb: [0.75, 0.75, 0.72],
-                variation: 0.35,
-                feature_mm: 1.0,
-                nir: 0.8,
-                seed,
-            },
+            texture: disc_texture(seed),
             world_from_object: Isometry3::identity(),
         });
     }
-    let scene = Scene::new(
-        objects,
-        Light {
-            toward_light: [0.1, 0.2, 1.0],
-            ambient: 0.55,
-            shadows: false,
-        },
-        Albedo {
-            rgb: [0.1, 0.1, 0.1],
-            nir: 0.05,
-        },
-    );
+    let scene = well_scene(objects);
     let cam = Camera::new(
         640,
         480,

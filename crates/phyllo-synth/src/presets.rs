@@ -674,6 +674,44 @@ pub fn plate(seed: u64, duration_h: f64, step_h: f64) -> Result<Vec<Shot>> {
     Ok(shots)
 }
 
+/// The water of a GROWSCREEN 3D well: a dark, faintly textured sheet (object id 1) at height
+/// `z_mm`, 200 mm square.
+pub fn well_water(z_mm: f64, texture_seed: u64) -> Object {
+    object(
+        1,
+        "water".into(),
+        Kind::Background,
+        Shape::Rect {
+            width_mm: 200.0,
+            height_mm: 200.0,
+        },
+        noise([0.1, 0.11, 0.12], 0.2, 2.0, 0.05, texture_seed),
+        Isometry3::translation(0.0, 0.0, z_mm),
+    )
+}
+
+/// A leaf disc's texture: fine, light, bright in NIR.
+pub fn disc_texture(seed: u64) -> Texture {
+    noise([0.75, 0.75, 0.72], 0.35, 1.0, 0.8, seed)
+}
+
+/// A scene lit as GROWSCREEN 3D lights its wells: NIR light from around the camera (no
+/// shadows) over a dark surround.
+pub fn well_scene(objects: Vec<Object>) -> Scene {
+    Scene::new(
+        objects,
+        Light {
+            toward_light: [0.1, 0.2, 1.0],
+            ambient: 0.55,
+            shadows: false,
+        },
+        Albedo {
+            rgb: [0.1, 0.1, 0.1],
+            nir: 0.05,
+        },
+    )
+}
+
 /// One GROWSCREEN 3D acquisition as the seed's set-up sees it: a 1280×960 NIR camera
 /// (f = 3500 px) 112 mm above three floating leaf discs (8–10 mm, slightly bent), shifted by a
 /// stage 20 mm along x for the second image (disparity ≈ 625 px, inside the seed's 620..680).
@@ -688,17 +726,7 @@ pub fn disc_pair(seed: u64) -> Result<Shot> {
     let mut rng = Rng::new(seed);
     // The first camera sits so that the discs' column is 310 px right of the image centre.
     let x_eye = -310.0 * distance / 3500.0;
-    let mut objects = vec![object(
-        1,
-        "water".into(),
-        Kind::Background,
-        Shape::Rect {
-            width_mm: 200.0,
-            height_mm: 200.0,
-        },
-        noise([0.1, 0.11, 0.12], 0.2, 2.0, 0.05, seed ^ 0x3A7E),
-        Isometry3::translation(0.0, 0.0, -4.0),
-    )];
+    let mut objects = vec![well_water(-4.0, seed ^ 0x3A7E)];
     for (i, y) in [-9.0f64, 0.0, 9.0].into_iter().enumerate() {
         let radius = rng.range(4.0, 5.0);
         let outline: Vec<[f64; 2]> = (0..96)
@@ -715,13 +743,7 @@ pub fn disc_pair(seed: u64) -> Result<Shot> {
                 outline,
                 radius_mm: rng.range(30.0, 80.0),
             },
-            noise(
-                [0.75, 0.75, 0.72],
-                0.35,
-                1.0,
-                0.8,
-                seed ^ (0xD15C + i as u64),
-            ),
+            disc_texture(seed ^ (0xD15C + i as u64)),
             Isometry3::from_parts(
                 Translation3::new(0.0, y * (1.0 + 0.02 * rng.range(-1.0, 1.0)), 0.0),
                 UnitQuaternion::from_axis_angle(
@@ -740,18 +762,7 @@ pub fn disc_pair(seed: u64) -> Result<Shot> {
     let second = first.moved_along_x(baseline_mm);
     Ok(Shot {
         name: String::new(),
-        scene: Scene::new(
-            objects,
-            Light {
-                toward_light: [0.1, 0.2, 1.0],
-                ambient: 0.55,
-                shadows: false,
-            },
-            Albedo {
-                rgb: [0.1, 0.1, 0.1],
-                nir: 0.05,
-            },
-        ),
+        scene: well_scene(objects),
         views: vec![("first".into(), first), ("second".into(), second)],
         stereo: Some(StereoRig::parallel(cam, baseline_mm)?),
         rectified_baseline_mm: Some(baseline_mm),

@@ -35,7 +35,8 @@ pub struct Well {
 /// (plate, well) → its description.
 pub type Layout = BTreeMap<(String, String), Well>;
 
-/// A CSV's header and its rows with their 1-based line numbers.
+/// A CSV's header and its rows with their 1-based line numbers (every row at least as long as
+/// the header).
 type CsvRows = (Vec<String>, Vec<(usize, Vec<String>)>);
 
 /// Known discs of one well: (index, centroid in px).
@@ -52,9 +53,20 @@ fn csv_rows(path: &Path) -> Result<CsvRows, Error> {
         return Err(Error::Input(format!("{}: empty file", path.display())));
     };
     let header: Vec<String> = header.split(',').map(|s| s.trim().to_lowercase()).collect();
-    let rows = lines
-        .map(|(i, l)| (i + 1, l.split(',').map(|s| s.trim().to_string()).collect()))
-        .collect();
+    let mut rows = Vec::new();
+    for (i, l) in lines {
+        let f: Vec<String> = l.split(',').map(|s| s.trim().to_string()).collect();
+        if f.len() < header.len() {
+            return Err(Error::Input(format!(
+                "{}: line {}: {} fields, the header has {}",
+                path.display(),
+                i + 1,
+                f.len(),
+                header.len()
+            )));
+        }
+        rows.push((i + 1, f));
+    }
     Ok((header, rows))
 }
 
@@ -77,13 +89,6 @@ pub fn read_layout(path: &Path) -> Result<Layout, Error> {
     let mut layout = Layout::new();
     for (line, f) in rows {
         let at = |msg: String| Error::Input(format!("{}: line {line}: {msg}", path.display()));
-        if f.len() < header.len() {
-            return Err(at(format!(
-                "{} fields, the header has {}",
-                f.len(),
-                header.len()
-            )));
-        }
         let (plate, well) = (f[c[0]].clone(), f[c[1]].clone());
         if plate.is_empty() || well.is_empty() || f[c[2]].is_empty() {
             return Err(at("plate, well and treatment must not be empty".into()));
@@ -148,13 +153,6 @@ pub fn read_captures(path: &Path) -> Result<Vec<Capture>, Error> {
     let mut out = Vec::with_capacity(rows.len());
     for (line, f) in rows {
         let at = |msg: String| Error::Input(format!("{}: line {line}: {msg}", path.display()));
-        if f.len() < header.len() {
-            return Err(at(format!(
-                "{} fields, the header has {}",
-                f.len(),
-                header.len()
-            )));
-        }
         let time_h: f64 = f[c[1]]
             .parse()
             .ok()

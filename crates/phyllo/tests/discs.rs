@@ -13,10 +13,10 @@
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use phyllo::camera::{Camera, Distortion, Intrinsics};
 use phyllo::discs::{DiscSetup, DiscStatus, measure_pair};
+use phyllo::synth::presets::{disc_texture, well_scene, well_water};
 use phyllo::synth::render::{RenderSettings, View, render};
-use phyllo::synth::scene::{Kind, Light, Object, Scene};
+use phyllo::synth::scene::{Kind, Object, Scene};
 use phyllo::synth::shape::Shape;
-use phyllo::synth::texture::{Albedo, Texture};
 
 const F_PX: f64 = 3500.0;
 
@@ -66,47 +66,13 @@ fn target(diameter_mm: f64, cylinder: bool, inclination_deg: f64, distance_mm: f
         name: "disc".into(),
         kind: Kind::Disc,
         shape,
-        texture: Texture::Noise {
-            rgb: [0.75, 0.75, 0.72],
-            variation: 0.35,
-            feature_mm: 1.0,
-            nir: 0.8,
-            seed: 11,
-        },
+        texture: disc_texture(11),
         world_from_object: Isometry3::from_parts(
             Translation3::new(0.0, 0.0, 0.0),
             UnitQuaternion::from_axis_angle(&Vector3::x_axis(), inclination_deg.to_radians()),
         ),
     };
-    let water = Object {
-        id: 1,
-        name: "water".into(),
-        kind: Kind::Background,
-        shape: Shape::Rect {
-            width_mm: 200.0,
-            height_mm: 200.0,
-        },
-        texture: Texture::Noise {
-            rgb: [0.1, 0.11, 0.12],
-            variation: 0.2,
-            feature_mm: 2.0,
-            nir: 0.05,
-            seed: 3,
-        },
-        world_from_object: Isometry3::translation(0.0, 0.0, -distance_mm * 0.05),
-    };
-    Scene::new(
-        vec![water, disc],
-        Light {
-            toward_light: [0.1, 0.2, 1.0],
-            ambient: 0.55,
-            shadows: false,
-        },
-        Albedo {
-            rgb: [0.1, 0.1, 0.1],
-            nir: 0.05,
-        },
-    )
+    well_scene(vec![well_water(-distance_mm * 0.05, 3), disc])
 }
 
 fn views(distance_mm: f64) -> (View, View) {

@@ -121,39 +121,37 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
     finish(b1, b2, bi)
 }
 
-/// Every lane set to the largest lane.
+/// Every lane set to the largest lane (`MAX`) or the smallest.
 #[inline]
 #[target_feature(enable = "avx2,fma")]
-fn spread_max(v: __m256) -> __m256 {
-    let m = _mm256_max_ps(v, _mm256_permute2f128_ps::<1>(v, v));
-    let m = _mm256_max_ps(m, _mm256_permute_ps::<0b01_00_11_10>(m));
-    _mm256_max_ps(m, _mm256_permute_ps::<0b10_11_00_01>(m))
-}
-
-/// Every lane set to the smallest lane.
-#[inline]
-#[target_feature(enable = "avx2,fma")]
-fn spread_min(v: __m256) -> __m256 {
-    let m = _mm256_min_ps(v, _mm256_permute2f128_ps::<1>(v, v));
-    let m = _mm256_min_ps(m, _mm256_permute_ps::<0b01_00_11_10>(m));
-    _mm256_min_ps(m, _mm256_permute_ps::<0b10_11_00_01>(m))
+fn spread<const MAX: bool>(v: __m256) -> __m256 {
+    let f = |a, b| {
+        if MAX {
+            _mm256_max_ps(a, b)
+        } else {
+            _mm256_min_ps(a, b)
+        }
+    };
+    let m = f(v, _mm256_permute2f128_ps::<1>(v, v));
+    let m = f(m, _mm256_permute_ps::<0b01_00_11_10>(m));
+    f(m, _mm256_permute_ps::<0b10_11_00_01>(m))
 }
 
 /// [`super::finish_peak`] without branches: the same peak, index and second best.
 #[inline]
 #[target_feature(enable = "avx2,fma")]
 fn finish(b1: __m256, b2: __m256, bi: __m256) -> Option<Peak> {
-    let best = spread_max(b1);
+    let best = spread::<true>(b1);
     let top = _mm256_cvtss_f32(best);
     if !top.is_finite() {
         return None;
     }
     let at_best = _mm256_cmp_ps::<{ _CMP_EQ_OQ }>(b1, best);
     let idx = _mm256_blendv_ps(_mm256_set1_ps(f32::MAX), bi, at_best);
-    let index = spread_min(idx);
+    let index = spread::<false>(idx);
     let off = _mm256_andnot_ps(_mm256_set1_ps(-0.0), _mm256_sub_ps(bi, index));
     let near = _mm256_cmp_ps::<{ _CMP_LE_OQ }>(off, _mm256_set1_ps(1.0));
-    let second = spread_max(_mm256_blendv_ps(b1, b2, near));
+    let second = spread::<true>(_mm256_blendv_ps(b1, b2, near));
     Some(Peak {
         best: top,
         index: _mm256_cvtss_f32(index) as usize,
