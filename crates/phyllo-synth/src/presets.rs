@@ -364,8 +364,13 @@ pub fn small_baseline(seed: u64, frames: usize, step_mm: f64) -> Result<Shot> {
     })
 }
 
-/// A stereo rig converging by `convergence_deg` with baseline `baseline_mm`, its left camera
-/// at `eye` looking at `target` (world frame: x east, y north, z up).
+/// A stereo rig converging by `convergence_deg` with baseline `baseline_mm`, centred on `eye`
+/// and looking at `target` (world frame: x east, y north, z up).
+///
+/// The centre view looks at `target` with world z up; the cameras sit at ∓`baseline_mm`/2
+/// along its x axis and keep its orientation, each turned about its own y axis by half the
+/// convergence towards the other. So with `convergence_deg` = 0 the rig is exactly parallel:
+/// no roll or pitch between the cameras, whatever the viewing elevation.
 pub(crate) fn converging_rig(
     cam: Camera,
     eye: Point3<f64>,
@@ -374,25 +379,18 @@ pub(crate) fn converging_rig(
     convergence_deg: f64,
 ) -> Result<(StereoRig, View, View)> {
     let centre = View::look_at(cam, eye, target, Vector3::z());
-    let x_axis = centre.world_from_camera.rotation * Vector3::x();
+    let rotation = centre.world_from_camera.rotation;
+    let x_axis = rotation * Vector3::x();
+    let y_axis = rotation * Vector3::y_axis();
     let half = convergence_deg.to_radians() / 2.0;
     let place = |sign: f64| {
         let e = eye + x_axis * (sign * baseline_mm / 2.0);
-        let v = View::look_at(cam, e, target, Vector3::z());
-        // Turn so the optical axes meet at `convergence_deg` whatever the distance.
-        let aim = (target - e).normalize();
-        let straight = (target - eye).normalize();
-        let current = aim.angle(&straight);
-        let yaw = UnitQuaternion::from_axis_angle(
-            &(v.world_from_camera.rotation * -Vector3::y_axis()),
-            sign * (half - current),
-        );
+        // About y (image down), a positive angle turns the optical axis towards +x: the
+        // left camera (sign −1) turns right, the right camera left.
+        let toe_in = UnitQuaternion::from_axis_angle(&y_axis, -sign * half);
         View {
             camera: cam,
-            world_from_camera: Isometry3::from_parts(
-                v.world_from_camera.translation,
-                yaw * v.world_from_camera.rotation,
-            ),
+            world_from_camera: Isometry3::from_parts(e.coords.into(), toe_in * rotation),
         }
     };
     let (left, right) = (place(-1.0), place(1.0));

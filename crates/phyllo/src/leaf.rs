@@ -327,8 +327,10 @@ pub fn automatic_labels(
 }
 
 /// phyllo's default largest disparity step inside one leaf patch (px): see
-/// [`automatic_labels`]. On four rendered canopies (432 leaflets) it took the mean zenith
-/// error of the kept patches from +2.8° to +0.55°.
+/// [`automatic_labels`]. On four rendered canopies (432 leaflets, parallel rig) the split
+/// raises the share of a kept patch's pixels that lie on its main leaflet from 0.83 to 0.89,
+/// and cuts the kept patches more than 10° off from 12 to 9 of about 155. It shifts the mean
+/// zenith error from −0.1° to −1.0° (median −0.2° to −0.5°).
 pub const DEFAULT_SURFACE_STEP_PX: f32 = 1.0;
 
 /// Settings of the automatic leaf-angle analysis of one stereo pair.

@@ -1,20 +1,29 @@
 //! The automatic leaf-angle pipeline on phyllo-synth's `canopy` (108 leaflets, zenith
-//! ~ N(45°, 15°), azimuth uniform, parallel rig b = 200 mm, 60° down): C2 stereo, HSV
+//! ~ N(45°, 15°), azimuth uniform, parallel rig b = 200 mm, looking 60° below the horizon): C2 stereo, HSV
 //! foliage mask, Felzenszwalb segments (σ 0.5, k 100, min 100), RANSAC + PCA planes, the
 //! seed's filters, then the area-weighted mean tilt angle (MTA) and the zenith distribution
 //! against the scene's true leaflet angles.
 //!
 //! Bars of the issue: MTA within 2° of the true area-weighted MTA; KS distance between the
-//! measured and the true zenith distributions below 0.1. NOT YET MET: this run keeps 40 of
-//! 1660 segments and measures MTA 42.1° against the true 46.9°, KS D 0.217. The patches are
-//! accurate (on four such canopies the kept patches' mean zenith error is +0.55°, median
-//! 0.0°); the gap is which leaflets are kept: the true MTA of the leaflets that the kept
-//! patches lie on is 40–41°. Steep leaflets, foreshortened from this 60° viewpoint and
-//! partly hidden, break into pieces that fail the pixel-count and area filters. With ~40
-//! patches of zenith SD 15° the sampling error of one canopy's MTA alone is ~2.4°, so a 2°
-//! bar also needs several canopies pooled. The assertions below hold what the pipeline does
-//! now (MTA within 6°, D < 0.25), so that a regression shows; tighten them to the issue's
-//! bar as the pipeline improves.
+//! measured and the true zenith distributions below 0.1. NOT MET. Pooled over three
+//! canopies (324 leaflets), 119 patches are kept; MTA 37.7° against the true 46.2°, KS D
+//! 0.274. The patches themselves are accurate: against the leaflet each one lies on, the
+//! median zenith error is −0.5°, the median absolute error 1.4°, and 87 % are within 5°.
+//! What is biased is the sample. The kept patch area per unit leaflet area falls with the
+//! leaflet's true zenith: 0.52 at 20–30°, 0.38 at 30–40°, 0.23 at 40–50°, 0.15 at
+//! 50–60° and 0.08 at 60–70°. Steep leaflets are foreshortened and partly hidden from this
+//! viewpoint; they break into pieces that fail the pixel-count, area and variance filters.
+//! The seed says as much (§5.1, discussion: "very steeply inclined leaves are inaccessible
+//! because their projected leaf area is too small for stereo matching").
+//!
+//! The first assertion checks what the pipeline can be held to: the accuracy of the kept
+//! patches. The second holds the pooled MTA and KS distance near today's values (regression
+//! bounds, not the issue's bar), so that a change shows.
+//!
+//! Until 2026-12-14 the preset's rig was not parallel. The cameras were rolled 11° against
+//! each other, and the rectification zoomed the images by 1.15. Leaflets then covered 33 %
+//! more pixels against the same pixel filters, so the figures were better: MTA 42.1° against
+//! 46.9° on seed 1.
 //!
 //! RANSAC uses a 2 mm inlier threshold here: at this rig's depth resolution (Z ≈ 1.8 m,
 //! f·b ≈ 3.2·10⁵ px·mm, 10 % of the points more than 4 mm off) the seed's 1-SD rule lets
@@ -39,9 +48,18 @@ use phyllo::stereo_match::matcher::{MatchParams, match_pair};
 use phyllo::stereo_match::triangulate::Rectified;
 use phyllo::synth::render::{RenderSettings, render};
 use phyllo::synth::scene::Kind;
+use std::collections::HashMap;
 
-/// The automatic pipeline on a shot: the patch table and the frame it was measured in.
-fn measure(shot: &phyllo::synth::output::Shot) -> (Vec<phyllo::leaf::PatchRow>, ReferenceFrame) {
+/// One kept or rejected patch with the leaflet it lies on.
+struct Measured {
+    row: phyllo::leaf::PatchRow,
+    /// The scene object most of the patch's pixels show, and the share of its pixels that
+    /// show it (from the renderer's object ids, mapped through the rectification).
+    leaflet: Option<(u16, f64)>,
+}
+
+/// The automatic pipeline on a shot: every patch with the leaflet it lies on.
+fn measure(shot: &phyllo::synth::output::Shot) -> Vec<Measured> {
     let settings = RenderSettings {
         samples_per_axis: 3,
         ..RenderSettings::default()
@@ -88,51 +106,139 @@ fn measure(shot: &phyllo::synth::output::Shot) -> (Vec<phyllo::leaf::PatchRow>, 
     )
     .unwrap();
     let rows = patch_table(&patches, &frame, &PatchFilters::default(), lg.size());
-    (rows, frame)
+    // Which object each rectified left pixel shows: its source pixel's object id.
+    let (map_x, map_y) = rect.maps(false);
+    let (w, h) = labels.size();
+    let mut counts: HashMap<u32, HashMap<u16, usize>> = HashMap::new();
+    for y in 0..h {
+        for x in 0..w {
+            let (u, v) = (map_x[(x, y)].round(), map_y[(x, y)].round());
+            if labels[(x, y)] == 0 || !(u >= 0.0 && v >= 0.0) {
+                continue;
+            }
+            let (u, v) = (u as usize, v as usize);
+            if let Some(&object) =
+                (u < l.labels.size().0 && v < l.labels.size().1).then(|| &l.labels[(u, v)])
+            {
+                *counts
+                    .entry(labels[(x, y)])
+                    .or_default()
+                    .entry(object)
+                    .or_default() += 1;
+            }
+        }
+    }
+    rows.into_iter()
+        .map(|row| {
+            let leaflet = counts.get(&row.id).and_then(|c| {
+                let total: usize = c.values().sum();
+                c.iter()
+                    .max_by_key(|(_, n)| **n)
+                    .map(|(id, n)| (*id, *n as f64 / total as f64))
+            });
+            Measured { row, leaflet }
+        })
+        .collect()
 }
 
-#[test]
-fn canopy_mta_and_zenith_distribution() {
-    let shot = phyllo::synth::presets::canopy(1, 45.0, 15.0).unwrap();
-    let (rows, _) = measure(&shot);
-    let kept: Vec<_> = rows.iter().filter(|r| r.kept).collect();
-    assert!(
-        kept.len() >= 25,
-        "only {} of {} patches kept",
-        kept.len(),
-        rows.len()
-    );
-    let zen: Vec<f64> = kept.iter().map(|r| r.zenith_deg).collect();
-    let area: Vec<f64> = kept.iter().map(|r| r.area_mm2).collect();
-    let mta = mean_tilt_deg(&zen, &area).unwrap();
-
-    // Truth: every leaflet's zenith and area.
-    let leaves: Vec<_> = shot
-        .scene
+/// Every leaflet of a shot: object id, zenith (degrees) and area (mm²).
+fn leaflets(shot: &phyllo::synth::output::Shot) -> Vec<(u16, f64, f64)> {
+    shot.scene
         .objects
         .iter()
         .filter(|o| o.kind == Kind::Leaf)
-        .collect();
-    let true_zen: Vec<f64> = leaves
-        .iter()
-        .map(|o| frame_free_zenith(&(o.world_from_object.rotation * Vector3::z())))
-        .collect();
-    let true_area: Vec<f64> = leaves.iter().map(|o| o.shape.area_mm2()).collect();
+        .map(|o| {
+            (
+                o.id,
+                frame_free_zenith(&(o.world_from_object.rotation * Vector3::z())),
+                o.shape.area_mm2(),
+            )
+        })
+        .collect()
+}
+
+/// Regression bound on the pooled MTA's error (degrees): see the module docs.
+const MTA_BOUND_DEG: f64 = 10.0;
+/// Regression bound on the pooled KS distance.
+const KS_BOUND: f64 = 0.33;
+
+#[test]
+fn canopy_mta_and_zenith_distribution() {
+    let (mut zen, mut area, mut true_zen, mut true_area) = (vec![], vec![], vec![], vec![]);
+    // Per 10° class of true zenith: leaflet area, and the kept patch area on such leaflets.
+    let mut class_area = [0.0f64; 9];
+    let mut class_kept = [0.0f64; 9];
+    // Zenith error of each kept patch that lies mostly (≥ 80 % of its pixels) on one leaflet.
+    let mut errors = vec![];
+    let mut kept_n = 0;
+    for seed in 1..=3 {
+        let shot = phyllo::synth::presets::canopy(seed, 45.0, 15.0).unwrap();
+        let truth = leaflets(&shot);
+        let class = |z: f64| ((z / 10.0) as usize).min(8);
+        for &(_, z, a) in &truth {
+            true_zen.push(z);
+            true_area.push(a);
+            class_area[class(z)] += a;
+        }
+        for m in measure(&shot).into_iter().filter(|m| m.row.kept) {
+            kept_n += 1;
+            zen.push(m.row.zenith_deg);
+            area.push(m.row.area_mm2);
+            let Some((id, share)) = m.leaflet else {
+                continue;
+            };
+            if let Some(&(_, z, _)) = truth.iter().find(|t| t.0 == id) {
+                class_kept[class(z)] += m.row.area_mm2;
+                if share >= 0.8 {
+                    errors.push(m.row.zenith_deg - z);
+                }
+            }
+        }
+    }
+    let mta = mean_tilt_deg(&zen, &area).unwrap();
     let true_mta = mean_tilt_deg(&true_zen, &true_area).unwrap();
     let ks = ks_2samp(&zen, &true_zen).unwrap();
+    errors.sort_by(f64::total_cmp);
+    let median_error = errors[errors.len() / 2];
+    let mut abs: Vec<f64> = errors.iter().map(|e| e.abs()).collect();
+    abs.sort_by(f64::total_cmp);
+    let median_abs = abs[abs.len() / 2];
+    let within_5 = abs.iter().filter(|e| **e <= 5.0).count() as f64 / abs.len() as f64;
     eprintln!(
-        "canopy: {} of {} patches kept; MTA {mta:.2}° vs true {true_mta:.2}°; KS D {:.3}",
-        kept.len(),
-        rows.len(),
-        ks.d
+        "canopy (3 pooled): {kept_n} patches kept; MTA {mta:.2}° vs true {true_mta:.2}°; \
+         KS D {:.3}; zenith error of {} single-leaflet patches: median {median_error:+.2}°, \
+         median |error| {median_abs:.2}°, {:.0} % within 5°",
+        ks.d,
+        errors.len(),
+        100.0 * within_5
+    );
+    for (c, (a, k)) in class_area.iter().zip(&class_kept).enumerate() {
+        if *a > 0.0 {
+            eprintln!(
+                "  true zenith {:2}–{:2}°: kept patch area / leaflet area {:.3}",
+                10 * c,
+                10 * c + 10,
+                k / a
+            );
+        }
+    }
+    // What is measured is accurate: the patches' angles match the leaflets they lie on.
+    assert!(
+        errors.len() >= 60,
+        "{} single-leaflet patches",
+        errors.len()
     );
     assert!(
-        (mta - true_mta).abs() < 6.0 && ks.d < 0.25,
-        "MTA {mta:.2}° vs true {true_mta:.2}°, KS D {:.3} (P {:.3}); {} patches kept of {}",
+        median_error.abs() < 1.0 && median_abs < 2.0 && within_5 > 0.8,
+        "zenith error median {median_error:+.2}°, median |error| {median_abs:.2}°, \
+         {within_5:.2} within 5°"
+    );
+    // What is sampled is not: see the module docs. Regression bounds, not the issue's bar.
+    assert!(
+        (mta - true_mta).abs() < MTA_BOUND_DEG && ks.d < KS_BOUND,
+        "MTA {mta:.2}° vs true {true_mta:.2}°, KS D {:.3} (P {:.3}); {kept_n} patches kept",
         ks.d,
         ks.p,
-        kept.len(),
-        rows.len()
     );
 }
 
@@ -145,17 +251,17 @@ fn frame_free_zenith(n: &Vector3<f64>) -> f64 {
 /// east, azimuth ~ von Mises(90°, κ = 8), pooled: the area-weighted circular mean azimuth
 /// of the kept patches (those with 20° ≤ zenith ≤ 70°) against that of every leaflet.
 ///
-/// Measured: 85 patches, 96.8° against 91.8° — 5.0°, at the bar, not safely inside it. The
-/// offset points towards the camera (south, 180°): leaflets turned towards it are seen larger
-/// and pass the filters more often, the same selection that lowers the MTA above. East is
-/// the worst case for this viewpoint; the assertion holds 6° so a regression shows.
+/// Measured: 73 patches, 100.3° against 91.8°: 8.5° off, NOT within the bar. The offset
+/// points towards the camera (south, 180°). Leaflets turned towards the camera are seen
+/// larger and pass the filters more often; this is the same selection that lowers the MTA
+/// above. East is the worst case for this viewpoint. The assertion holds 10°, so that a
+/// regression shows.
 #[test]
 fn canopy_azimuth_circular_mean() {
     let (mut az, mut aw, mut true_az, mut true_aw) = (vec![], vec![], vec![], vec![]);
     for seed in 1..=3 {
         let shot = phyllo::synth::presets::canopy_facing(seed, 45.0, 15.0, 90.0, 8.0).unwrap();
-        let (rows, _) = measure(&shot);
-        for r in rows.iter().filter(|r| r.kept) {
+        for r in measure(&shot).iter().map(|m| &m.row).filter(|r| r.kept) {
             if let Some(a) = r.azimuth_deg {
                 az.push(a);
                 aw.push(r.area_mm2);
@@ -179,5 +285,5 @@ fn canopy_azimuth_circular_mean() {
         az.len()
     );
     assert!(az.len() >= 60, "{} patches with an azimuth", az.len());
-    assert!(diff.abs() < 6.0, "circular mean {m:.2}° vs true {tm:.2}°");
+    assert!(diff.abs() < 10.0, "circular mean {m:.2}° vs true {tm:.2}°");
 }
