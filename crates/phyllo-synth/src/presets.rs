@@ -987,3 +987,53 @@ pub fn cylinder_target(seed: u64) -> Result<Shot> {
         board_corners_world: Vec::new(),
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The rig is what was asked for at every viewing elevation: the baseline along the left
+    /// camera's x axis, the optical axes meeting at the convergence angle, no roll between
+    /// the cameras (their y axes stay parallel, so a parallel rig needs no rectification).
+    #[test]
+    fn converging_rig_has_the_asked_geometry_at_any_elevation() {
+        let cam = Camera::new(
+            640,
+            480,
+            Intrinsics::new(800.0, 800.0, 319.5, 239.5),
+            Distortion::NONE,
+        )
+        .expect("camera");
+        let target = Point3::new(0.0, 0.0, 0.0);
+        for elevation_deg in [10.0f64, 45.0, 60.0, 85.0, 89.5] {
+            for convergence_deg in [0.0, 7.6] {
+                let e = elevation_deg.to_radians();
+                let eye = target + Vector3::new(0.0, -e.cos(), e.sin()) * 1500.0;
+                let (rig, left, right) =
+                    converging_rig(cam, eye, target, 200.0, convergence_deg).expect("rig");
+                let r = &rig.right_from_left;
+                let case = format!("elevation {elevation_deg}°, convergence {convergence_deg}°");
+                assert!((rig.baseline_mm() - 200.0).abs() < 1e-9, "{case}");
+                assert!(
+                    (rig.convergence_deg() - convergence_deg).abs() < 1e-9,
+                    "{case}: {}",
+                    rig.convergence_deg()
+                );
+                // The right camera's y axis seen from the left camera: no roll, no pitch.
+                let y = r.rotation.inverse() * Vector3::y();
+                assert!((y - Vector3::y()).norm() < 1e-12, "{case}: {y:?}");
+                // The left camera's centre in the right frame: along the baseline (−x), when
+                // the cameras are parallel.
+                if convergence_deg == 0.0 {
+                    let t = r.translation.vector;
+                    assert!((t - Vector3::new(-200.0, 0.0, 0.0)).norm() < 1e-9, "{t:?}");
+                }
+                // Both look at the target's side of the scene, symmetric about the centre.
+                let mid = (left.world_from_camera.translation.vector
+                    + right.world_from_camera.translation.vector)
+                    / 2.0;
+                assert!((mid - eye.coords).norm() < 1e-9, "{case}");
+            }
+        }
+    }
+}
