@@ -242,6 +242,55 @@ fn canopy_mta_and_zenith_distribution() {
     );
 }
 
+/// What the MTA is good for despite its bias: comparing canopies seen the same way. Two
+/// groups of three canopies, leaflet zenith ~ N(35°, 15°) and N(55°, 15°). Both read low, by
+/// about the same amount, so the difference between them survives.
+///
+/// Measured: true MTA 36.2° and 56.0° (difference 19.8°), measured 30.2° and 47.0°
+/// (difference 16.8°, 85 %); KS D 0.57 between the groups. With an automatic search range
+/// and four canopies per group at 40° and 60°, the difference is 19.5° against 19.7°. The
+/// test asks for 80–120 % of the true difference and a KS test between the groups with
+/// P < 0.001.
+#[test]
+fn canopy_mta_difference_between_treatments() {
+    let group = |mean_deg: f64| {
+        let (mut zen, mut area, mut true_zen, mut true_area) = (vec![], vec![], vec![], vec![]);
+        for seed in 1..=3 {
+            let shot = phyllo::synth::presets::canopy(seed, mean_deg, 15.0).unwrap();
+            for (_, z, a) in leaflets(&shot) {
+                true_zen.push(z);
+                true_area.push(a);
+            }
+            for m in measure(&shot).into_iter().filter(|m| m.row.kept) {
+                zen.push(m.row.zenith_deg);
+                area.push(m.row.area_mm2);
+            }
+        }
+        let mta = mean_tilt_deg(&zen, &area).unwrap();
+        (mta, mean_tilt_deg(&true_zen, &true_area).unwrap(), zen)
+    };
+    let (low, true_low, low_zen) = group(35.0);
+    let (high, true_high, high_zen) = group(55.0);
+    let ks = ks_2samp(&low_zen, &high_zen).unwrap();
+    let ratio = (high - low) / (true_high - true_low);
+    eprintln!(
+        "treatments: MTA {low:.2}° and {high:.2}° against true {true_low:.2}° and \
+         {true_high:.2}°: difference {:.2}° against {:.2}° ({:.0} %); KS D {:.3}, P {:.2e}",
+        high - low,
+        true_high - true_low,
+        100.0 * ratio,
+        ks.d,
+        ks.p
+    );
+    assert!(
+        (0.8..=1.2).contains(&ratio),
+        "measured difference {:.2}° against the true {:.2}°",
+        high - low,
+        true_high - true_low
+    );
+    assert!(ks.p < 1e-3, "KS P {:.2e}", ks.p);
+}
+
 /// Zenith of a world-frame normal (world z up), folded into [0°, 90°].
 fn frame_free_zenith(n: &Vector3<f64>) -> f64 {
     (n.z.abs() / n.norm()).min(1.0).acos().to_degrees()
