@@ -4,8 +4,17 @@
 //! same order, on eight lanes at a time, so the two give identical bits (a test checks it).
 //! Written out by hand because the compiler does not vectorise the fused loop with its lane
 //! peaks: it falls back to scalar code and masked stores. Measured on Jadeplant-Q (659 × 497,
-//! 160 disparities, one thread, AMD EPYC Zen 1): the portable pass 196 ms, this one 69 ms;
+//! 160 disparities, one thread, AMD EPYC Zen 1): the portable pass 196 ms, this one 67 ms;
 //! the earlier design of three separately auto-vectorised loops per pixel took 96 ms.
+//!
+//! The blocks wholly inside the pixel's disparity range run in their own loop, without the
+//! edge masks, and the pass is not inlined into the row sweep. Inlined, the sweep's own
+//! state took the registers and six of the loop's stream pointers were spilled to the stack
+//! on every block (68.5 → 66.6 ms). What is left is bound by memory operations. Each block
+//! of eight disparities loads seven and stores four 256-bit vectors, which Zen 1 splits
+//! into 14 load and 8 store halves: at least 8 cycles per block against two load ports and
+//! one store port. Four of the streams run along the right image's diagonal and so are
+//! unaligned.
 //!
 //! The only unsafe operations are unaligned loads and stores of `[f32; 8]` chunks through
 //! their own pointers, and the call into this module, which happens only after
@@ -39,6 +48,11 @@ fn store(v: &mut [f32; 8], x: __m256) {
 /// # Safety
 /// The CPU must support AVX2 and FMA.
 #[target_feature(enable = "avx2,fma")]
+#[inline(never)]
+#[allow(
+    clippy::needless_range_loop,
+    reason = "the cold loops index five streams by block through `update!`"
+)]
 pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
     cx: &mut [f32],
     s: &mut [f32],
@@ -72,51 +86,126 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
     let mut b1 = neg;
     let mut b2 = neg;
     let mut bi = _mm256_set1_ps(0.0);
-    let mut kidx = _mm256_setr_ps(0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0);
-    for j in 0..nb {
-        let mut c = load(&cx[j]);
-        if MOVE {
-            let step = if SAD {
-                let dn = _mm256_andnot_ps(sign, _mm256_sub_ps(ln, load(&rn[j])));
-                let dp = _mm256_andnot_ps(sign, _mm256_sub_ps(lo, load(&ro[j])));
-                _mm256_sub_ps(dn, dp)
-            } else {
-                _mm256_sub_ps(
-                    _mm256_mul_ps(ln, load(&rn[j])),
-                    _mm256_mul_ps(lo, load(&ro[j])),
-                )
-            };
-            c = _mm256_add_ps(c, step);
-            store(&mut cx[j], c);
-        }
-        let sv = _mm256_sub_ps(_mm256_add_ps(load(&s[j]), c), load(&leave[j]));
-        store(&mut s[j], sv);
-        if j < jlo || j > jhi {
-            store(&mut row[j], neg);
-            kidx = _mm256_add_ps(kidx, eight);
-            continue;
-        }
-        let num = if CENTRED {
-            _mm256_sub_ps(sv, _mm256_mul_ps(a_l, load(&sr[j])))
-        } else {
+    // The column and window updates of block `j`; evaluates to the window sums.
+    macro_rules! update {
+        ($j:expr) => {{
+            let j = $j;
+            let mut c = load(&cx[j]);
+            if MOVE {
+                let step = if SAD {
+                    let dn = _mm256_andnot_ps(sign, _mm256_sub_ps(ln, load(&rn[j])));
+                    let dp = _mm256_andnot_ps(sign, _mm256_sub_ps(lo, load(&ro[j])));
+                    _mm256_sub_ps(dn, dp)
+                } else {
+                    _mm256_sub_ps(
+                        _mm256_mul_ps(ln, load(&rn[j])),
+                        _mm256_mul_ps(lo, load(&ro[j])),
+                    )
+                };
+                c = _mm256_add_ps(c, step);
+                store(&mut cx[j], c);
+            }
+            let sv = _mm256_sub_ps(_mm256_add_ps(load(&s[j]), c), load(&leave[j]));
+            store(&mut s[j], sv);
             sv
-        };
-        let mut v = _mm256_mul_ps(_mm256_mul_ps(num, b_l), load(&ir[j]));
-        if j == jlo || j == jhi {
-            let ok = _mm256_and_ps(
-                _mm256_cmp_ps::<{ _CMP_GT_OQ }>(kidx, _mm256_sub_ps(lo_f, _mm256_set1_ps(0.5))),
-                _mm256_cmp_ps::<{ _CMP_GT_OQ }>(_mm256_add_ps(hi_f, _mm256_set1_ps(0.5)), kidx),
-            );
-            v = _mm256_blendv_ps(neg, v, ok);
+        }};
+    }
+    // The scores of block `j` (disparity indices `kidx`) from its window sums `sv`, masked
+    // to lo_i..=hi_i when `$edge`, into the row, the right-to-left maxima and the peaks.
+    macro_rules! score {
+        ($j:expr, $sv:expr, $kidx:expr, $edge:expr) => {{
+            let (j, sv, kidx) = ($j, $sv, $kidx);
+            let num = if CENTRED {
+                _mm256_sub_ps(sv, _mm256_mul_ps(a_l, load(&sr[j])))
+            } else {
+                sv
+            };
+            let mut v = _mm256_mul_ps(_mm256_mul_ps(num, b_l), load(&ir[j]));
+            if $edge {
+                let ok = _mm256_and_ps(
+                    _mm256_cmp_ps::<{ _CMP_GT_OQ }>(kidx, _mm256_sub_ps(lo_f, _mm256_set1_ps(0.5))),
+                    _mm256_cmp_ps::<{ _CMP_GT_OQ }>(_mm256_add_ps(hi_f, _mm256_set1_ps(0.5)), kidx),
+                );
+                v = _mm256_blendv_ps(neg, v, ok);
+            }
+            store(&mut row[j], v);
+            // max(a, b) is `a > b ? a : b`, as the portable `vmax`.
+            let r = _mm256_max_ps(load(&rb[j]), v);
+            store(&mut rb[j], r);
+            b2 = _mm256_max_ps(b2, _mm256_min_ps(v, b1));
+            bi = _mm256_blendv_ps(bi, kidx, _mm256_cmp_ps::<{ _CMP_GT_OQ }>(v, b1));
+            b1 = _mm256_max_ps(v, b1);
+        }};
+    }
+    // Blocks wholly outside lo_i..=hi_i, the two edge blocks (masked), and the blocks between
+    // them in separate loops, so that the hot loop has no branch.
+    if jlo > jhi || jhi >= nb {
+        for j in 0..nb {
+            update!(j);
+            store(&mut row[j], neg);
         }
-        store(&mut row[j], v);
-        // max(a, b) is `a > b ? a : b`, as the portable `vmax`.
-        let r = _mm256_max_ps(load(&rb[j]), v);
-        store(&mut rb[j], r);
-        b2 = _mm256_max_ps(b2, _mm256_min_ps(v, b1));
-        bi = _mm256_blendv_ps(bi, kidx, _mm256_cmp_ps::<{ _CMP_GT_OQ }>(v, b1));
-        b1 = _mm256_max_ps(v, b1);
-        kidx = _mm256_add_ps(kidx, eight);
+        return finish(b1, b2, bi);
+    }
+    for j in 0..jlo {
+        update!(j);
+        store(&mut row[j], neg);
+    }
+    let first = _mm256_setr_ps(0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0);
+    // The disparity indices of block `j` (exact in f32).
+    macro_rules! at {
+        ($j:expr) => {
+            _mm256_add_ps(first, _mm256_set1_ps((8 * $j) as f32))
+        };
+    }
+    let sv = update!(jlo);
+    score!(jlo, sv, at!(jlo), true);
+    if jhi > jlo {
+        // The hot loop over zipped blocks: one pointer per stream, no shared index.
+        let mut kidx = at!(jlo + 1);
+        let (a, z) = (jlo + 1, jhi);
+        let streams = cx[a..z]
+            .iter_mut()
+            .zip(&mut s[a..z])
+            .zip(&mut row[a..z])
+            .zip(&mut rb[a..z])
+            .zip(&leave[a..z])
+            .zip(rn[a..z].iter().zip(&ro[a..z]))
+            .zip(sr[a..z].iter().zip(&ir[a..z]));
+        for ((((((c_b, s_b), row_b), rb_b), lv_b), (rn_b, ro_b)), (sr_b, ir_b)) in streams {
+            let mut c = load(c_b);
+            if MOVE {
+                let step = if SAD {
+                    let dn = _mm256_andnot_ps(sign, _mm256_sub_ps(ln, load(rn_b)));
+                    let dp = _mm256_andnot_ps(sign, _mm256_sub_ps(lo, load(ro_b)));
+                    _mm256_sub_ps(dn, dp)
+                } else {
+                    _mm256_sub_ps(_mm256_mul_ps(ln, load(rn_b)), _mm256_mul_ps(lo, load(ro_b)))
+                };
+                c = _mm256_add_ps(c, step);
+                store(c_b, c);
+            }
+            let sv = _mm256_sub_ps(_mm256_add_ps(load(s_b), c), load(lv_b));
+            store(s_b, sv);
+            let num = if CENTRED {
+                _mm256_sub_ps(sv, _mm256_mul_ps(a_l, load(sr_b)))
+            } else {
+                sv
+            };
+            let v = _mm256_mul_ps(_mm256_mul_ps(num, b_l), load(ir_b));
+            store(row_b, v);
+            let r = _mm256_max_ps(load(rb_b), v);
+            store(rb_b, r);
+            b2 = _mm256_max_ps(b2, _mm256_min_ps(v, b1));
+            bi = _mm256_blendv_ps(bi, kidx, _mm256_cmp_ps::<{ _CMP_GT_OQ }>(v, b1));
+            b1 = _mm256_max_ps(v, b1);
+            kidx = _mm256_add_ps(kidx, eight);
+        }
+        let sv = update!(jhi);
+        score!(jhi, sv, at!(jhi), true);
+    }
+    for j in jhi + 1..nb {
+        update!(j);
+        store(&mut row[j], neg);
     }
     finish(b1, b2, bi)
 }
@@ -240,7 +329,15 @@ mod tests {
         }
         let mut seed = 0x5eed_u64;
         let stride = 40;
-        for (lo_i, hi_i) in [(0, 39), (0, 36), (3, 39), (9, 22), (17, 17), (7, 8)] {
+        for (lo_i, hi_i) in [
+            (0, 39),
+            (0, 36),
+            (3, 39),
+            (9, 22),
+            (17, 17),
+            (7, 8),
+            (8, 31),
+        ] {
             for kind in 0..5 {
                 let cx0 = buffer(&mut seed, stride, 3000.0);
                 let s0 = buffer(&mut seed, stride, 20000.0);
