@@ -771,7 +771,59 @@ pub fn disc_pair(seed: u64) -> Result<Shot> {
 /// A stand of soybean-like plants; leaflet zenith ~ N(mean, sd) clipped to [0°, 85°],
 /// azimuth uniform.
 pub fn canopy(seed: u64, zenith_mean_deg: f64, zenith_sd_deg: f64) -> Result<Shot> {
-    canopy_with(seed, zenith_mean_deg, zenith_sd_deg, None)
+    canopy_with(
+        seed,
+        zenith_mean_deg,
+        zenith_sd_deg,
+        None,
+        CanopyView::OBLIQUE,
+    )
+}
+
+/// Where the canopy presets' stereo rig stands: 1.8 m from the canopy's centre, at
+/// `elevation_deg` above the horizon, in the compass direction `azimuth_deg` (clockwise from
+/// north, world +y) seen from the canopy.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CanopyView {
+    /// Height of the rig above the horizon seen from the canopy's centre (degrees).
+    pub elevation_deg: f64,
+    /// Compass direction from the canopy to the rig (degrees clockwise from north).
+    pub azimuth_deg: f64,
+}
+
+impl CanopyView {
+    /// [`canopy`]'s view: 60° above the horizon, from the south.
+    pub const OBLIQUE: Self = Self {
+        elevation_deg: 60.0,
+        azimuth_deg: 180.0,
+    };
+
+    /// The elevation of the hinge angle (degrees): a view 57.5° from the zenith, where a
+    /// leaf's projected area averaged over azimuths is about half its area whatever its
+    /// inclination (Warren Wilson 1960; Ross 1981), so that leaves of every inclination
+    /// show about the same mean size.
+    pub const HINGE_ELEVATION_DEG: f64 = 32.5;
+
+    /// A view at the hinge angle from the compass direction `azimuth_deg`.
+    pub fn hinge(azimuth_deg: f64) -> Self {
+        Self {
+            elevation_deg: Self::HINGE_ELEVATION_DEG,
+            azimuth_deg,
+        }
+    }
+}
+
+/// [`canopy`] (with `facing`: [`canopy_facing`]'s leaflets, azimuth mean and κ) seen from
+/// `view`. The same seed gives the same plants whatever the view, so several views of one
+/// canopy can be pooled.
+pub fn canopy_seen_from(
+    seed: u64,
+    zenith_mean_deg: f64,
+    zenith_sd_deg: f64,
+    facing: Option<(f64, f64)>,
+    view: CanopyView,
+) -> Result<Shot> {
+    canopy_with(seed, zenith_mean_deg, zenith_sd_deg, facing, view)
 }
 
 /// [`canopy`] with leaflets that face one way: azimuth (degrees clockwise from north,
@@ -789,6 +841,7 @@ pub fn canopy_facing(
         zenith_mean_deg,
         zenith_sd_deg,
         Some((azimuth_mean_deg, kappa)),
+        CanopyView::OBLIQUE,
     )
 }
 
@@ -797,6 +850,7 @@ fn canopy_with(
     zenith_mean_deg: f64,
     zenith_sd_deg: f64,
     azimuth: Option<(f64, f64)>,
+    view: CanopyView,
 ) -> Result<Shot> {
     let cam = Camera::new(
         1024,
@@ -860,8 +914,11 @@ fn canopy_with(
         }
     }
     let target = Point3::new(0.0, 0.0, 150.0);
-    let e = 60.0f64.to_radians();
-    let eye = target + Vector3::new(0.0, -e.cos(), e.sin()) * 1800.0;
+    let (e, a) = (
+        view.elevation_deg.to_radians(),
+        view.azimuth_deg.to_radians(),
+    );
+    let eye = target + Vector3::new(a.sin() * e.cos(), a.cos() * e.cos(), e.sin()) * 1800.0;
     let (rig, left, right) = converging_rig(cam, eye, target, 200.0, 0.0)?;
     Ok(Shot {
         name: String::new(),
