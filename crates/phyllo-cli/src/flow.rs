@@ -40,6 +40,7 @@ fn write_sidecar(output: &Path, value: &impl Serialize) -> Result<String> {
     .with_context(|| format!("cannot write {}", side.display()))?;
     Ok(side.display().to_string())
 }
+
 pub fn run(a: &FlowDepthArgs, json: bool) -> Result<()> {
     let optics = match (&a.rig, a.focal_px) {
         (Some(r), _) => Optics::Rig(r.clone()),

@@ -771,7 +771,7 @@ pub fn disc_pair(seed: u64) -> Result<Shot> {
 /// A stand of soybean-like plants; leaflet zenith ~ N(mean, sd) clipped to [0°, 85°],
 /// azimuth uniform.
 pub fn canopy(seed: u64, zenith_mean_deg: f64, zenith_sd_deg: f64) -> Result<Shot> {
-    canopy_with(
+    canopy_seen_from(
         seed,
         zenith_mean_deg,
         zenith_sd_deg,
@@ -823,35 +823,6 @@ pub fn canopy_seen_from(
     facing: Option<(f64, f64)>,
     view: CanopyView,
 ) -> Result<Shot> {
-    canopy_with(seed, zenith_mean_deg, zenith_sd_deg, facing, view)
-}
-
-/// [`canopy`] with leaflets that face one way: azimuth (degrees clockwise from north,
-/// world +y) ~ von Mises around `azimuth_mean_deg` with concentration `kappa`, as
-/// heliotropic leaflets turned towards the sun.
-pub fn canopy_facing(
-    seed: u64,
-    zenith_mean_deg: f64,
-    zenith_sd_deg: f64,
-    azimuth_mean_deg: f64,
-    kappa: f64,
-) -> Result<Shot> {
-    canopy_with(
-        seed,
-        zenith_mean_deg,
-        zenith_sd_deg,
-        Some((azimuth_mean_deg, kappa)),
-        CanopyView::OBLIQUE,
-    )
-}
-
-fn canopy_with(
-    seed: u64,
-    zenith_mean_deg: f64,
-    zenith_sd_deg: f64,
-    azimuth: Option<(f64, f64)>,
-    view: CanopyView,
-) -> Result<Shot> {
     let cam = Camera::new(
         1024,
         768,
@@ -888,7 +859,7 @@ fn canopy_with(
                 let heading = rng.range(0.0, 360.0);
                 for (k, offset) in [0.0, 100.0, -100.0].into_iter().enumerate() {
                     let zenith = (zenith_mean_deg + zenith_sd_deg * rng.normal()).clamp(0.0, 85.0);
-                    let azimuth = match azimuth {
+                    let azimuth = match facing {
                         None => rng.range(0.0, 360.0),
                         Some((mean, kappa)) => rng
                             .von_mises(mean.to_radians(), kappa)
@@ -936,6 +907,25 @@ fn canopy_with(
         rectified_baseline_mm: Some(200.0),
         board_corners_world: Vec::new(),
     })
+}
+
+/// [`canopy`] with leaflets that face one way: azimuth (degrees clockwise from north,
+/// world +y) ~ von Mises around `azimuth_mean_deg` with concentration `kappa`, as
+/// heliotropic leaflets turned towards the sun.
+pub fn canopy_facing(
+    seed: u64,
+    zenith_mean_deg: f64,
+    zenith_sd_deg: f64,
+    azimuth_mean_deg: f64,
+    kappa: f64,
+) -> Result<Shot> {
+    canopy_seen_from(
+        seed,
+        zenith_mean_deg,
+        zenith_sd_deg,
+        Some((azimuth_mean_deg, kappa)),
+        CanopyView::OBLIQUE,
+    )
 }
 
 /// Paper discs (radius 3 mm) glued onto a cylinder of radius 8.25 mm whose axis runs

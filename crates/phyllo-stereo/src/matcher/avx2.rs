@@ -86,41 +86,41 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
     let mut b1 = neg;
     let mut b2 = neg;
     let mut bi = _mm256_set1_ps(0.0);
-    // The column and window updates of block `j`; evaluates to the window sums.
+    // The column and window updates of one block (its column, window, leaving column,
+    // entering and leaving right rows); evaluates to the window sums.
     macro_rules! update {
-        ($j:expr) => {{
-            let j = $j;
-            let mut c = load(&cx[j]);
+        ($c:expr, $s:expr, $lv:expr, $rn:expr, $ro:expr) => {{
+            let (c_b, s_b): (&mut [f32; 8], &mut [f32; 8]) = ($c, $s);
+            let mut c = load(c_b);
             if MOVE {
                 let step = if SAD {
-                    let dn = _mm256_andnot_ps(sign, _mm256_sub_ps(ln, load(&rn[j])));
-                    let dp = _mm256_andnot_ps(sign, _mm256_sub_ps(lo, load(&ro[j])));
+                    let dn = _mm256_andnot_ps(sign, _mm256_sub_ps(ln, load($rn)));
+                    let dp = _mm256_andnot_ps(sign, _mm256_sub_ps(lo, load($ro)));
                     _mm256_sub_ps(dn, dp)
                 } else {
-                    _mm256_sub_ps(
-                        _mm256_mul_ps(ln, load(&rn[j])),
-                        _mm256_mul_ps(lo, load(&ro[j])),
-                    )
+                    _mm256_sub_ps(_mm256_mul_ps(ln, load($rn)), _mm256_mul_ps(lo, load($ro)))
                 };
                 c = _mm256_add_ps(c, step);
-                store(&mut cx[j], c);
+                store(c_b, c);
             }
-            let sv = _mm256_sub_ps(_mm256_add_ps(load(&s[j]), c), load(&leave[j]));
-            store(&mut s[j], sv);
+            let sv = _mm256_sub_ps(_mm256_add_ps(load(s_b), c), load($lv));
+            store(s_b, sv);
             sv
         }};
     }
-    // The scores of block `j` (disparity indices `kidx`) from its window sums `sv`, masked
-    // to lo_i..=hi_i when `$edge`, into the row, the right-to-left maxima and the peaks.
+    // The scores of one block (its row, right maxima and right score factors; disparity
+    // indices `kidx`) from its window sums `sv`, masked to lo_i..=hi_i when `$edge`, into
+    // the row, the right-to-left maxima and the peaks.
     macro_rules! score {
-        ($j:expr, $sv:expr, $kidx:expr, $edge:expr) => {{
-            let (j, sv, kidx) = ($j, $sv, $kidx);
+        ($row:expr, $rb:expr, $sr:expr, $ir:expr, $sv:expr, $kidx:expr, $edge:expr) => {{
+            let (row_b, rb_b): (&mut [f32; 8], &mut [f32; 8]) = ($row, $rb);
+            let (sv, kidx) = ($sv, $kidx);
             let num = if CENTRED {
-                _mm256_sub_ps(sv, _mm256_mul_ps(a_l, load(&sr[j])))
+                _mm256_sub_ps(sv, _mm256_mul_ps(a_l, load($sr)))
             } else {
                 sv
             };
-            let mut v = _mm256_mul_ps(_mm256_mul_ps(num, b_l), load(&ir[j]));
+            let mut v = _mm256_mul_ps(_mm256_mul_ps(num, b_l), load($ir));
             if $edge {
                 let ok = _mm256_and_ps(
                     _mm256_cmp_ps::<{ _CMP_GT_OQ }>(kidx, _mm256_sub_ps(lo_f, _mm256_set1_ps(0.5))),
@@ -128,10 +128,10 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
                 );
                 v = _mm256_blendv_ps(neg, v, ok);
             }
-            store(&mut row[j], v);
+            store(row_b, v);
             // max(a, b) is `a > b ? a : b`, as the portable `vmax`.
-            let r = _mm256_max_ps(load(&rb[j]), v);
-            store(&mut rb[j], r);
+            let r = _mm256_max_ps(load(rb_b), v);
+            store(rb_b, r);
             b2 = _mm256_max_ps(b2, _mm256_min_ps(v, b1));
             bi = _mm256_blendv_ps(bi, kidx, _mm256_cmp_ps::<{ _CMP_GT_OQ }>(v, b1));
             b1 = _mm256_max_ps(v, b1);
@@ -141,13 +141,13 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
     // them in separate loops, so that the hot loop has no branch.
     if jlo > jhi || jhi >= nb {
         for j in 0..nb {
-            update!(j);
+            update!(&mut cx[j], &mut s[j], &leave[j], &rn[j], &ro[j]);
             store(&mut row[j], neg);
         }
         return finish(b1, b2, bi);
     }
     for j in 0..jlo {
-        update!(j);
+        update!(&mut cx[j], &mut s[j], &leave[j], &rn[j], &ro[j]);
         store(&mut row[j], neg);
     }
     let first = _mm256_setr_ps(0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0);
@@ -157,8 +157,15 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
             _mm256_add_ps(first, _mm256_set1_ps((8 * $j) as f32))
         };
     }
-    let sv = update!(jlo);
-    score!(jlo, sv, at!(jlo), true);
+    // An edge block `j`, masked to lo_i..=hi_i.
+    macro_rules! edge {
+        ($j:expr) => {{
+            let j = $j;
+            let sv = update!(&mut cx[j], &mut s[j], &leave[j], &rn[j], &ro[j]);
+            score!(&mut row[j], &mut rb[j], &sr[j], &ir[j], sv, at!(j), true);
+        }};
+    }
+    edge!(jlo);
     if jhi > jlo {
         // The hot loop over zipped blocks: one pointer per stream, no shared index.
         let mut kidx = at!(jlo + 1);
@@ -172,39 +179,14 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
             .zip(rn[a..z].iter().zip(&ro[a..z]))
             .zip(sr[a..z].iter().zip(&ir[a..z]));
         for ((((((c_b, s_b), row_b), rb_b), lv_b), (rn_b, ro_b)), (sr_b, ir_b)) in streams {
-            let mut c = load(c_b);
-            if MOVE {
-                let step = if SAD {
-                    let dn = _mm256_andnot_ps(sign, _mm256_sub_ps(ln, load(rn_b)));
-                    let dp = _mm256_andnot_ps(sign, _mm256_sub_ps(lo, load(ro_b)));
-                    _mm256_sub_ps(dn, dp)
-                } else {
-                    _mm256_sub_ps(_mm256_mul_ps(ln, load(rn_b)), _mm256_mul_ps(lo, load(ro_b)))
-                };
-                c = _mm256_add_ps(c, step);
-                store(c_b, c);
-            }
-            let sv = _mm256_sub_ps(_mm256_add_ps(load(s_b), c), load(lv_b));
-            store(s_b, sv);
-            let num = if CENTRED {
-                _mm256_sub_ps(sv, _mm256_mul_ps(a_l, load(sr_b)))
-            } else {
-                sv
-            };
-            let v = _mm256_mul_ps(_mm256_mul_ps(num, b_l), load(ir_b));
-            store(row_b, v);
-            let r = _mm256_max_ps(load(rb_b), v);
-            store(rb_b, r);
-            b2 = _mm256_max_ps(b2, _mm256_min_ps(v, b1));
-            bi = _mm256_blendv_ps(bi, kidx, _mm256_cmp_ps::<{ _CMP_GT_OQ }>(v, b1));
-            b1 = _mm256_max_ps(v, b1);
+            let sv = update!(c_b, s_b, lv_b, rn_b, ro_b);
+            score!(row_b, rb_b, sr_b, ir_b, sv, kidx, false);
             kidx = _mm256_add_ps(kidx, eight);
         }
-        let sv = update!(jhi);
-        score!(jhi, sv, at!(jhi), true);
+        edge!(jhi);
     }
     for j in jhi + 1..nb {
-        update!(j);
+        update!(&mut cx[j], &mut s[j], &leave[j], &rn[j], &ro[j]);
         store(&mut row[j], neg);
     }
     finish(b1, b2, bi)
