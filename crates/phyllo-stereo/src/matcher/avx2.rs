@@ -112,7 +112,11 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
     // indices `kidx`) from its window sums `sv`, masked to lo_i..=hi_i when `$edge`, into
     // the row, the right-to-left maxima and the peaks.
     macro_rules! score {
-        ($row:expr, $rb:expr, $sr:expr, $ir:expr, $sv:expr, $kidx:expr, $edge:expr) => {{
+        ($row:expr, $rb:expr, $sr:expr, $ir:expr, $sv:expr, $kidx:expr, $edge:expr) => {
+            score!($row, $rb, $sr, $ir, $sv, $kidx, $edge, b1, b2, bi)
+        };
+        ($row:expr, $rb:expr, $sr:expr, $ir:expr, $sv:expr, $kidx:expr, $edge:expr,
+         $b1:ident, $b2:ident, $bi:ident) => {{
             let (row_b, rb_b): (&mut [f32; 8], &mut [f32; 8]) = ($row, $rb);
             let (sv, kidx) = ($sv, $kidx);
             let num = if CENTRED {
@@ -132,9 +136,9 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
             // max(a, b) is `a > b ? a : b`, as the portable `vmax`.
             let r = _mm256_max_ps(load(rb_b), v);
             store(rb_b, r);
-            b2 = _mm256_max_ps(b2, _mm256_min_ps(v, b1));
-            bi = _mm256_blendv_ps(bi, kidx, _mm256_cmp_ps::<{ _CMP_GT_OQ }>(v, b1));
-            b1 = _mm256_max_ps(v, b1);
+            $b2 = _mm256_max_ps($b2, _mm256_min_ps(v, $b1));
+            $bi = _mm256_blendv_ps($bi, kidx, _mm256_cmp_ps::<{ _CMP_GT_OQ }>(v, $b1));
+            $b1 = _mm256_max_ps(v, $b1);
         }};
     }
     // Blocks wholly outside lo_i..=hi_i, the two edge blocks (masked), and the blocks between
@@ -167,22 +171,52 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
     }
     edge!(jlo);
     if jhi > jlo {
-        // The hot loop over zipped blocks: one pointer per stream, no shared index.
+        // The hot loop over zipped pairs of blocks: one pointer per stream, no shared index.
+        // The odd blocks keep their own lane peaks (c1, c2, ci), so that the two chains of
+        // maxima run side by side; they are merged exactly below.
+        let (mut c1, mut c2, mut ci) = (neg, neg, _mm256_set1_ps(0.0));
         let mut kidx = at!(jlo + 1);
         let (a, z) = (jlo + 1, jhi);
-        let streams = cx[a..z]
-            .iter_mut()
-            .zip(&mut s[a..z])
-            .zip(&mut row[a..z])
-            .zip(&mut rb[a..z])
-            .zip(&leave[a..z])
-            .zip(rn[a..z].iter().zip(&ro[a..z]))
-            .zip(sr[a..z].iter().zip(&ir[a..z]));
-        for ((((((c_b, s_b), row_b), rb_b), lv_b), (rn_b, ro_b)), (sr_b, ir_b)) in streams {
-            let sv = update!(c_b, s_b, lv_b, rn_b, ro_b);
-            score!(row_b, rb_b, sr_b, ir_b, sv, kidx, false);
-            kidx = _mm256_add_ps(kidx, eight);
+        let z2 = a + (z - a) / 2 * 2;
+        macro_rules! pairs {
+            ($v:expr) => {
+                $v[a..z2].as_chunks::<2>().0.iter()
+            };
+            (mut $v:expr) => {
+                $v[a..z2].as_chunks_mut::<2>().0.iter_mut()
+            };
         }
+        let streams = pairs!(mut cx)
+            .zip(pairs!(mut s))
+            .zip(pairs!(mut row))
+            .zip(pairs!(mut rb))
+            .zip(pairs!(leave))
+            .zip(pairs!(rn).zip(pairs!(ro)))
+            .zip(pairs!(sr).zip(pairs!(ir)));
+        for ((((((c_b, s_b), row_b), rb_b), lv_b), (rn_b, ro_b)), (sr_b, ir_b)) in streams {
+            let [c_0, c_1] = c_b;
+            let [s_0, s_1] = s_b;
+            let [row_0, row_1] = row_b;
+            let [rb_0, rb_1] = rb_b;
+            let sv0 = update!(c_0, s_0, &lv_b[0], &rn_b[0], &ro_b[0]);
+            let sv1 = update!(c_1, s_1, &lv_b[1], &rn_b[1], &ro_b[1]);
+            score!(row_0, rb_0, &sr_b[0], &ir_b[0], sv0, kidx, false);
+            let k1 = _mm256_add_ps(kidx, eight);
+            score!(row_1, rb_1, &sr_b[1], &ir_b[1], sv1, k1, false, c1, c2, ci);
+            kidx = _mm256_add_ps(k1, eight);
+        }
+        if z2 < z {
+            let sv = update!(&mut cx[z2], &mut s[z2], &leave[z2], &rn[z2], &ro[z2]);
+            score!(&mut row[z2], &mut rb[z2], &sr[z2], &ir[z2], sv, kidx, false);
+        }
+        // Merged lane peaks: the larger best (the first index on a tie), and the largest of
+        // the two second bests and the smaller best.
+        let gt = _mm256_cmp_ps::<{ _CMP_GT_OQ }>(c1, b1);
+        let eq = _mm256_cmp_ps::<{ _CMP_EQ_OQ }>(c1, b1);
+        b2 = _mm256_max_ps(_mm256_max_ps(b2, c2), _mm256_min_ps(b1, c1));
+        bi = _mm256_blendv_ps(bi, ci, gt);
+        bi = _mm256_blendv_ps(bi, _mm256_min_ps(bi, ci), eq);
+        b1 = _mm256_max_ps(b1, c1);
         edge!(jhi);
     }
     for j in jhi + 1..nb {
@@ -310,8 +344,14 @@ mod tests {
             return;
         }
         let mut seed = 0x5eed_u64;
-        let stride = 40;
+        let stride = 72;
+        // Ranges with an odd and an even number of inner blocks (the hot loop takes them in
+        // pairs), edge blocks alone, and blocks outside on either side.
         for (lo_i, hi_i) in [
+            (0, 71),
+            (0, 63),
+            (5, 60),
+            (0, 31),
             (0, 39),
             (0, 36),
             (3, 39),
@@ -319,10 +359,28 @@ mod tests {
             (17, 17),
             (7, 8),
             (8, 31),
+            (30, 71),
         ] {
-            for kind in 0..5 {
-                let cx0 = buffer(&mut seed, stride, 3000.0);
-                let s0 = buffer(&mut seed, stride, 20000.0);
+            for kind in 0..7 {
+                let mut cx0 = buffer(&mut seed, stride, 3000.0);
+                let mut s0 = buffer(&mut seed, stride, 20000.0);
+                let mut leave = buffer(&mut seed, stride, 3000.0);
+                // Kinds 5 and 6: every score equal, or each lane's scores rising to a plateau
+                // from block 2 on, so that the peaks are decided by ties (first reached in
+                // an odd block, the hot loop's second chain).
+                if kind >= 5 {
+                    for (i, ((c, sv), lv)) in
+                        cx0.iter_mut().zip(&mut s0).zip(&mut leave).enumerate()
+                    {
+                        *c = if kind == 5 {
+                            100.0
+                        } else {
+                            ((i / 8).min(2) * 8 + i % 8) as f32
+                        };
+                        *sv = 0.0;
+                        *lv = 0.0;
+                    }
+                }
                 let rb0 = buffer(&mut seed, stride, 1.0);
                 // Integer images as 8-bit, ties included: scores repeat.
                 let rn: Vec<f32> = buffer(&mut seed, stride, 4.0)
@@ -330,7 +388,6 @@ mod tests {
                     .map(|v| v.floor())
                     .collect();
                 let ro = buffer(&mut seed, stride, 255.0);
-                let leave = buffer(&mut seed, stride, 3000.0);
                 let sr = buffer(&mut seed, stride, 500.0);
                 let ir: Vec<f32> = vec![1.0 / 64.0; stride];
                 let st = Streams {
@@ -371,8 +428,8 @@ mod tests {
                         0 => pass!(true, false, false),
                         1 => pass!(true, false, true),
                         2 => pass!(true, true, false),
-                        3 => pass!(false, false, false),
-                        _ => pass!(false, false, true),
+                        4 => pass!(false, false, true),
+                        _ => pass!(false, false, false),
                     };
                     let peak = peak.map(|p| (p.best.to_bits(), p.index, p.second.to_bits()));
                     let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
