@@ -483,7 +483,10 @@ fn sweep_row_with<P: PixelPass>(
             }
         }
         if xc >= t {
-            lr_candidates(ring, stride, nd, t, xc - t, (slot + slots - t) % slots, out);
+            // slot < slots, so one wrap at most.
+            let back = slot + slots - t;
+            let back = if back >= slots { back - slots } else { back };
+            lr_candidates(ring, stride, nd, t, xc - t, back, out);
         }
         slot = if slot + 1 == slots { 0 } else { slot + 1 };
     }
@@ -595,13 +598,9 @@ fn vmax(a: f32, b: f32) -> f32 {
 
 /// One pixel's pass over its disparities, eight lanes at a time and all in one loop: the
 /// column moves down a row (`MOVE`), the horizontal window sum, the score into `row`, the
-/// right-to-left maxima `rb`, and the left peak with each lane's best, second best and the
-/// first index of its best. Disparities outside `lo_i..=hi_i` are moved but not scored
-/// (−∞ in `row`).
-///
-/// The row's second best — the best score at least 2 indices from the peak — is the best lane
-/// value over all lanes, except that a lane whose best sits next to or at the peak contributes
-/// its second best instead (its other entries lie ≥ 7 indices from the peak).
+/// right-to-left maxima `rb`, and each lane's best and second best (the two largest of its
+/// scores, a tie counted twice). Disparities outside `lo_i..=hi_i` are moved but not scored
+/// (−∞ in `row`). [`finish_peak`] then finds the peak in `row`.
 #[inline(always)]
 fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
     cx: &mut [f32],
@@ -627,7 +626,6 @@ fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
     let (jlo, jhi) = (sc.lo_i / 8, sc.hi_i / 8);
     let mut b1 = [f32::NEG_INFINITY; 8];
     let mut b2 = [f32::NEG_INFINITY; 8];
-    let mut bi = [0i32; 8];
     for j in 0..nb {
         let mut sv = [0.0f32; 8];
         for k in 0..8 {
@@ -668,40 +666,46 @@ fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
             }
         }
         row[j] = v;
-        let base = (8 * j) as i32;
         for k in 0..8 {
             rb[j][k] = vmax(rb[j][k], v[k]);
             let lower = if v[k] < b1[k] { v[k] } else { b1[k] };
             b2[k] = vmax(b2[k], lower);
-            bi[k] = if v[k] > b1[k] { base + k as i32 } else { bi[k] };
             b1[k] = vmax(v[k], b1[k]);
         }
     }
-    finish_peak(b1, b2, bi)
+    finish_peak(&b1, &b2, row.as_flattened())
 }
 
-/// The row's peak from each lane's best `b1`, second best `b2` and first index of its best
-/// `bi` (see [`pixel_pass`]); `None` when no disparity was scored.
+/// The peak of a score row from each lane's best `b1` and second best `b2` (lane `k` holds
+/// the indices `k mod 8`; see [`pixel_pass`]); `None` when no disparity was scored.
+///
+/// The index is the first that scores the best. The second best — the best score at least 2
+/// indices from the peak — is the best lane value over all lanes, except that a lane whose
+/// best sits next to or at the peak gives its second best instead (its other entries lie ≥ 7
+/// indices from the peak). A lane's entry next to the peak that merely equals its best, with
+/// the best also elsewhere, gives the same value either way: its second best is that tie.
 #[inline(always)]
-fn finish_peak(b1: [f32; 8], b2: [f32; 8], bi: [i32; 8]) -> Option<Peak> {
+fn finish_peak(b1: &[f32; 8], b2: &[f32; 8], row: &[f32]) -> Option<Peak> {
     let best = b1.iter().copied().fold(f32::NEG_INFINITY, vmax);
     if !best.is_finite() {
         return None;
     }
-    let mut index = i32::MAX;
-    for k in 0..8 {
-        if b1[k] == best {
-            index = index.min(bi[k]);
-        }
-    }
+    let index = row.iter().position(|&v| v == best)?;
     let mut second = f32::NEG_INFINITY;
     for k in 0..8 {
-        let near = (bi[k] - index).abs() <= 1;
-        second = vmax(second, if near { b2[k] } else { b1[k] });
+        // The lane's entry nearest the peak, when it is the peak or next to it.
+        let i = (index / 8 * 8 + k) as i64;
+        let near = [i - 8, i, i + 8]
+            .into_iter()
+            .find(|&c| (c - index as i64).abs() <= 1)
+            .and_then(|c| usize::try_from(c).ok())
+            .and_then(|c| row.get(c));
+        let at_best = near.is_some_and(|&v| v == b1[k]);
+        second = vmax(second, if at_best { b2[k] } else { b1[k] });
     }
     Some(Peak {
         best,
-        index: index as usize,
+        index,
         second,
     })
 }
@@ -718,24 +722,32 @@ fn lr_candidates(
     slot0: usize,
     out: &mut RowOut<'_>,
 ) {
-    let d0 = out.best_i[x0];
-    if d0 < 0 {
+    let Ok(d0) = usize::try_from(out.best_i[x0]) else {
         return;
-    }
+    };
     let slots = 2 * t + 1;
+    // Candidate k (0..slots) is (x0 + k − t, d0 + k − t), in slot (slot0 + k − t) mod slots;
+    // it exists for x0 + k ≥ t, d0 + k ≥ t and d0 + k − t < nd.
+    let k_lo = t.saturating_sub(x0).max(t.saturating_sub(d0));
+    let k_hi = slots.min((nd + t).saturating_sub(d0));
     let mut v = f32::NEG_INFINITY;
-    for k in 0..slots {
-        // Candidate (x0 + k − t, d0 + k − t), in slot (slot0 + k − t) mod slots.
-        let (x, d) = (x0 + k, d0 as usize + k);
-        if x < t || d < t || d - t >= nd {
-            continue;
-        }
-        let mut slot = slot0 + slots + k - t;
-        while slot >= slots {
+    if k_lo < k_hi {
+        // slot0 < slots and k_lo ≤ t, so one wrap at most.
+        let mut slot = slot0 + slots + k_lo - t;
+        if slot >= slots {
             slot -= slots;
         }
-        let r = ring[slot * stride + d - t];
-        v = if r > v { r } else { v };
+        let mut at = slot * stride + d0 + k_lo - t;
+        for _ in k_lo..k_hi {
+            let r = ring[at];
+            v = if r > v { r } else { v };
+            slot += 1;
+            at += stride + 1;
+            if slot == slots {
+                slot = 0;
+                at -= slots * stride;
+            }
+        }
     }
     out.lr[x0] = v;
 }
@@ -1064,4 +1076,63 @@ fn match_band(
 /// Converts any gray image to f32 for matching.
 pub fn to_f32<T: phyllo_image::Pixel + Into<f32>>(img: &Image<T>) -> GrayF32 {
     img.map(Into::into)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{finish_peak, vmax};
+
+    /// `finish_peak` from the lane bests gives what its definition says, computed directly
+    /// on the row: the best score, its first index, and the best score at least 2 indices
+    /// away; rows with many ties and partly unscored (−∞) rows included.
+    #[test]
+    fn peak_from_lanes_is_the_row_peak() {
+        let mut seed = 0x9e37_79b9_u64;
+        let mut next = |m: u64| {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed % m
+        };
+        for trial in 0..4000 {
+            let len = 8 * (1 + next(6) as usize);
+            let lo = next(len as u64) as usize;
+            let hi = lo + next((len - lo) as u64) as usize;
+            let levels = 2 + next(if trial % 2 == 0 { 3 } else { 40 });
+            let row: Vec<f32> = (0..len)
+                .map(|i| {
+                    if (lo..=hi).contains(&i) {
+                        next(levels) as f32
+                    } else {
+                        f32::NEG_INFINITY
+                    }
+                })
+                .collect();
+            let (mut b1, mut b2) = ([f32::NEG_INFINITY; 8], [f32::NEG_INFINITY; 8]);
+            for (i, &v) in row.iter().enumerate() {
+                let k = i % 8;
+                b2[k] = vmax(b2[k], if v < b1[k] { v } else { b1[k] });
+                b1[k] = vmax(v, b1[k]);
+            }
+            let peak = finish_peak(&b1, &b2, &row).expect("a scored row has a peak");
+            let best = row.iter().copied().fold(f32::NEG_INFINITY, vmax);
+            let index = row
+                .iter()
+                .position(|&v| v == best)
+                .expect("the best is in the row");
+            let second = row
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| i.abs_diff(index) >= 2)
+                .map(|(_, &v)| v)
+                .fold(f32::NEG_INFINITY, vmax);
+            assert_eq!(
+                (peak.best, peak.index, peak.second),
+                (best, index, second),
+                "row {row:?}"
+            );
+        }
+        let unscored = [f32::NEG_INFINITY; 16];
+        assert!(finish_peak(&[f32::NEG_INFINITY; 8], &[f32::NEG_INFINITY; 8], &unscored).is_none());
+    }
 }
