@@ -37,6 +37,9 @@ use crate::error::{Result, StereoError};
 
 #[cfg(target_arch = "x86_64")]
 mod avx2;
+mod lanes;
+
+use lanes::Aligned;
 
 /// The matching criterion.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -911,13 +914,20 @@ fn match_band(
     let sad = params.criterion == Criterion::Sad;
     let area = (params.window_width * params.window_height) as f32;
     let r_rev_of = |y: usize| reversed_padded(right.row(y), lay.pad);
-    let mut col = vec![0.0f32; w * lay.stride];
+    let mut col = Aligned::new(w * lay.stride, 0.0);
     for yy in first - m..=first + m {
-        update_columns(&mut col, lay, left.row(yy), &r_rev_of(yy), 1.0, sad);
+        update_columns(
+            col.as_mut_slice(),
+            lay,
+            left.row(yy),
+            &r_rev_of(yy),
+            1.0,
+            sad,
+        );
     }
-    let mut s = vec![0.0f32; lay.stride];
+    let mut s = Aligned::new(lay.stride, 0.0);
     let t = params.lr_tolerance_px.map_or(0, |v| v.floor() as usize);
-    let mut ring = vec![0.0f32; (2 * t + 1) * lay.stride];
+    let mut ring = Aligned::new((2 * t + 1) * lay.stride, 0.0);
     let (mut best_i, mut best, mut lnb, mut rnb, mut second) = (
         vec![-1i32; w],
         vec![0.0f32; w],
@@ -1003,15 +1013,16 @@ fn match_band(
             lr: &mut lr,
         };
         sweep_row(
-            &mut col,
+            col.as_mut_slice(),
             delta.as_ref(),
             lay,
             &terms,
-            &mut s,
-            &mut ring,
+            s.as_mut_slice(),
+            ring.as_mut_slice(),
             t,
             &mut out,
         );
+
         let row = (y - y0) * w;
         for x in n..w - n {
             let bi = best_i[x];
