@@ -10,19 +10,11 @@
 //! The blocks wholly inside the pixel's disparity range run in their own loop, without the
 //! edge masks, and the pass is not inlined into the row sweep. Inlined, the sweep's own
 //! state took the registers and six of the loop's stream pointers were spilled to the stack
-//! on every block (68.5 → 66.6 ms). Each block of eight disparities loads seven and stores
-//! four 256-bit vectors, which Zen 1 splits into 14 load and 8 store halves: at least 8
-//! cycles per block against two load ports and one store port. Four of the streams run
-//! along the right image's diagonal and so are unaligned.
-//!
-//! The hot loop takes the blocks in pairs, each with its own lane maxima, merged after the
-//! loop, so that the two chains of maxima overlap; and it keeps no indices: the peak's index
-//! is found afterwards in the stored score row ([`super::finish_peak`]). On an Intel Xeon
-//! (Emerald Rapids, one thread, Jadeplant-Q) the pairs took 7 % off the pass and the index
-//! search neither added nor saved time, with four fewer vector operations per block. Tried
-//! there and not kept, as no faster: buffers aligned to cache lines, eight copies of each
-//! diagonal stream shifted by one float so that every block load is aligned (slower: the
-//! copies crowd the L1 cache), and other offsets between the streams against 4K aliasing.
+//! on every block (68.5 → 66.6 ms). What is left is bound by memory operations. Each block
+//! of eight disparities loads seven and stores four 256-bit vectors, which Zen 1 splits
+//! into 14 load and 8 store halves: at least 8 cycles per block against two load ports and
+//! one store port. Four of the streams run along the right image's diagonal and so are
+//! unaligned.
 //!
 //! The only unsafe operations are unaligned loads and stores of `[f32; 8]` chunks through
 //! their own pointers, and the call into this module, which happens only after
@@ -32,8 +24,8 @@
 use std::arch::x86_64::{
     __m256, _CMP_EQ_OQ, _CMP_GT_OQ, _CMP_LE_OQ, _mm256_add_ps, _mm256_and_ps, _mm256_andnot_ps,
     _mm256_blendv_ps, _mm256_cmp_ps, _mm256_cvtss_f32, _mm256_loadu_ps, _mm256_max_ps,
-    _mm256_min_ps, _mm256_movemask_ps, _mm256_mul_ps, _mm256_or_ps, _mm256_permute_ps,
-    _mm256_permute2f128_ps, _mm256_set1_ps, _mm256_setr_ps, _mm256_storeu_ps, _mm256_sub_ps,
+    _mm256_min_ps, _mm256_mul_ps, _mm256_permute_ps, _mm256_permute2f128_ps, _mm256_set1_ps,
+    _mm256_setr_ps, _mm256_storeu_ps, _mm256_sub_ps,
 };
 
 use super::{Blocks, Layout, Peak, PixelScore, RowDelta, RowOut, ScoreTerms, Streams};
@@ -68,7 +60,7 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
     rb: &mut [f32],
     st: &Streams<'_>,
     sc: &PixelScore,
-) -> Option<Peak> {
+) -> Lanes {
     let Blocks {
         cx,
         s,
@@ -89,9 +81,11 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
     );
     let sign = _mm256_set1_ps(-0.0);
     let neg = _mm256_set1_ps(f32::NEG_INFINITY);
+    let eight = _mm256_set1_ps(8.0);
     let (jlo, jhi) = (sc.lo_i / 8, sc.hi_i / 8);
     let mut b1 = neg;
     let mut b2 = neg;
+    let mut bi = _mm256_set1_ps(0.0);
     // The column and window updates of one block (its column, window, leaving column,
     // entering and leaving right rows); evaluates to the window sums.
     macro_rules! update {
@@ -115,14 +109,14 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
         }};
     }
     // The scores of one block (its row, right maxima and right score factors; disparity
-    // indices `kidx`, used only when `$edge`) from its window sums `sv`, masked to
-    // lo_i..=hi_i when `$edge`, into the row, the right-to-left maxima and the lane peaks.
+    // indices `kidx`) from its window sums `sv`, masked to lo_i..=hi_i when `$edge`, into
+    // the row, the right-to-left maxima and the peaks.
     macro_rules! score {
         ($row:expr, $rb:expr, $sr:expr, $ir:expr, $sv:expr, $kidx:expr, $edge:expr) => {
-            score!($row, $rb, $sr, $ir, $sv, $kidx, $edge, b1, b2)
+            score!($row, $rb, $sr, $ir, $sv, $kidx, $edge, b1, b2, bi)
         };
         ($row:expr, $rb:expr, $sr:expr, $ir:expr, $sv:expr, $kidx:expr, $edge:expr,
-         $b1:ident, $b2:ident) => {{
+         $b1:ident, $b2:ident, $bi:ident) => {{
             let (row_b, rb_b): (&mut [f32; 8], &mut [f32; 8]) = ($row, $rb);
             let (sv, kidx) = ($sv, $kidx);
             let num = if CENTRED {
@@ -143,6 +137,7 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
             let r = _mm256_max_ps(load(rb_b), v);
             store(rb_b, r);
             $b2 = _mm256_max_ps($b2, _mm256_min_ps(v, $b1));
+            $bi = _mm256_blendv_ps($bi, kidx, _mm256_cmp_ps::<{ _CMP_GT_OQ }>(v, $b1));
             $b1 = _mm256_max_ps(v, $b1);
         }};
     }
@@ -153,7 +148,7 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
             update!(&mut cx[j], &mut s[j], &leave[j], &rn[j], &ro[j]);
             store(&mut row[j], neg);
         }
-        return finish(b1, b2, row);
+        return Lanes { b1, b2, bi };
     }
     for j in 0..jlo {
         update!(&mut cx[j], &mut s[j], &leave[j], &rn[j], &ro[j]);
@@ -177,9 +172,10 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
     edge!(jlo);
     if jhi > jlo {
         // The hot loop over zipped pairs of blocks: one pointer per stream, no shared index.
-        // The odd blocks keep their own lane peaks (c1, c2), so that the two chains of
+        // The odd blocks keep their own lane peaks (c1, c2, ci), so that the two chains of
         // maxima run side by side; they are merged exactly below.
-        let (mut c1, mut c2) = (neg, neg);
+        let (mut c1, mut c2, mut ci) = (neg, neg, _mm256_set1_ps(0.0));
+        let mut kidx = at!(jlo + 1);
         let (a, z) = (jlo + 1, jhi);
         let z2 = a + (z - a) / 2 * 2;
         macro_rules! pairs {
@@ -204,16 +200,22 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
             let [rb_0, rb_1] = rb_b;
             let sv0 = update!(c_0, s_0, &lv_b[0], &rn_b[0], &ro_b[0]);
             let sv1 = update!(c_1, s_1, &lv_b[1], &rn_b[1], &ro_b[1]);
-            score!(row_0, rb_0, &sr_b[0], &ir_b[0], sv0, neg, false);
-            score!(row_1, rb_1, &sr_b[1], &ir_b[1], sv1, neg, false, c1, c2);
+            score!(row_0, rb_0, &sr_b[0], &ir_b[0], sv0, kidx, false);
+            let k1 = _mm256_add_ps(kidx, eight);
+            score!(row_1, rb_1, &sr_b[1], &ir_b[1], sv1, k1, false, c1, c2, ci);
+            kidx = _mm256_add_ps(k1, eight);
         }
         if z2 < z {
             let sv = update!(&mut cx[z2], &mut s[z2], &leave[z2], &rn[z2], &ro[z2]);
-            score!(&mut row[z2], &mut rb[z2], &sr[z2], &ir[z2], sv, neg, false);
+            score!(&mut row[z2], &mut rb[z2], &sr[z2], &ir[z2], sv, kidx, false);
         }
-        // Merged lane peaks: the larger best, and the largest of the two second bests and
-        // the smaller best.
+        // Merged lane peaks: the larger best (the first index on a tie), and the largest of
+        // the two second bests and the smaller best.
+        let gt = _mm256_cmp_ps::<{ _CMP_GT_OQ }>(c1, b1);
+        let eq = _mm256_cmp_ps::<{ _CMP_EQ_OQ }>(c1, b1);
         b2 = _mm256_max_ps(_mm256_max_ps(b2, c2), _mm256_min_ps(b1, c1));
+        bi = _mm256_blendv_ps(bi, ci, gt);
+        bi = _mm256_blendv_ps(bi, _mm256_min_ps(bi, ci), eq);
         b1 = _mm256_max_ps(b1, c1);
         edge!(jhi);
     }
@@ -221,7 +223,16 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
         update!(&mut cx[j], &mut s[j], &leave[j], &rn[j], &ro[j]);
         store(&mut row[j], neg);
     }
-    finish(b1, b2, row)
+    Lanes { b1, b2, bi }
+}
+
+/// One pixel pass's lane peaks: each lane's best, second best and the first index of its
+/// best, for [`finish`].
+#[derive(Clone, Copy)]
+pub(super) struct Lanes {
+    b1: __m256,
+    b2: __m256,
+    bi: __m256,
 }
 
 /// Every lane set to the largest lane (`MAX`) or the smallest.
@@ -240,50 +251,25 @@ fn spread<const MAX: bool>(v: __m256) -> __m256 {
     f(m, _mm256_permute_ps::<0b10_11_00_01>(m))
 }
 
-/// [`super::finish_peak`] with vector compares: the same peak, index and second best.
+/// [`super::finish_peak`] without branches: the same peak, index and second best.
 #[inline]
 #[target_feature(enable = "avx2,fma")]
-fn finish(b1: __m256, b2: __m256, row: &[[f32; 8]]) -> Option<Peak> {
+fn finish(lanes: Lanes) -> Option<Peak> {
+    let Lanes { b1, b2, bi } = lanes;
     let best = spread::<true>(b1);
     let top = _mm256_cvtss_f32(best);
     if !top.is_finite() {
         return None;
     }
-    // The first index scoring the best (one exists: every lane best came from the row).
-    let mut found = None;
-    for (j, blk) in row.iter().enumerate() {
-        let m = _mm256_movemask_ps(_mm256_cmp_ps::<{ _CMP_EQ_OQ }>(load(blk), best));
-        if m != 0 {
-            found = Some((j, m.trailing_zeros() as usize));
-            break;
-        }
-    }
-    let (jp, lp) = found?;
-    let index = 8 * jp + lp;
-    // Lane l's entry nearest the peak: in block jp, except index − 1 for lp = 0 (lane 7,
-    // from the block before) and index + 1 for lp = 7 (lane 0, from the block after).
-    let mut near = row[jp];
-    if lp == 0 {
-        near[7] = if jp > 0 { row[jp - 1][7] } else { f32::NAN };
-    }
-    if lp == 7 {
-        near[0] = row.get(jp + 1).map_or(f32::NAN, |b| b[0]);
-    }
-    // A lane whose best is that entry, next to or at the peak, gives its second best.
-    let lane = _mm256_setr_ps(0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0);
-    let off = _mm256_andnot_ps(
-        _mm256_set1_ps(-0.0),
-        _mm256_sub_ps(lane, _mm256_set1_ps(lp as f32)),
-    );
-    let adjacent = _mm256_or_ps(
-        _mm256_cmp_ps::<{ _CMP_LE_OQ }>(off, _mm256_set1_ps(1.0)),
-        _mm256_cmp_ps::<{ _CMP_EQ_OQ }>(off, _mm256_set1_ps(7.0)),
-    );
-    let at_best = _mm256_and_ps(adjacent, _mm256_cmp_ps::<{ _CMP_EQ_OQ }>(load(&near), b1));
-    let second = spread::<true>(_mm256_blendv_ps(b1, b2, at_best));
+    let at_best = _mm256_cmp_ps::<{ _CMP_EQ_OQ }>(b1, best);
+    let idx = _mm256_blendv_ps(_mm256_set1_ps(f32::MAX), bi, at_best);
+    let index = spread::<false>(idx);
+    let off = _mm256_andnot_ps(_mm256_set1_ps(-0.0), _mm256_sub_ps(bi, index));
+    let near = _mm256_cmp_ps::<{ _CMP_LE_OQ }>(off, _mm256_set1_ps(1.0));
+    let second = spread::<true>(_mm256_blendv_ps(b1, b2, near));
     Some(Peak {
         best: top,
-        index,
+        index: _mm256_cvtss_f32(index) as usize,
         second: _mm256_cvtss_f32(second),
     })
 }
@@ -294,6 +280,8 @@ fn finish(b1: __m256, b2: __m256, row: &[[f32; 8]]) -> Option<Peak> {
 struct Avx2(());
 
 impl super::PixelPass for Avx2 {
+    type Lanes = Lanes;
+
     #[inline(always)]
     fn run<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
         self,
@@ -303,9 +291,15 @@ impl super::PixelPass for Avx2 {
         rb: &mut [f32],
         st: &Streams<'_>,
         sc: &PixelScore,
-    ) -> Option<Peak> {
+    ) -> Lanes {
         // SAFETY: an `Avx2` exists only inside `sweep_row`'s feature check.
         unsafe { pixel_pass::<MOVE, SAD, CENTRED>(cx, s, row, rb, st, sc) }
+    }
+
+    #[inline(always)]
+    fn finish(self, lanes: Lanes) -> Option<Peak> {
+        // SAFETY: as in `run`.
+        unsafe { finish(lanes) }
     }
 }
 
@@ -437,14 +431,14 @@ mod tests {
                             if simd {
                                 // SAFETY: the features were checked above.
                                 unsafe {
-                                    super::pixel_pass::<$m, $sad, $c>(
+                                    super::finish(super::pixel_pass::<$m, $sad, $c>(
                                         &mut cx, &mut s, &mut row, &mut rb, &st, &sc,
-                                    )
+                                    ))
                                 }
                             } else {
-                                super::super::pixel_pass::<$m, $sad, $c>(
+                                super::super::finish_peak(super::super::pixel_pass::<$m, $sad, $c>(
                                     &mut cx, &mut s, &mut row, &mut rb, &st, &sc,
-                                )
+                                ))
                             }
                         };
                     }

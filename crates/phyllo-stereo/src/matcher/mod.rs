@@ -364,6 +364,9 @@ fn sweep_row(
 
 /// One pixel's pass over its disparities: the portable definition or a SIMD version of it.
 trait PixelPass: Copy {
+    /// A pass's lane peaks, for [`PixelPass::finish`].
+    type Lanes: Copy;
+
     /// See [`pixel_pass`].
     fn run<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
         self,
@@ -373,7 +376,10 @@ trait PixelPass: Copy {
         rb: &mut [f32],
         st: &Streams<'_>,
         sc: &PixelScore,
-    ) -> Option<Peak>;
+    ) -> Self::Lanes;
+
+    /// See [`finish_peak`].
+    fn finish(self, lanes: Self::Lanes) -> Option<Peak>;
 }
 
 /// [`pixel_pass`] as written, for any CPU.
@@ -381,6 +387,8 @@ trait PixelPass: Copy {
 struct Portable;
 
 impl PixelPass for Portable {
+    type Lanes = LanePeaks;
+
     #[inline(always)]
     fn run<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
         self,
@@ -390,8 +398,13 @@ impl PixelPass for Portable {
         rb: &mut [f32],
         st: &Streams<'_>,
         sc: &PixelScore,
-    ) -> Option<Peak> {
+    ) -> LanePeaks {
         pixel_pass::<MOVE, SAD, CENTRED>(cx, s, row, rb, st, sc)
+    }
+
+    #[inline(always)]
+    fn finish(self, lanes: LanePeaks) -> Option<Peak> {
+        finish_peak(lanes)
     }
 }
 
@@ -410,7 +423,11 @@ fn sweep_row_with<P: PixelPass>(
     out: &mut RowOut<'_>,
 ) {
     let (w, nd, n) = (lay.w, lay.nd, lay.n);
-    let slots = 2 * t + 1;
+    let slots = ring_slots(t);
+    // A pixel's peak is found one pixel later, when its pass has long finished, so that the
+    // next pass need not wait for it; its left-right check `lag` pixels later, when its own
+    // peak and the scores of its right neighbours are all known.
+    let lag = t.max(1);
     let stride = lay.stride;
     let sad = delta.is_some_and(|d| d.sad);
     s.fill(0.0);
@@ -421,6 +438,8 @@ fn sweep_row_with<P: PixelPass>(
     let zeros = vec![0.0f32; stride];
     let mut last_xc = None;
     let mut slot = n % slots;
+    // The last pixel passed, waiting for its peak: its x, slot, lane peaks and range.
+    let mut pending: Option<(usize, usize, P::Lanes, usize, usize)> = None;
     for x in 0..w {
         // Column x's window moves down one row (the entering row added, the leaving one
         // dropped); column x − 2n − 1 leaves the horizontal window.
@@ -451,9 +470,10 @@ fn sweep_row_with<P: PixelPass>(
         // Valid disparities: the right window [xc − d − n, xc − d + n] inside the image.
         let d_hi = (xc as i64 - n as i64).min(i64::from(lay.d_min) + nd as i64 - 1);
         let d_lo = (xc as i64 - (w - 1 - n) as i64).max(i64::from(lay.d_min));
-        if d_lo > d_hi {
+        let passed = if d_lo > d_hi {
             row.fill(f32::NEG_INFINITY);
             move_columns(cx, s, leave, rn, ro, ln, lo_v, sad);
+            None
         } else {
             let lo = (d_lo - i64::from(lay.d_min)) as usize;
             let hi = (d_hi - i64::from(lay.d_min)) as usize;
@@ -474,34 +494,63 @@ fn sweep_row_with<P: PixelPass>(
                 hi_i: hi,
             };
             let rbs = &mut out.rb[b..b + stride];
-            let peak = match (delta.is_some(), sad, terms.centred) {
+            let lanes = match (delta.is_some(), sad, terms.centred) {
                 (false, _, true) => pass.run::<false, false, true>(cx, s, row, rbs, &st, &sc),
                 (false, _, false) => pass.run::<false, false, false>(cx, s, row, rbs, &st, &sc),
                 (true, true, _) => pass.run::<true, true, false>(cx, s, row, rbs, &st, &sc),
                 (true, false, true) => pass.run::<true, false, true>(cx, s, row, rbs, &st, &sc),
                 (true, false, false) => pass.run::<true, false, false>(cx, s, row, rbs, &st, &sc),
             };
-            if let Some(peak) = peak {
-                record_peak(out, xc, row, &peak, lo, hi);
-            }
+            Some((xc, slot, lanes, lo, hi))
+        };
+        if let Some(p) = pending.take() {
+            finish_pixel(pass, ring, stride, p, out);
         }
-        if xc >= t {
+        pending = passed;
+        if xc >= lag {
             // slot < slots, so one wrap at most.
-            let back = slot + slots - t;
+            let back = slot + slots - lag;
             let back = if back >= slots { back - slots } else { back };
-            lr_candidates(ring, stride, nd, t, xc - t, back, out);
+            lr_candidates(ring, stride, slots, nd, t, xc - lag, back, xc, out);
         }
         slot = if slot + 1 == slots { 0 } else { slot + 1 };
     }
-    // The last t pixels: their right neighbours were never scored.
+    if let Some(p) = pending.take() {
+        finish_pixel(pass, ring, stride, p, out);
+    }
+    // The last pixels' checks: their right neighbours beyond the last pixel were never scored.
     if let Some(last) = last_xc {
-        for k in 1..=t {
-            let sl = (last + k) % slots;
-            ring[sl * stride..(sl + 1) * stride].fill(f32::NEG_INFINITY);
+        for x0 in (last + 1).saturating_sub(lag)..=last {
+            lr_candidates(ring, stride, slots, nd, t, x0, x0 % slots, last, out);
         }
-        for x0 in (last + 1).saturating_sub(t)..=last {
-            lr_candidates(ring, stride, nd, t, x0, x0 % slots, out);
-        }
+    }
+}
+
+/// The score rows the sweep keeps for a left-right tolerance of `t` disparities: the last
+/// 2t + 1 pixels', and at least two (a pixel's and the one before it).
+fn ring_slots(t: usize) -> usize {
+    (2 * t + 1).max(2)
+}
+
+/// Finds and records the peak of a pixel passed earlier: (x, ring slot, lane peaks, valid
+/// disparity indices lo..=hi).
+#[inline(always)]
+fn finish_pixel<P: PixelPass>(
+    pass: P,
+    ring: &[f32],
+    stride: usize,
+    (xc, slot, lanes, lo, hi): (usize, usize, P::Lanes, usize, usize),
+    out: &mut RowOut<'_>,
+) {
+    if let Some(peak) = pass.finish(lanes) {
+        record_peak(
+            out,
+            xc,
+            &ring[slot * stride..(slot + 1) * stride],
+            &peak,
+            lo,
+            hi,
+        );
     }
 }
 
@@ -601,9 +650,9 @@ fn vmax(a: f32, b: f32) -> f32 {
 
 /// One pixel's pass over its disparities, eight lanes at a time and all in one loop: the
 /// column moves down a row (`MOVE`), the horizontal window sum, the score into `row`, the
-/// right-to-left maxima `rb`, and each lane's best and second best (the two largest of its
-/// scores, a tie counted twice). Disparities outside `lo_i..=hi_i` are moved but not scored
-/// (−∞ in `row`). [`finish_peak`] then finds the peak in `row`.
+/// right-to-left maxima `rb`, and each lane's best, second best (the two largest of its
+/// scores, a tie counted twice) and the first index of its best, for [`finish_peak`].
+/// Disparities outside `lo_i..=hi_i` are moved but not scored (−∞ in `row`).
 #[inline(always)]
 fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
     cx: &mut [f32],
@@ -612,7 +661,7 @@ fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
     rb: &mut [f32],
     st: &Streams<'_>,
     sc: &PixelScore,
-) -> Option<Peak> {
+) -> LanePeaks {
     let Blocks {
         cx,
         s,
@@ -629,6 +678,7 @@ fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
     let (jlo, jhi) = (sc.lo_i / 8, sc.hi_i / 8);
     let mut b1 = [f32::NEG_INFINITY; 8];
     let mut b2 = [f32::NEG_INFINITY; 8];
+    let mut bi = [0i32; 8];
     for j in 0..nb {
         let mut sv = [0.0f32; 8];
         for k in 0..8 {
@@ -669,70 +719,85 @@ fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
             }
         }
         row[j] = v;
+        let base = (8 * j) as i32;
         for k in 0..8 {
             rb[j][k] = vmax(rb[j][k], v[k]);
             let lower = if v[k] < b1[k] { v[k] } else { b1[k] };
             b2[k] = vmax(b2[k], lower);
+            bi[k] = if v[k] > b1[k] { base + k as i32 } else { bi[k] };
             b1[k] = vmax(v[k], b1[k]);
         }
     }
-    finish_peak(&b1, &b2, row.as_flattened())
+    LanePeaks { b1, b2, bi }
 }
 
-/// The peak of a score row from each lane's best `b1` and second best `b2` (lane `k` holds
-/// the indices `k mod 8`; see [`pixel_pass`]); `None` when no disparity was scored.
-///
-/// The index is the first that scores the best. The second best — the best score at least 2
-/// indices from the peak — is the best lane value over all lanes, except that a lane whose
-/// best sits next to or at the peak gives its second best instead (its other entries lie ≥ 7
-/// indices from the peak). A lane's entry next to the peak that merely equals its best, with
-/// the best also elsewhere, gives the same value either way: its second best is that tie.
+/// One pixel pass's lane peaks (lane `k` holds the indices `k mod 8`): each lane's best,
+/// second best, and the first index of its best.
+#[derive(Clone, Copy)]
+struct LanePeaks {
+    b1: [f32; 8],
+    b2: [f32; 8],
+    bi: [i32; 8],
+}
+
+/// The row's peak from its lane peaks (see [`pixel_pass`]); `None` when no disparity was
+/// scored. The index is the first that scores the best. The second best — the best score at
+/// least 2 indices from the peak — is the best lane value over all lanes, except that a lane
+/// whose best sits next to or at the peak contributes its second best instead (its other
+/// entries lie ≥ 7 indices from the peak).
 #[inline(always)]
-fn finish_peak(b1: &[f32; 8], b2: &[f32; 8], row: &[f32]) -> Option<Peak> {
+fn finish_peak(lanes: LanePeaks) -> Option<Peak> {
+    let LanePeaks { b1, b2, bi } = lanes;
     let best = b1.iter().copied().fold(f32::NEG_INFINITY, vmax);
     if !best.is_finite() {
         return None;
     }
-    let index = row.iter().position(|&v| v == best)?;
+    let mut index = i32::MAX;
+    for k in 0..8 {
+        if b1[k] == best {
+            index = index.min(bi[k]);
+        }
+    }
     let mut second = f32::NEG_INFINITY;
     for k in 0..8 {
-        // The lane's entry nearest the peak, when it is the peak or next to it.
-        let i = (index / 8 * 8 + k) as i64;
-        let near = [i - 8, i, i + 8]
-            .into_iter()
-            .find(|&c| (c - index as i64).abs() <= 1)
-            .and_then(|c| usize::try_from(c).ok())
-            .and_then(|c| row.get(c));
-        let at_best = near.is_some_and(|&v| v == b1[k]);
-        second = vmax(second, if at_best { b2[k] } else { b1[k] });
+        let near = (bi[k] - index).abs() <= 1;
+        second = vmax(second, if near { b2[k] } else { b1[k] });
     }
     Some(Peak {
         best,
-        index,
+        index: index as usize,
         second,
     })
 }
 
 /// For pixel `x0` with left peak `d0`: the best score of its right pixel `x0 − d0` among the
-/// candidates `(x0 + k, d0 + k)`, |k| ≤ t.
+/// candidates `(x0 + k, d0 + k)`, |k| ≤ t, that lie at or before pixel `x_last` (the ring
+/// of `slots` score rows holds them, pixel `x0` in slot `slot0`).
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the ring's geometry and the pixel"
+)]
 #[inline(always)]
 fn lr_candidates(
     ring: &[f32],
     stride: usize,
+    slots: usize,
     nd: usize,
     t: usize,
     x0: usize,
     slot0: usize,
+    x_last: usize,
     out: &mut RowOut<'_>,
 ) {
     let Ok(d0) = usize::try_from(out.best_i[x0]) else {
         return;
     };
-    let slots = 2 * t + 1;
-    // Candidate k (0..slots) is (x0 + k − t, d0 + k − t), in slot (slot0 + k − t) mod slots;
-    // it exists for x0 + k ≥ t, d0 + k ≥ t and d0 + k − t < nd.
+    // Candidate k (0..=2t) is (x0 + k − t, d0 + k − t), in slot (slot0 + k − t) mod slots;
+    // it exists for x0 + k ≥ t, d0 + k ≥ t, d0 + k − t < nd and x0 + k − t ≤ x_last.
     let k_lo = t.saturating_sub(x0).max(t.saturating_sub(d0));
-    let k_hi = slots.min((nd + t).saturating_sub(d0));
+    let k_hi = (2 * t + 1)
+        .min((nd + t).saturating_sub(d0))
+        .min((x_last + t + 1).saturating_sub(x0));
     let mut v = f32::NEG_INFINITY;
     if k_lo < k_hi {
         // slot0 < slots and k_lo ≤ t, so one wrap at most.
@@ -927,7 +992,7 @@ fn match_band(
     }
     let mut s = Aligned::new(lay.stride, 0.0);
     let t = params.lr_tolerance_px.map_or(0, |v| v.floor() as usize);
-    let mut ring = Aligned::new((2 * t + 1) * lay.stride, 0.0);
+    let mut ring = Aligned::new(ring_slots(t) * lay.stride, 0.0);
     let (mut best_i, mut best, mut lnb, mut rnb, mut second) = (
         vec![-1i32; w],
         vec![0.0f32; w],
@@ -1091,9 +1156,9 @@ pub fn to_f32<T: phyllo_image::Pixel + Into<f32>>(img: &Image<T>) -> GrayF32 {
 
 #[cfg(test)]
 mod tests {
-    use super::{finish_peak, vmax};
+    use super::{LanePeaks, finish_peak, vmax};
 
-    /// `finish_peak` from the lane bests gives what its definition says, computed directly
+    /// `finish_peak` from the lane peaks gives what its definition says, computed directly
     /// on the row: the best score, its first index, and the best score at least 2 indices
     /// away; rows with many ties and partly unscored (−∞) rows included.
     #[test]
@@ -1120,12 +1185,16 @@ mod tests {
                 })
                 .collect();
             let (mut b1, mut b2) = ([f32::NEG_INFINITY; 8], [f32::NEG_INFINITY; 8]);
+            let mut bi = [0i32; 8];
             for (i, &v) in row.iter().enumerate() {
                 let k = i % 8;
                 b2[k] = vmax(b2[k], if v < b1[k] { v } else { b1[k] });
+                if v > b1[k] {
+                    bi[k] = i as i32;
+                }
                 b1[k] = vmax(v, b1[k]);
             }
-            let peak = finish_peak(&b1, &b2, &row).expect("a scored row has a peak");
+            let peak = finish_peak(LanePeaks { b1, b2, bi }).expect("a scored row has a peak");
             let best = row.iter().copied().fold(f32::NEG_INFINITY, vmax);
             let index = row
                 .iter()
@@ -1143,7 +1212,11 @@ mod tests {
                 "row {row:?}"
             );
         }
-        let unscored = [f32::NEG_INFINITY; 16];
-        assert!(finish_peak(&[f32::NEG_INFINITY; 8], &[f32::NEG_INFINITY; 8], &unscored).is_none());
+        let unscored = LanePeaks {
+            b1: [f32::NEG_INFINITY; 8],
+            b2: [f32::NEG_INFINITY; 8],
+            bi: [0; 8],
+        };
+        assert!(finish_peak(unscored).is_none());
     }
 }
