@@ -194,19 +194,26 @@ struct RowStats {
     sum_sq: Vec<f32>,
 }
 
-/// Box sums along a row of per-column sums: `out[x] = Σ_{|k| ≤ n} col[x + k]` for
-/// `x ∈ [n, w − n)`, 0 elsewhere. In f64 so that long rows do not drift.
-fn box_row(col: &[f64], n: usize, out: &mut [f32]) {
-    let w = col.len();
-    out.fill(0.0);
+/// Box sums along a row of per-column sums, for two rows at once: `out_k[x] = Σ_{|i| ≤ n}
+/// col_k[x + i]` for `x ∈ [n, w − n)`, 0 elsewhere. In f64 so that long rows do not drift;
+/// the two running sums advance in one loop, so that their additions overlap.
+fn box_rows(col: [&[f64]; 2], n: usize, out: [&mut [f32]; 2]) {
+    let w = col[0].len();
+    let [o0, o1] = out;
+    o0.fill(0.0);
+    o1.fill(0.0);
     if w < 2 * n + 1 {
         return;
     }
-    let mut s: f64 = col[..2 * n + 1].iter().sum();
-    out[n] = s as f32;
+    let [c0, c1] = col;
+    let (mut s0, mut s1): (f64, f64) = (c0[..2 * n + 1].iter().sum(), c1[..2 * n + 1].iter().sum());
+    o0[n] = s0 as f32;
+    o1[n] = s1 as f32;
     for x in n + 1..w - n {
-        s += col[x + n] - col[x - n - 1];
-        out[x] = s as f32;
+        s0 += c0[x + n] - c0[x - n - 1];
+        s1 += c1[x + n] - c1[x - n - 1];
+        o0[x] = s0 as f32;
+        o1[x] = s1 as f32;
     }
 }
 
@@ -214,8 +221,7 @@ impl RowStats {
     /// The window statistics of row `y`, from the per-column sums `c1` (Σ I) and `c2`
     /// (Σ I²) over the window's rows.
     fn from_columns(c1: &[f64], c2: &[f64], n: usize, out: &mut RowStats) {
-        box_row(c1, n, &mut out.sum);
-        box_row(c2, n, &mut out.sum_sq);
+        box_rows([c1, c2], n, [&mut out.sum, &mut out.sum_sq]);
     }
 }
 
@@ -906,7 +912,9 @@ fn match_interior(left: &GrayF32, right: &GrayF32, params: &MatchParams) -> Resu
     let (w, h) = left.size();
     params.validate(w, h)?;
     for (what, img) in [("left", left), ("right", right)] {
-        if img.as_slice().iter().any(|v| !v.is_finite()) {
+        // Folded in chunks rather than searched, so that the test vectorises.
+        let bad = |c: &[f32]| c.iter().fold(false, |bad, v| bad | !v.is_finite());
+        if img.as_slice().chunks(4096).any(bad) {
             return Err(StereoError::NonFinite { image: what });
         }
     }
@@ -1035,30 +1043,48 @@ fn match_band(
         RowStats::from_columns(&lcols.c1, &lcols.c2, n, &mut ls);
         RowStats::from_columns(&rcols.c1, &rcols.c2, n, &mut rs);
         // Score factors per criterion: (S − a_L·s_R)·b_L·i_R.
-        let norm = |sum: f32, sq: f32, centred: bool| {
-            let v = if centred { sq - sum * sum / area } else { sq };
-            if v > 1e-6 * area { 1.0 / v.sqrt() } else { 0.0 }
+        // 1/√v, or 0 for a flat window; written without a branch so that it vectorises.
+        let inv_sqrt = |v: f32| {
+            let r = 1.0 / v.sqrt();
+            if v > 1e-6 * area { r } else { 0.0 }
         };
-        for x in 0..w {
-            match params.criterion {
-                Criterion::C2 => {
-                    a_left[x] = 0.0;
-                    b_left[x] = norm(ls.sum[x], ls.sum_sq[x], false);
-                    s_right[x] = 0.0;
-                    i_right[x] = norm(rs.sum[x], rs.sum_sq[x], false);
+        let centred_sq = |sum: f32, sq: f32| sq - sum * sum / area;
+        match params.criterion {
+            Criterion::C2 => {
+                a_left.fill(0.0);
+                s_right.fill(0.0);
+                for (b, &sq) in b_left.iter_mut().zip(&ls.sum_sq) {
+                    *b = inv_sqrt(sq);
                 }
-                Criterion::Zncc => {
-                    a_left[x] = ls.sum[x] / area;
-                    b_left[x] = norm(ls.sum[x], ls.sum_sq[x], true);
-                    s_right[x] = rs.sum[x];
-                    i_right[x] = norm(rs.sum[x], rs.sum_sq[x], true);
+                for (i, &sq) in i_right.iter_mut().zip(&rs.sum_sq) {
+                    *i = inv_sqrt(sq);
                 }
-                Criterion::Sad => {
-                    a_left[x] = 0.0;
-                    b_left[x] = -1.0;
-                    s_right[x] = 0.0;
-                    i_right[x] = 1.0;
+            }
+            Criterion::Zncc => {
+                for (((a, b), &sum), &sq) in a_left
+                    .iter_mut()
+                    .zip(&mut b_left)
+                    .zip(&ls.sum)
+                    .zip(&ls.sum_sq)
+                {
+                    *a = sum / area;
+                    *b = inv_sqrt(centred_sq(sum, sq));
                 }
+                for (((s, i), &sum), &sq) in s_right
+                    .iter_mut()
+                    .zip(&mut i_right)
+                    .zip(&rs.sum)
+                    .zip(&rs.sum_sq)
+                {
+                    *s = sum;
+                    *i = inv_sqrt(centred_sq(sum, sq));
+                }
+            }
+            Criterion::Sad => {
+                a_left.fill(0.0);
+                b_left.fill(-1.0);
+                s_right.fill(0.0);
+                i_right.fill(1.0);
             }
         }
         let terms = ScoreTerms {
