@@ -431,9 +431,10 @@ fn sweep_row_with<P: PixelPass>(
     let (w, nd, n) = (lay.w, lay.nd, lay.n);
     let slots = ring_slots(t);
     // A pixel's peak is found one pixel later, when its pass has long finished, so that the
-    // next pass need not wait for it; its left-right check `lag` pixels later, when its own
-    // peak and the scores of its right neighbours are all known.
-    let lag = t.max(1);
+    // next pass need not wait for it; its left-right check `lag` pixels later, when the
+    // scores of its right neighbours are all known and its own peak was recorded an
+    // iteration before (so that the check does not wait for that either).
+    let lag = t + 2;
     let stride = lay.stride;
     let sad = delta.is_some_and(|d| d.sad);
     s.fill(0.0);
@@ -532,10 +533,11 @@ fn sweep_row_with<P: PixelPass>(
     }
 }
 
-/// The score rows the sweep keeps for a left-right tolerance of `t` disparities: the last
-/// 2t + 1 pixels', and at least two (a pixel's and the one before it).
+/// The score rows the sweep keeps for a left-right tolerance of `t` disparities: those of
+/// the 2t + 1 candidates of the pixel being checked, `t + 2` pixels back, and of the two
+/// pixels after them (the one whose peak is being found and the one being scored).
 fn ring_slots(t: usize) -> usize {
-    (2 * t + 1).max(2)
+    2 * t + 3
 }
 
 /// Finds and records the peak of a pixel passed earlier: (x, ring slot, lane peaks, valid
@@ -901,6 +903,21 @@ pub fn match_pair(left: &GrayF32, right: &GrayF32, params: &MatchParams) -> Resu
     match_interior(left, right, params)
 }
 
+/// The rows of one band by default: about [`BAND_ROWS`], all bands of equal height (the last
+/// no shorter than the others, so that none is left over to run alone), and at least 8m + 16
+/// (each band re-reads 2m rows to start). It depends on the image alone, never on the number
+/// of threads: a band starts its sums afresh, and where it starts changes the rounding of
+/// images that are not integer-valued, so a thread-dependent split would make the result
+/// depend on the machine.
+fn default_band_rows(h: usize, m: usize) -> usize {
+    let bands = h.div_ceil(BAND_ROWS).max(1);
+    h.div_ceil(bands).max(8 * m + 16)
+}
+
+/// The target band height of [`default_band_rows`]: 8 bands for a 500-row image, enough for
+/// the threads of a desktop machine.
+const BAND_ROWS: usize = 64;
+
 /// [`match_pair`] for pixels whose window lies inside both images.
 fn match_interior(left: &GrayF32, right: &GrayF32, params: &MatchParams) -> Result<Disparity> {
     if left.size() != right.size() {
@@ -937,12 +954,10 @@ fn match_interior(left: &GrayF32, right: &GrayF32, params: &MatchParams) -> Resu
     let mut disparity = GrayF32::new(w, h, f32::NAN);
     let mut peak = GrayF32::new(w, h, f32::NAN);
     let mut peak_ratio = GrayF32::new(w, h, f32::NAN);
-    let threads = rayon::current_num_threads().max(1);
     let band = if params.band_rows > 0 {
         params.band_rows
     } else {
-        // Enough bands to balance the threads; each band re-reads 2m rows to start.
-        (h / (4 * threads)).max(8 * m + 16).max(16)
+        default_band_rows(h, m)
     };
     disparity
         .as_mut_slice()
