@@ -10,11 +10,15 @@
 //! The blocks wholly inside the pixel's disparity range run in their own loop, without the
 //! edge masks, and the pass is not inlined into the row sweep. Inlined, the sweep's own
 //! state took the registers and six of the loop's stream pointers were spilled to the stack
-//! on every block (68.5 → 66.6 ms). What is left is bound by memory operations. Each block
-//! of eight disparities loads seven and stores four 256-bit vectors, which Zen 1 splits
-//! into 14 load and 8 store halves: at least 8 cycles per block against two load ports and
-//! one store port. Four of the streams run along the right image's diagonal and so are
-//! unaligned.
+//! on every block (68.5 → 66.6 ms). Each block of eight disparities loads seven and stores
+//! four 256-bit vectors, which Zen 1 splits into 14 load and 8 store halves: at least 8
+//! cycles per block against two load ports and one store port. Four of the streams run
+//! along the right image's diagonal and so are unaligned.
+//!
+//! The hot loop takes the blocks in pairs, each with its own lane peaks, merged after the
+//! loop, so that the two chains of maxima overlap (7 % on an Intel Xeon, Jadeplant-Q, one
+//! thread). A sixteen-lane AVX-512F version of the same loop, with half the operations per
+//! disparity, ran at the same speed there (docs/stereo.md lists what else was tried).
 //!
 //! The only unsafe operations are unaligned loads and stores of `[f32; 8]` chunks through
 //! their own pointers, and the call into this module, which happens only after
