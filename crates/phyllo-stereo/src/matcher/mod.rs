@@ -194,26 +194,19 @@ struct RowStats {
     sum_sq: Vec<f32>,
 }
 
-/// Box sums along a row of per-column sums, for two rows at once: `out_k[x] = Σ_{|i| ≤ n}
-/// col_k[x + i]` for `x ∈ [n, w − n)`, 0 elsewhere. In f64 so that long rows do not drift;
-/// the two running sums advance in one loop, so that their additions overlap.
-fn box_rows(col: [&[f64]; 2], n: usize, out: [&mut [f32]; 2]) {
-    let w = col[0].len();
-    let [o0, o1] = out;
-    o0.fill(0.0);
-    o1.fill(0.0);
+/// Box sums along a row of per-column sums: `out[x] = Σ_{|k| ≤ n} col[x + k]` for
+/// `x ∈ [n, w − n)`, 0 elsewhere. In f64 so that long rows do not drift.
+fn box_row(col: &[f64], n: usize, out: &mut [f32]) {
+    let w = col.len();
+    out.fill(0.0);
     if w < 2 * n + 1 {
         return;
     }
-    let [c0, c1] = col;
-    let (mut s0, mut s1): (f64, f64) = (c0[..2 * n + 1].iter().sum(), c1[..2 * n + 1].iter().sum());
-    o0[n] = s0 as f32;
-    o1[n] = s1 as f32;
+    let mut s: f64 = col[..2 * n + 1].iter().sum();
+    out[n] = s as f32;
     for x in n + 1..w - n {
-        s0 += c0[x + n] - c0[x - n - 1];
-        s1 += c1[x + n] - c1[x - n - 1];
-        o0[x] = s0 as f32;
-        o1[x] = s1 as f32;
+        s += col[x + n] - col[x - n - 1];
+        out[x] = s as f32;
     }
 }
 
@@ -221,7 +214,8 @@ impl RowStats {
     /// The window statistics of row `y`, from the per-column sums `c1` (Σ I) and `c2`
     /// (Σ I²) over the window's rows.
     fn from_columns(c1: &[f64], c2: &[f64], n: usize, out: &mut RowStats) {
-        box_rows([c1, c2], n, [&mut out.sum, &mut out.sum_sq]);
+        box_row(c1, n, &mut out.sum);
+        box_row(c2, n, &mut out.sum_sq);
     }
 }
 
@@ -445,8 +439,8 @@ fn sweep_row_with<P: PixelPass>(
     let zeros = vec![0.0f32; stride];
     let mut last_xc = None;
     let mut slot = n % slots;
-    // The last pixel passed, waiting for its peak: its x, slot, lane peaks and range.
-    let mut pending: Option<(usize, usize, P::Lanes, usize, usize)> = None;
+    // The last pixel passed, waiting for its peak.
+    let mut pending: Option<Pending<P::Lanes>> = None;
     for x in 0..w {
         // Column x's window moves down one row (the entering row added, the leaving one
         // dropped); column x − 2n − 1 leaves the horizontal window.
@@ -508,7 +502,13 @@ fn sweep_row_with<P: PixelPass>(
                 (true, false, true) => pass.run::<true, false, true>(cx, s, row, rbs, &st, &sc),
                 (true, false, false) => pass.run::<true, false, false>(cx, s, row, rbs, &st, &sc),
             };
-            Some((xc, slot, lanes, lo, hi))
+            Some(Pending {
+                xc,
+                slot,
+                lanes,
+                lo,
+                hi,
+            })
         };
         if let Some(p) = pending.take() {
             finish_pixel(pass, ring, stride, p, out);
@@ -540,16 +540,33 @@ fn ring_slots(t: usize) -> usize {
     2 * t + 3
 }
 
-/// Finds and records the peak of a pixel passed earlier: (x, ring slot, lane peaks, valid
-/// disparity indices lo..=hi).
+/// A pixel whose pass has run and whose peak is still to be found.
+struct Pending<L> {
+    xc: usize,
+    /// Its score row's slot in the ring.
+    slot: usize,
+    lanes: L,
+    /// Its valid disparity indices `lo..=hi`.
+    lo: usize,
+    hi: usize,
+}
+
+/// Finds and records the peak of a pixel passed earlier.
 #[inline(always)]
 fn finish_pixel<P: PixelPass>(
     pass: P,
     ring: &[f32],
     stride: usize,
-    (xc, slot, lanes, lo, hi): (usize, usize, P::Lanes, usize, usize),
+    p: Pending<P::Lanes>,
     out: &mut RowOut<'_>,
 ) {
+    let Pending {
+        xc,
+        slot,
+        lanes,
+        lo,
+        hi,
+    } = p;
     if let Some(peak) = pass.finish(lanes) {
         record_peak(
             out,
@@ -929,9 +946,7 @@ fn match_interior(left: &GrayF32, right: &GrayF32, params: &MatchParams) -> Resu
     let (w, h) = left.size();
     params.validate(w, h)?;
     for (what, img) in [("left", left), ("right", right)] {
-        // Folded in chunks rather than searched, so that the test vectorises.
-        let bad = |c: &[f32]| c.iter().fold(false, |bad, v| bad | !v.is_finite());
-        if img.as_slice().chunks(4096).any(bad) {
+        if img.as_slice().iter().any(|v| !v.is_finite()) {
             return Err(StereoError::NonFinite { image: what });
         }
     }
@@ -1128,7 +1143,6 @@ fn match_band(
             t,
             &mut out,
         );
-
         let row = (y - y0) * w;
         for x in n..w - n {
             let bi = best_i[x];
