@@ -27,9 +27,9 @@
 
 use std::arch::x86_64::{
     __m256, _CMP_EQ_OQ, _CMP_GT_OQ, _CMP_LE_OQ, _mm256_add_ps, _mm256_and_ps, _mm256_andnot_ps,
-    _mm256_blendv_ps, _mm256_cmp_ps, _mm256_cvtss_f32, _mm256_loadu_ps, _mm256_max_ps,
-    _mm256_min_ps, _mm256_mul_ps, _mm256_permute_ps, _mm256_permute2f128_ps, _mm256_set1_ps,
-    _mm256_setr_ps, _mm256_storeu_ps, _mm256_sub_ps,
+    _mm256_blendv_ps, _mm256_cmp_ps, _mm256_cvtss_f32, _mm256_fmadd_ps, _mm256_fnmadd_ps,
+    _mm256_loadu_ps, _mm256_max_ps, _mm256_min_ps, _mm256_mul_ps, _mm256_permute_ps,
+    _mm256_permute2f128_ps, _mm256_set1_ps, _mm256_setr_ps, _mm256_storeu_ps, _mm256_sub_ps,
 };
 
 use super::{Blocks, Layout, Peak, PixelScore, RowDelta, RowOut, ScoreTerms, Streams};
@@ -97,14 +97,13 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
             let (c_b, s_b): (&mut [f32; 8], &mut [f32; 8]) = ($c, $s);
             let mut c = load(c_b);
             if MOVE {
-                let step = if SAD {
+                if SAD {
                     let dn = _mm256_andnot_ps(sign, _mm256_sub_ps(ln, load($rn)));
                     let dp = _mm256_andnot_ps(sign, _mm256_sub_ps(lo, load($ro)));
-                    _mm256_sub_ps(dn, dp)
+                    c = _mm256_add_ps(c, _mm256_sub_ps(dn, dp));
                 } else {
-                    _mm256_sub_ps(_mm256_mul_ps(ln, load($rn)), _mm256_mul_ps(lo, load($ro)))
-                };
-                c = _mm256_add_ps(c, step);
+                    c = _mm256_fnmadd_ps(lo, load($ro), _mm256_fmadd_ps(ln, load($rn), c));
+                }
                 store(c_b, c);
             }
             let sv = _mm256_sub_ps(_mm256_add_ps(load(s_b), c), load($lv));
@@ -141,7 +140,12 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
             let r = _mm256_max_ps(load(rb_b), v);
             store(rb_b, r);
             $b2 = _mm256_max_ps($b2, _mm256_min_ps(v, $b1));
-            $bi = _mm256_blendv_ps($bi, kidx, _mm256_cmp_ps::<{ _CMP_GT_OQ }>(v, $b1));
+            // The index rises from block to block and is ≥ 0, so this is
+            // `v > b1 ? kidx : bi` in two single-uop operations instead of a blend.
+            $bi = _mm256_max_ps(
+                $bi,
+                _mm256_and_ps(_mm256_cmp_ps::<{ _CMP_GT_OQ }>(v, $b1), kidx),
+            );
             $b1 = _mm256_max_ps(v, $b1);
         }};
     }

@@ -655,12 +655,11 @@ fn move_columns(
     let len = cx.len();
     let (s, leave, rn, ro) = (&mut s[..len], &leave[..len], &rn[..len], &ro[..len]);
     for k in 0..len {
-        let c = cx[k]
-            + if sad {
-                (ln - rn[k]).abs() - (lo - ro[k]).abs()
-            } else {
-                ln * rn[k] - lo * ro[k]
-            };
+        let c = if sad {
+            cx[k] + ((ln - rn[k]).abs() - (lo - ro[k]).abs())
+        } else {
+            (-lo).mul_add(ro[k], ln.mul_add(rn[k], cx[k]))
+        };
         cx[k] = c;
         s[k] += c - leave[k];
     }
@@ -708,12 +707,11 @@ fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
         let mut sv = [0.0f32; 8];
         for k in 0..8 {
             let c = if MOVE {
-                cx[j][k]
-                    + if SAD {
-                        (ln - rn[j][k]).abs() - (lo - ro[j][k]).abs()
-                    } else {
-                        ln * rn[j][k] - lo * ro[j][k]
-                    }
+                if SAD {
+                    cx[j][k] + ((ln - rn[j][k]).abs() - (lo - ro[j][k]).abs())
+                } else {
+                    (-lo).mul_add(ro[j][k], ln.mul_add(rn[j][k], cx[j][k]))
+                }
             } else {
                 cx[j][k]
             };
