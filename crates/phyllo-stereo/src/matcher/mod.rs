@@ -342,8 +342,8 @@ pub(super) struct ScoreTerms<'a> {
 ///
 /// Per pixel there is one pass over the disparities, eight at a time ([`pixel_pass`]): the
 /// column and window sums, the score, the right maxima and the left peak, all in one loop.
-/// `ring` holds the score rows of the last 2t + 1 pixels (slot `x mod (2t + 1)`), so the
-/// left-right check needs no per-disparity index tracking.
+/// `ring` holds the score rows of the last few pixels (see [`Ring`]), so the left-right check
+/// needs no per-disparity index tracking.
 #[allow(clippy::too_many_arguments, reason = "one row's buffers")]
 fn sweep_row(
     col: &mut [f32],
@@ -423,7 +423,7 @@ fn sweep_row_with<P: PixelPass>(
     out: &mut RowOut<'_>,
 ) {
     let (w, nd, n) = (lay.w, lay.nd, lay.n);
-    let slots = ring_slots(t);
+    let geo = Ring::new(lay.stride, t);
     // A pixel's peak is found one pixel later, when its pass has long finished, so that the
     // next pass need not wait for it; its left-right check `lag` pixels later, when the
     // scores of its right neighbours are all known and its own peak was recorded an
@@ -438,7 +438,6 @@ fn sweep_row_with<P: PixelPass>(
     out.best_i.fill(-1);
     let zeros = vec![0.0f32; stride];
     let mut last_xc = None;
-    let mut slot = n % slots;
     // The last pixel passed, waiting for its peak.
     let mut pending: Option<Pending<P::Lanes>> = None;
     for x in 0..w {
@@ -467,7 +466,8 @@ fn sweep_row_with<P: PixelPass>(
         }
         let xc = x - n;
         last_xc = Some(xc);
-        let row = &mut ring[slot * stride..(slot + 1) * stride];
+        let at = geo.row_start(xc);
+        let row = &mut ring[at..at + stride];
         // Valid disparities: the right window [xc − d − n, xc − d + n] inside the image.
         let d_hi = (xc as i64 - n as i64).min(i64::from(lay.d_min) + nd as i64 - 1);
         let d_lo = (xc as i64 - (w - 1 - n) as i64).max(i64::from(lay.d_min));
@@ -504,7 +504,7 @@ fn sweep_row_with<P: PixelPass>(
             };
             Some(Pending {
                 xc,
-                slot,
+                at,
                 lanes,
                 lo,
                 hi,
@@ -515,12 +515,8 @@ fn sweep_row_with<P: PixelPass>(
         }
         pending = passed;
         if xc >= lag {
-            // slot < slots, so one wrap at most.
-            let back = slot + slots - lag;
-            let back = if back >= slots { back - slots } else { back };
-            lr_candidates(ring, stride, slots, nd, t, xc - lag, back, xc, out);
+            lr_candidates(ring, geo, t, xc - lag, xc, out);
         }
-        slot = if slot + 1 == slots { 0 } else { slot + 1 };
     }
     if let Some(p) = pending.take() {
         finish_pixel(pass, ring, stride, p, out);
@@ -528,23 +524,54 @@ fn sweep_row_with<P: PixelPass>(
     // The last pixels' checks: their right neighbours beyond the last pixel were never scored.
     if let Some(last) = last_xc {
         for x0 in (last + 1).saturating_sub(lag)..=last {
-            lr_candidates(ring, stride, slots, nd, t, x0, x0 % slots, last, out);
+            lr_candidates(ring, geo, t, x0, last, out);
         }
     }
 }
 
-/// The score rows the sweep keeps for a left-right tolerance of `t` disparities: those of
-/// the 2t + 1 candidates of the pixel being checked, `t + 2` pixels back, and of the two
-/// pixels after them (the one whose peak is being found and the one being scored).
-fn ring_slots(t: usize) -> usize {
-    2 * t + 3
+/// Where the sweep keeps the score rows of the last pixels for a left-right tolerance of `t`
+/// disparities: at least those of the 2t + 1 candidates of the pixel being checked, `t + 2`
+/// pixels back, and of the two pixels after them (the one whose peak is being found and the
+/// one being scored). Pixel x's row is in slot `x mod slots`, `slots` a power of two. Rows
+/// start on a cache line and are at least `t` floats apart, with `t` floats before the first:
+/// the floats between rows stay −∞, so that a candidate up to `t` disparities outside the
+/// row reads −∞ and needs no test.
+#[derive(Clone, Copy)]
+struct Ring {
+    slots: usize,
+    /// Floats from one row's start to the next.
+    pitch: usize,
+    /// The first row's start.
+    lead: usize,
+}
+
+impl Ring {
+    fn new(stride: usize, t: usize) -> Self {
+        let guard = t.max(1);
+        Self {
+            slots: (2 * t + 3).next_power_of_two(),
+            pitch: (stride + guard).next_multiple_of(16),
+            lead: guard.next_multiple_of(16),
+        }
+    }
+
+    /// The floats the ring takes.
+    fn len(&self) -> usize {
+        self.lead + self.slots * self.pitch
+    }
+
+    /// Where pixel x's row starts.
+    #[inline(always)]
+    fn row_start(&self, x: usize) -> usize {
+        self.lead + (x & (self.slots - 1)) * self.pitch
+    }
 }
 
 /// A pixel whose pass has run and whose peak is still to be found.
 struct Pending<L> {
     xc: usize,
-    /// Its score row's slot in the ring.
-    slot: usize,
+    /// Where its score row starts in the ring.
+    at: usize,
     lanes: L,
     /// Its valid disparity indices `lo..=hi`.
     lo: usize,
@@ -562,20 +589,13 @@ fn finish_pixel<P: PixelPass>(
 ) {
     let Pending {
         xc,
-        slot,
+        at,
         lanes,
         lo,
         hi,
     } = p;
     if let Some(peak) = pass.finish(lanes) {
-        record_peak(
-            out,
-            xc,
-            &ring[slot * stride..(slot + 1) * stride],
-            &peak,
-            lo,
-            hi,
-        );
+        record_peak(out, xc, &ring[at..at + stride], &peak, lo, hi);
     }
 }
 
@@ -794,51 +814,28 @@ fn finish_peak(lanes: LanePeaks) -> Option<Peak> {
 }
 
 /// For pixel `x0` with left peak `d0`: the best score of its right pixel `x0 − d0` among the
-/// candidates `(x0 + k, d0 + k)`, |k| ≤ t, that lie at or before pixel `x_last` (the ring
-/// of `slots` score rows holds them, pixel `x0` in slot `slot0`).
-#[allow(
-    clippy::too_many_arguments,
-    reason = "the ring's geometry and the pixel"
-)]
+/// candidates `(x0 + k, d0 + k)`, |k| ≤ t, that lie at or before pixel `x_last`. Candidates
+/// outside the disparity range read the −∞ between the ring's rows.
 #[inline(always)]
 fn lr_candidates(
     ring: &[f32],
-    stride: usize,
-    slots: usize,
-    nd: usize,
+    geo: Ring,
     t: usize,
     x0: usize,
-    slot0: usize,
     x_last: usize,
     out: &mut RowOut<'_>,
 ) {
     let Ok(d0) = usize::try_from(out.best_i[x0]) else {
         return;
     };
-    // Candidate k (0..=2t) is (x0 + k − t, d0 + k − t), in slot (slot0 + k − t) mod slots;
-    // it exists for x0 + k ≥ t, d0 + k ≥ t, d0 + k − t < nd and x0 + k − t ≤ x_last.
-    let k_lo = t.saturating_sub(x0).max(t.saturating_sub(d0));
-    let k_hi = (2 * t + 1)
-        .min((nd + t).saturating_sub(d0))
-        .min((x_last + t + 1).saturating_sub(x0));
+    // Candidate k (0..=2t) is (x0 + k − t, d0 + k − t); it exists for x0 + k ≥ t and
+    // x0 + k − t ≤ x_last. A row's start is at least t floats into the ring.
+    let k_lo = t.saturating_sub(x0);
+    let k_hi = (2 * t + 1).min(x_last + t + 1 - x0);
     let mut v = f32::NEG_INFINITY;
-    if k_lo < k_hi {
-        // slot0 < slots and k_lo ≤ t, so one wrap at most.
-        let mut slot = slot0 + slots + k_lo - t;
-        if slot >= slots {
-            slot -= slots;
-        }
-        let mut at = slot * stride + d0 + k_lo - t;
-        for _ in k_lo..k_hi {
-            let r = ring[at];
-            v = if r > v { r } else { v };
-            slot += 1;
-            at += stride + 1;
-            if slot == slots {
-                slot = 0;
-                at -= slots * stride;
-            }
-        }
+    for k in k_lo..k_hi {
+        let r = ring[geo.row_start(x0 + k - t) + d0 + k - t];
+        v = if r > v { r } else { v };
     }
     out.lr[x0] = v;
 }
@@ -1028,7 +1025,7 @@ fn match_band(
     }
     let mut s = Aligned::new(lay.stride, 0.0);
     let t = params.lr_tolerance_px.map_or(0, |v| v.floor() as usize);
-    let mut ring = Aligned::new(ring_slots(t) * lay.stride, 0.0);
+    let mut ring = Aligned::new(Ring::new(lay.stride, t).len(), 0.0);
     let (mut best_i, mut best, mut lnb, mut rnb, mut second) = (
         vec![-1i32; w],
         vec![0.0f32; w],
