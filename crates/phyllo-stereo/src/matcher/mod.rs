@@ -229,8 +229,8 @@ struct ColumnSums {
 
 impl ColumnSums {
     /// The sums over rows `y − m ..= y + m`.
-    fn new(img: &GrayF32, y: usize, m: usize) -> Self {
-        let w = img.width();
+    fn new(img: Padded<'_>, y: usize, m: usize) -> Self {
+        let w = img.zeros.len();
         let mut c = Self {
             c1: vec![0.0; w],
             c2: vec![0.0; w],
@@ -250,7 +250,7 @@ impl ColumnSums {
     }
 
     /// Moves the window from rows `y − 1 − m ..= y − 1 + m` to `y − m ..= y + m`.
-    fn advance(&mut self, img: &GrayF32, y: usize, m: usize) {
+    fn advance(&mut self, img: Padded<'_>, y: usize, m: usize) {
         self.add_row(img.row(y + m), 1.0);
         self.add_row(img.row(y - m - 1), -1.0);
     }
@@ -894,13 +894,9 @@ pub fn match_pair(left: &GrayF32, right: &GrayF32, params: &MatchParams) -> Resu
         }
         let (w, h) = left.size();
         params.validate(w, h)?;
-        let (px, py) = (0, params.window_height / 2);
-        let inner = MatchParams {
-            truncate_border_windows: false,
-            ..*params
-        };
-        let d = match_interior(&zero_pad(left, px, py), &zero_pad(right, px, py), &inner)?;
-        return Ok(crop(d, px, py, w, h));
+        // Zero rows above and below, read in place (not copied): every row's pixels are
+        // matched, with the windows of the top and bottom m rows cut to the image.
+        return match_interior(left, right, params, params.window_height / 2);
     }
     if params.criterion == Criterion::Zncc {
         // ZNCC ignores an offset per image; removing each image's mean first keeps the
@@ -910,9 +906,9 @@ pub fn match_pair(left: &GrayF32, right: &GrayF32, params: &MatchParams) -> Resu
                 img.as_slice().iter().map(|&v| f64::from(v)).sum::<f64>() / img.len().max(1) as f64;
             img.map(|v| (f64::from(v) - mean) as f32)
         };
-        return match_interior(&centre(left), &centre(right), params);
+        return match_interior(&centre(left), &centre(right), params, 0);
     }
-    match_interior(left, right, params)
+    match_interior(left, right, params, 0)
 }
 
 /// The rows of one band by default: about [`BAND_ROWS`], all bands of equal height (the last
@@ -930,8 +926,37 @@ fn default_band_rows(h: usize, m: usize) -> usize {
 /// the threads of a desktop machine.
 const BAND_ROWS: usize = 64;
 
-/// [`match_pair`] for pixels whose window lies inside both images.
-fn match_interior(left: &GrayF32, right: &GrayF32, params: &MatchParams) -> Result<Disparity> {
+/// An image seen with `py` zero rows above and below it, without a copy.
+#[derive(Clone, Copy)]
+struct Padded<'a> {
+    img: &'a GrayF32,
+    py: usize,
+    /// A row of zeros, as wide as the image.
+    zeros: &'a [f32],
+}
+
+impl<'a> Padded<'a> {
+    fn height(&self) -> usize {
+        self.img.height() + 2 * self.py
+    }
+
+    /// Row `yy` of the padded image.
+    fn row(&self, yy: usize) -> &'a [f32] {
+        match yy.checked_sub(self.py) {
+            Some(y) if y < self.img.height() => self.img.row(y),
+            _ => self.zeros,
+        }
+    }
+}
+
+/// [`match_pair`] on the pair with `py` zero rows above and below (read in place), for the
+/// pixels whose window lies inside the padded images; the maps have the unpadded size.
+fn match_interior(
+    left: &GrayF32,
+    right: &GrayF32,
+    params: &MatchParams,
+    py: usize,
+) -> Result<Disparity> {
     if left.size() != right.size() {
         return Err(StereoError::SizeMismatch {
             left: left.size(),
@@ -941,7 +966,11 @@ fn match_interior(left: &GrayF32, right: &GrayF32, params: &MatchParams) -> Resu
     let (w, h) = left.size();
     params.validate(w, h)?;
     for (what, img) in [("left", left), ("right", right)] {
-        if img.as_slice().iter().any(|v| !v.is_finite()) {
+        if img
+            .as_slice()
+            .par_chunks(1 << 16)
+            .any(|c| c.iter().any(|v| !v.is_finite()))
+        {
             return Err(StereoError::NonFinite { image: what });
         }
     }
@@ -961,14 +990,28 @@ fn match_interior(left: &GrayF32, right: &GrayF32, params: &MatchParams) -> Resu
         pad,
         stride: nd.div_ceil(8) * 8,
     };
-    let mut disparity = GrayF32::new(w, h, f32::NAN);
-    let mut peak = GrayF32::new(w, h, f32::NAN);
-    let mut peak_ratio = GrayF32::new(w, h, f32::NAN);
+    // Filled with NaN by the bands, in parallel.
+    let mut disparity = GrayF32::new(w, h, 0.0);
+    let mut peak = GrayF32::new(w, h, 0.0);
+    let mut peak_ratio = GrayF32::new(w, h, 0.0);
     let band = if params.band_rows > 0 {
         params.band_rows
     } else {
         default_band_rows(h, m)
     };
+    let zeros = vec![0.0f32; w];
+    let (left, right) = (
+        Padded {
+            img: left,
+            py,
+            zeros: &zeros,
+        },
+        Padded {
+            img: right,
+            py,
+            zeros: &zeros,
+        },
+    );
     disparity
         .as_mut_slice()
         .par_chunks_mut(band * w)
@@ -976,8 +1019,12 @@ fn match_interior(left: &GrayF32, right: &GrayF32, params: &MatchParams) -> Resu
         .zip(peak_ratio.as_mut_slice().par_chunks_mut(band * w))
         .enumerate()
         .for_each(|(bidx, ((d_out, p_out), r_out))| {
-            let y0 = bidx * band;
-            let y1 = (y0 + band).min(h);
+            d_out.fill(f32::NAN);
+            p_out.fill(f32::NAN);
+            r_out.fill(f32::NAN);
+            // Rows y0..y1 of the padded images.
+            let y0 = bidx * band + py;
+            let y1 = (y0 + band).min(h + py);
             match_band(left, right, params, lay, m, y0, y1, d_out, p_out, r_out);
         });
     Ok(Disparity {
@@ -992,8 +1039,8 @@ fn match_interior(left: &GrayF32, right: &GrayF32, params: &MatchParams) -> Resu
     reason = "one band's inputs and output slices"
 )]
 fn match_band(
-    left: &GrayF32,
-    right: &GrayF32,
+    left: Padded<'_>,
+    right: Padded<'_>,
     params: &MatchParams,
     lay: Layout,
     m: usize,
