@@ -100,3 +100,37 @@ proptest! {
         }
     }
 }
+
+/// The result does not depend on the number of threads: bands are chosen from the image
+/// alone. Non-integer images (as colour conversion gives): where a band starts its
+/// running sums changes the rounding, so a thread-dependent split would show.
+#[test]
+fn same_bits_for_any_thread_count() {
+    let (l, r) = pair(7, 320, 300, 9.4);
+    let p = MatchParams {
+        min_disparity: 0,
+        max_disparity: 31,
+        ..MatchParams::default()
+    };
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let d = pool.install(|| matcher::match_pair(&l, &r, &p)).unwrap();
+        let bits = |m: &GrayF32| m.as_slice().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        (bits(&d.disparity), bits(&d.peak), bits(&d.peak_ratio))
+    };
+    let one = run(1);
+    assert!(
+        one.0
+            .iter()
+            .filter(|&&b| !f32::from_bits(b).is_nan())
+            .count()
+            > 300 * 250,
+        "most pixels are matched"
+    );
+    for threads in [2, 3, 5] {
+        assert!(run(threads) == one, "{threads} threads differ from one");
+    }
+}
