@@ -277,10 +277,16 @@ impl Layout {
 
 fn reversed_padded(row: &[f32], pad: usize) -> Vec<f32> {
     let mut out = vec![0.0f32; row.len() + 2 * pad];
-    for (j, &v) in row.iter().rev().enumerate() {
-        out[pad + j] = v;
-    }
+    reverse_into(row, pad, &mut out);
     out
+}
+
+/// [`reversed_padded`] into a buffer made by it for a row of the same length (its padding
+/// is still zero).
+fn reverse_into(row: &[f32], pad: usize, out: &mut [f32]) {
+    for (o, &v) in out[pad..pad + row.len()].iter_mut().zip(row.iter().rev()) {
+        *o = v;
+    }
 }
 
 /// `col[x·D + di] += sign · p(l[x], r(x − d))` for every x and disparity.
@@ -1086,6 +1092,8 @@ fn match_band(
     );
     let (mut a_left, mut b_left) = (vec![0.0f32; w], vec![0.0f32; w]);
     let (mut s_right, mut i_right) = (vec![0.0f32; w], vec![0.0f32; w]);
+    let buf = || vec![0.0f32; w + 2 * lay.pad];
+    let (mut r_new, mut r_old, mut s_right_rev, mut i_right_rev) = (buf(), buf(), buf(), buf());
     let (mut lcols, mut rcols) = (
         ColumnSums::new(left, first, m),
         ColumnSums::new(right, first, m),
@@ -1096,11 +1104,10 @@ fn match_band(
     };
     let (mut ls, mut rs) = (empty(), empty());
     for y in first..last {
-        let (r_new, r_old) = if y > first {
-            (r_rev_of(y + m), r_rev_of(y - m - 1))
-        } else {
-            (Vec::new(), Vec::new())
-        };
+        if y > first {
+            reverse_into(right.row(y + m), lay.pad, &mut r_new);
+            reverse_into(right.row(y - m - 1), lay.pad, &mut r_old);
+        }
         let delta = (y > first).then(|| RowDelta {
             l_new: left.row(y + m),
             r_new: &r_new,
@@ -1162,8 +1169,14 @@ fn match_band(
         let terms = ScoreTerms {
             a_left: &a_left,
             b_left: &b_left,
-            s_right_rev: &reversed_padded(&s_right, lay.pad),
-            i_right_rev: &reversed_padded(&i_right, lay.pad),
+            s_right_rev: {
+                reverse_into(&s_right, lay.pad, &mut s_right_rev);
+                &s_right_rev
+            },
+            i_right_rev: {
+                reverse_into(&i_right, lay.pad, &mut i_right_rev);
+                &i_right_rev
+            },
             centred: params.criterion == Criterion::Zncc,
         };
         let mut out = RowOut {
