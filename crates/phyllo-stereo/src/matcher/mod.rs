@@ -308,18 +308,42 @@ fn update_columns(col: &mut [f32], lay: Layout, l: &[f32], r_rev: &[f32], sign: 
     }
 }
 
+/// A left pixel's peak as the sweep records it, in one place so that recording it touches
+/// one cache line.
+#[derive(Clone, Copy)]
+struct PixelPeak {
+    /// The best disparity index (−1: none).
+    index: i32,
+    /// The best score.
+    best: f32,
+    /// The scores one index below and above the peak (NaN at the ends of the valid range).
+    left_nb: f32,
+    right_nb: f32,
+    /// The best score at least 2 indices from the peak.
+    second: f32,
+    /// For the left-right check: the best score of its right pixel within the tolerance of
+    /// its peak.
+    lr: f32,
+}
+
+impl PixelPeak {
+    /// No peak.
+    const NONE: Self = Self {
+        index: -1,
+        best: f32::NAN,
+        left_nb: f32::NAN,
+        right_nb: f32::NAN,
+        second: f32::NAN,
+        lr: f32::NEG_INFINITY,
+    };
+}
+
 /// The per-row outputs of the sweep.
 pub(super) struct RowOut<'a> {
-    /// Best disparity index per x (−1: none).
-    best_i: &'a mut [i32],
-    best: &'a mut [f32],
-    left_nb: &'a mut [f32],
-    right_nb: &'a mut [f32],
-    second: &'a mut [f32],
+    /// Per left pixel x.
+    peaks: &'a mut [PixelPeak],
     /// Right-to-left search: per reversed right index `w − 1 − xr`, the best score.
     rb: &'a mut [f32],
-    /// Per left pixel: the best score of its right pixel within the tolerance of its peak.
-    lr: &'a mut [f32],
 }
 
 /// The rows entering and leaving the window when it moves down one row.
@@ -440,8 +464,7 @@ fn sweep_row_with<P: PixelPass>(
     s.fill(0.0);
     ring.fill(f32::NEG_INFINITY);
     out.rb.fill(f32::NEG_INFINITY);
-    out.lr.fill(f32::NEG_INFINITY);
-    out.best_i.fill(-1);
+    out.peaks.fill(PixelPeak::NONE);
     let zeros = vec![0.0f32; stride];
     let mut last_xc = None;
     // The last pixel passed, waiting for its peak.
@@ -831,7 +854,7 @@ fn lr_candidates(
     x_last: usize,
     out: &mut RowOut<'_>,
 ) {
-    let Ok(d0) = usize::try_from(out.best_i[x0]) else {
+    let Ok(d0) = usize::try_from(out.peaks[x0].index) else {
         return;
     };
     // Candidate k (0..=2t) is (x0 + k − t, d0 + k − t); it exists for x0 + k ≥ t and
@@ -843,7 +866,7 @@ fn lr_candidates(
         let r = ring[geo.row_start(x0 + k - t) + d0 + k - t];
         v = if r > v { r } else { v };
     }
-    out.lr[x0] = v;
+    out.peaks[x0].lr = v;
 }
 
 /// A score row's peak.
@@ -856,11 +879,12 @@ pub(super) struct Peak {
 #[inline(always)]
 fn record_peak(out: &mut RowOut<'_>, xc: usize, row: &[f32], peak: &Peak, lo: usize, hi: usize) {
     let bi = peak.index;
-    out.best_i[xc] = bi as i32;
-    out.best[xc] = peak.best;
-    out.left_nb[xc] = if bi > lo { row[bi - 1] } else { f32::NAN };
-    out.right_nb[xc] = if bi < hi { row[bi + 1] } else { f32::NAN };
-    out.second[xc] = peak.second;
+    let p = &mut out.peaks[xc];
+    p.index = bi as i32;
+    p.best = peak.best;
+    p.left_nb = if bi > lo { row[bi - 1] } else { f32::NAN };
+    p.right_nb = if bi < hi { row[bi + 1] } else { f32::NAN };
+    p.second = peak.second;
 }
 
 /// Zero-pads an image by `px` columns and `py` rows on every side.
@@ -1079,17 +1103,8 @@ fn match_band(
     let mut s = Aligned::new(lay.stride, 0.0);
     let t = params.lr_tolerance_px.map_or(0, |v| v.floor() as usize);
     let mut ring = Aligned::new(Ring::new(lay.stride, t).len(), 0.0);
-    let (mut best_i, mut best, mut lnb, mut rnb, mut second) = (
-        vec![-1i32; w],
-        vec![0.0f32; w],
-        vec![0.0f32; w],
-        vec![0.0f32; w],
-        vec![0.0f32; w],
-    );
-    let (mut rb, mut lr) = (
-        vec![f32::NEG_INFINITY; w + 2 * lay.pad + lay.stride],
-        vec![f32::NEG_INFINITY; w],
-    );
+    let mut peaks = vec![PixelPeak::NONE; w];
+    let mut rb = vec![f32::NEG_INFINITY; w + 2 * lay.pad + lay.stride];
     let (mut a_left, mut b_left) = (vec![0.0f32; w], vec![0.0f32; w]);
     let (mut s_right, mut i_right) = (vec![0.0f32; w], vec![0.0f32; w]);
     let buf = || vec![0.0f32; w + 2 * lay.pad];
@@ -1180,13 +1195,8 @@ fn match_band(
             centred: params.criterion == Criterion::Zncc,
         };
         let mut out = RowOut {
-            best_i: &mut best_i,
-            best: &mut best,
-            left_nb: &mut lnb,
-            right_nb: &mut rnb,
-            second: &mut second,
+            peaks: &mut peaks,
             rb: &mut rb,
-            lr: &mut lr,
         };
         sweep_row(
             col.as_mut_slice(),
@@ -1199,23 +1209,24 @@ fn match_band(
             &mut out,
         );
         let row = (y - y0) * w;
-        for x in n..w - n {
-            let bi = best_i[x];
+        for (x, pk) in peaks.iter().enumerate().take(w - n).skip(n) {
+            let bi = pk.index;
             if bi < 0 {
                 continue;
             }
+            let (best, second) = (pk.best, pk.second);
             let d_int = lay.d_min + bi;
-            p_out[row + x] = best[x];
+            p_out[row + x] = best;
             let ratio = if sad {
-                if best[x] < 0.0 {
-                    second[x] / best[x]
+                if best < 0.0 {
+                    second / best
                 } else {
                     f32::INFINITY
                 }
             } else {
-                (1.0 - second[x]) / (1.0 - best[x]).max(1e-9)
+                (1.0 - second) / (1.0 - best).max(1e-9)
             };
-            r_out[row + x] = if second[x].is_finite() {
+            r_out[row + x] = if second.is_finite() {
                 ratio
             } else {
                 f32::NAN
@@ -1226,7 +1237,7 @@ fn match_band(
                 let back = usize::try_from(lay.pad as i64 + w as i64 - 1 - xr)
                     .ok()
                     .and_then(|j| rb.get(j).copied());
-                if back.is_none_or(|b| lr[x] < b) {
+                if back.is_none_or(|b| pk.lr < b) {
                     continue;
                 }
             }
@@ -1244,12 +1255,12 @@ fn match_band(
             }
             let mut d = d_int as f32;
             if params.subpixel {
-                let (a, c) = (lnb[x], rnb[x]);
+                let (a, c) = (pk.left_nb, pk.right_nb);
                 if !(a.is_finite() && c.is_finite()) {
                     // A peak at the end of the searched range is not a located maximum.
                     continue;
                 }
-                let denom = a - 2.0 * best[x] + c;
+                let denom = a - 2.0 * best + c;
                 if denom < 0.0 {
                     d += (0.5 * (a - c) / denom).clamp(-0.5, 0.5);
                 }
