@@ -27,7 +27,7 @@
 
 use std::arch::x86_64::{
     __m256, _CMP_EQ_OQ, _CMP_GT_OQ, _CMP_LE_OQ, _mm256_add_ps, _mm256_and_ps, _mm256_andnot_ps,
-    _mm256_blendv_ps, _mm256_cmp_ps, _mm256_cvtss_f32, _mm256_fmadd_ps, _mm256_fnmadd_ps,
+    _mm256_blendv_ps, _mm256_cmp_ps, _mm256_cvtsi256_si32, _mm256_cvtss_f32, _mm256_cvttps_epi32, _mm256_fmadd_ps, _mm256_fnmadd_ps,
     _mm256_loadu_ps, _mm256_max_ps, _mm256_min_ps, _mm256_mul_ps, _mm256_permute_ps,
     _mm256_permute2f128_ps, _mm256_set1_ps, _mm256_setr_ps, _mm256_storeu_ps, _mm256_sub_ps,
 };
@@ -271,13 +271,16 @@ fn finish(lanes: Lanes) -> Option<Peak> {
     }
     let at_best = _mm256_cmp_ps::<{ _CMP_EQ_OQ }>(b1, best);
     let idx = _mm256_blendv_ps(_mm256_set1_ps(f32::MAX), bi, at_best);
-    let index = spread::<false>(idx);
-    let off = _mm256_andnot_ps(_mm256_set1_ps(-0.0), _mm256_sub_ps(bi, index));
+    let spread_index = spread::<false>(idx);
+    let off = _mm256_andnot_ps(_mm256_set1_ps(-0.0), _mm256_sub_ps(bi, spread_index));
     let near = _mm256_cmp_ps::<{ _CMP_LE_OQ }>(off, _mm256_set1_ps(1.0));
     let second = spread::<true>(_mm256_blendv_ps(b1, b2, near));
+    // The index is a small whole number in f32: truncation to i32 is exact, without the
+    // saturating float-to-usize conversion.
+    let index = _mm256_cvtsi256_si32(_mm256_cvttps_epi32(spread_index)) as u32 as usize;
     Some(Peak {
         best: top,
-        index: _mm256_cvtss_f32(index) as usize,
+        index,
         second: _mm256_cvtss_f32(second),
     })
 }
