@@ -194,65 +194,83 @@ struct RowStats {
     sum_sq: Vec<f32>,
 }
 
-/// Box sums along a row of per-column sums: `out[x] = Σ_{|k| ≤ n} col[x + k]` for
-/// `x ∈ [n, w − n)`, 0 elsewhere. In f64 so that long rows do not drift.
-fn box_row(col: &[f64], n: usize, out: &mut [f32]) {
+/// Box sums along a row of per-column sums of both images (`[Σ L, Σ L², Σ R, Σ R²]` per
+/// column): `Σ_{|k| ≤ n} col[x + k]` for `x ∈ [n, w − n)`, 0 elsewhere, into the left and
+/// right row statistics. In f64 so that long rows do not drift; the four sums run side by
+/// side in one vector.
+#[multiversion(targets("x86_64+avx2+fma"))]
+fn box_rows(col: &[[f64; 4]], n: usize, left: &mut RowStats, right: &mut RowStats) {
     let w = col.len();
-    out.fill(0.0);
+    for v in [
+        &mut left.sum,
+        &mut left.sum_sq,
+        &mut right.sum,
+        &mut right.sum_sq,
+    ] {
+        v.fill(0.0);
+    }
     if w < 2 * n + 1 {
         return;
     }
-    let mut s: f64 = col[..2 * n + 1].iter().sum();
-    out[n] = s as f32;
+    let (ls, lq) = (&mut left.sum[..w], &mut left.sum_sq[..w]);
+    let (rs, rq) = (&mut right.sum[..w], &mut right.sum_sq[..w]);
+    let mut s = [0.0f64; 4];
+    for c in &col[..2 * n + 1] {
+        for k in 0..4 {
+            s[k] += c[k];
+        }
+    }
+    let mut put = |x: usize, s: &[f64; 4]| {
+        ls[x] = s[0] as f32;
+        lq[x] = s[1] as f32;
+        rs[x] = s[2] as f32;
+        rq[x] = s[3] as f32;
+    };
+    put(n, &s);
     for x in n + 1..w - n {
-        s += col[x + n] - col[x - n - 1];
-        out[x] = s as f32;
+        let (a, b) = (col[x + n], col[x - n - 1]);
+        for k in 0..4 {
+            s[k] += a[k] - b[k];
+        }
+        put(x, &s);
     }
 }
 
-impl RowStats {
-    /// The window statistics of row `y`, from the per-column sums `c1` (Σ I) and `c2`
-    /// (Σ I²) over the window's rows.
-    fn from_columns(c1: &[f64], c2: &[f64], n: usize, out: &mut RowStats) {
-        box_row(c1, n, &mut out.sum);
-        box_row(c2, n, &mut out.sum_sq);
-    }
-}
-
-/// Per-column sums Σ I and Σ I² over the 2m + 1 rows of a window, moved down one row at a
-/// time (the entering row added, the leaving one subtracted; exact in f64 for 8- and 16-bit
-/// images).
+/// Per-column sums `[Σ L, Σ L², Σ R, Σ R²]` over the 2m + 1 rows of a window, moved down one
+/// row at a time (the entering rows added, the leaving ones subtracted; exact in f64 for 8-
+/// and 16-bit images).
 struct ColumnSums {
-    c1: Vec<f64>,
-    c2: Vec<f64>,
+    c: Vec<[f64; 4]>,
+}
+
+/// `c += sign · [l, l², r, r²]` per column.
+#[multiversion(targets("x86_64+avx2+fma"))]
+fn add_rows(c: &mut [[f64; 4]], l: &[f32], r: &[f32], sign: f64) {
+    for ((c, &l), &r) in c.iter_mut().zip(l).zip(r) {
+        let (l, r) = (f64::from(l), f64::from(r));
+        let (a, b) = ([l, l, r, r], [1.0, l, 1.0, r]);
+        for k in 0..4 {
+            c[k] += sign * a[k] * b[k];
+        }
+    }
 }
 
 impl ColumnSums {
     /// The sums over rows `y − m ..= y + m`.
-    fn new(img: Padded<'_>, y: usize, m: usize) -> Self {
-        let w = img.zeros.len();
+    fn new(left: Padded<'_>, right: Padded<'_>, y: usize, m: usize) -> Self {
         let mut c = Self {
-            c1: vec![0.0; w],
-            c2: vec![0.0; w],
+            c: vec![[0.0; 4]; left.zeros.len()],
         };
         for yy in y - m..=y + m {
-            c.add_row(img.row(yy), 1.0);
+            add_rows(&mut c.c, left.row(yy), right.row(yy), 1.0);
         }
         c
     }
 
-    fn add_row(&mut self, row: &[f32], sign: f64) {
-        for ((a, b), &v) in self.c1.iter_mut().zip(&mut self.c2).zip(row) {
-            let v = f64::from(v);
-            *a += sign * v;
-            *b += sign * v * v;
-        }
-    }
-
     /// Moves the window from rows `y − 1 − m ..= y − 1 + m` to `y − m ..= y + m`.
-    fn advance(&mut self, img: Padded<'_>, y: usize, m: usize) {
-        self.add_row(img.row(y + m), 1.0);
-        self.add_row(img.row(y - m - 1), -1.0);
+    fn advance(&mut self, left: Padded<'_>, right: Padded<'_>, y: usize, m: usize) {
+        add_rows(&mut self.c, left.row(y + m), right.row(y + m), 1.0);
+        add_rows(&mut self.c, left.row(y - m - 1), right.row(y - m - 1), -1.0);
     }
 }
 
@@ -1109,10 +1127,7 @@ fn match_band(
     let (mut s_right, mut i_right) = (vec![0.0f32; w], vec![0.0f32; w]);
     let buf = || vec![0.0f32; w + 2 * lay.pad];
     let (mut r_new, mut r_old, mut s_right_rev, mut i_right_rev) = (buf(), buf(), buf(), buf());
-    let (mut lcols, mut rcols) = (
-        ColumnSums::new(left, first, m),
-        ColumnSums::new(right, first, m),
-    );
+    let mut cols = ColumnSums::new(left, right, first, m);
     let empty = || RowStats {
         sum: vec![0.0; w],
         sum_sq: vec![0.0; w],
@@ -1131,11 +1146,9 @@ fn match_band(
             sad,
         });
         if y > first {
-            lcols.advance(left, y, m);
-            rcols.advance(right, y, m);
+            cols.advance(left, right, y, m);
         }
-        RowStats::from_columns(&lcols.c1, &lcols.c2, n, &mut ls);
-        RowStats::from_columns(&rcols.c1, &rcols.c2, n, &mut rs);
+        box_rows(&cols.c, n, &mut ls, &mut rs);
         // Score factors per criterion: (S − a_L·s_R)·b_L·i_R.
         // 1/√v, or 0 for a flat window; written without a branch so that it vectorises.
         let inv_sqrt = |v: f32| {
