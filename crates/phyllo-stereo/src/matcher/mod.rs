@@ -1239,11 +1239,7 @@ fn match_band(
             } else {
                 (1.0 - second) / (1.0 - best).max(1e-9)
             };
-            r_out[row + x] = if second.is_finite() {
-                ratio
-            } else {
-                f32::NAN
-            };
+            r_out[row + x] = if second.is_finite() { ratio } else { f32::NAN };
             // Left-right check: the right pixel's own best match lies within the tolerance.
             if params.lr_tolerance_px.is_some() {
                 let xr = x as i64 - i64::from(d_int);
