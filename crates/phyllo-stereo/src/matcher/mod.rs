@@ -872,9 +872,19 @@ fn lr_candidates(
     x_last: usize,
     out: &mut RowOut<'_>,
 ) {
-    let Ok(d0) = usize::try_from(out.peaks[x0].index) else {
+    let pk = out.peaks[x0];
+    let Ok(d0) = usize::try_from(pk.index) else {
         return;
     };
+    if t == 1 && x0 >= 1 && x0 < x_last {
+        // The default tolerance, written out: the pixel's own peak and its two diagonal
+        // neighbours (a row's start is at least one float into the ring).
+        let a = ring[geo.row_start(x0 - 1) + d0 - 1];
+        let c = ring[geo.row_start(x0 + 1) + d0 + 1];
+        let v = if a > pk.best { a } else { pk.best };
+        out.peaks[x0].lr = if c > v { c } else { v };
+        return;
+    }
     // Candidate k (0..=2t) is (x0 + k − t, d0 + k − t); it exists for x0 + k ≥ t and
     // x0 + k − t ≤ x_last. A row's start is at least t floats into the ring.
     let k_lo = t.saturating_sub(x0);
