@@ -81,8 +81,10 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
     let (ln, lo) = (_mm256_set1_ps(sc.ln), _mm256_set1_ps(sc.lo));
     let (a_l, b_l) = (_mm256_set1_ps(sc.a_l), _mm256_set1_ps(sc.b_l));
     let (lo_f, hi_f) = (
-        _mm256_set1_ps(sc.lo_i as f32),
-        _mm256_set1_ps(sc.hi_i as f32),
+        // Through i32 (disparity indices are far below 2³¹): one conversion instruction
+        // instead of the unsigned 64-bit sequence.
+        _mm256_set1_ps(sc.lo_i as i32 as f32),
+        _mm256_set1_ps(sc.hi_i as i32 as f32),
     );
     let sign = _mm256_set1_ps(-0.0);
     let neg = _mm256_set1_ps(f32::NEG_INFINITY);
@@ -167,7 +169,7 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
     // The disparity indices of block `j` (exact in f32).
     macro_rules! at {
         ($j:expr) => {
-            _mm256_add_ps(first, _mm256_set1_ps((8 * $j) as f32))
+            _mm256_add_ps(first, _mm256_set1_ps((8 * $j) as i32 as f32))
         };
     }
     // An edge block `j`, masked to lo_i..=hi_i.
