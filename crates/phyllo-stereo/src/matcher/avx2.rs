@@ -182,43 +182,92 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
     }
     edge!(jlo);
     if jhi > jlo {
-        // The hot loop over zipped pairs of blocks: one pointer per stream, no shared index.
-        // The odd blocks keep their own lane peaks (c1, c2, ci), so that the two chains of
-        // maxima run side by side; they are merged exactly below.
+        // The hot loop over zipped groups of four blocks: one pointer per stream, no shared
+        // index, the pointers stepped once per four blocks (per two, their steps were a fifth
+        // of the loop's instructions). Blocks 1 and 3 of a group keep their own lane peaks
+        // (c1, c2, ci), so that two chains of maxima run side by side; they are merged
+        // exactly below. A leftover pair and block follow.
         let (mut c1, mut c2, mut ci) = (neg, neg, _mm256_set1_ps(0.0));
         let mut kidx = at!(jlo + 1);
         let (a, z) = (jlo + 1, jhi);
-        let z2 = a + (z - a) / 2 * 2;
-        macro_rules! pairs {
-            ($v:expr) => {
-                $v[a..z2].as_chunks::<2>().0.iter()
+        let z4 = a + (z - a) / 4 * 4;
+        macro_rules! groups {
+            ($k:literal, $v:expr) => {
+                $v[a..z4].as_chunks::<$k>().0.iter()
             };
-            (mut $v:expr) => {
-                $v[a..z2].as_chunks_mut::<2>().0.iter_mut()
+            ($k:literal, mut $v:expr) => {
+                $v[a..z4].as_chunks_mut::<$k>().0.iter_mut()
             };
         }
-        let streams = pairs!(mut cx)
-            .zip(pairs!(mut s))
-            .zip(pairs!(mut row))
-            .zip(pairs!(mut rb))
-            .zip(pairs!(leave))
-            .zip(pairs!(rn).zip(pairs!(ro)))
-            .zip(pairs!(sr).zip(pairs!(ir)));
+        // Two blocks (`$i`, `$i + 1` of the group's chunks) into the two chains.
+        macro_rules! two {
+            ($c:ident, $s:ident, $row:ident, $rb:ident, $lv:ident, $rn:ident, $ro:ident,
+             $sr:ident, $ir:ident, $i:literal) => {{
+                let (i0, i1) = ($i, $i + 1);
+                let (c_0, c_1) = $c.split_at_mut(i1);
+                let (s_0, s_1) = $s.split_at_mut(i1);
+                let (row_0, row_1) = $row.split_at_mut(i1);
+                let (rb_0, rb_1) = $rb.split_at_mut(i1);
+                let sv0 = update!(&mut c_0[i0], &mut s_0[i0], &$lv[i0], &$rn[i0], &$ro[i0]);
+                let sv1 = update!(&mut c_1[0], &mut s_1[0], &$lv[i1], &$rn[i1], &$ro[i1]);
+                score!(
+                    &mut row_0[i0],
+                    &mut rb_0[i0],
+                    &$sr[i0],
+                    &$ir[i0],
+                    sv0,
+                    kidx,
+                    false
+                );
+                let k1 = _mm256_add_ps(kidx, eight);
+                score!(
+                    &mut row_1[0],
+                    &mut rb_1[0],
+                    &$sr[i1],
+                    &$ir[i1],
+                    sv1,
+                    k1,
+                    false,
+                    c1,
+                    c2,
+                    ci
+                );
+                kidx = _mm256_add_ps(k1, eight);
+            }};
+        }
+        let streams = groups!(4, mut cx)
+            .zip(groups!(4, mut s))
+            .zip(groups!(4, mut row))
+            .zip(groups!(4, mut rb))
+            .zip(groups!(4, leave))
+            .zip(groups!(4, rn).zip(groups!(4, ro)))
+            .zip(groups!(4, sr).zip(groups!(4, ir)));
         for ((((((c_b, s_b), row_b), rb_b), lv_b), (rn_b, ro_b)), (sr_b, ir_b)) in streams {
-            let [c_0, c_1] = c_b;
-            let [s_0, s_1] = s_b;
-            let [row_0, row_1] = row_b;
-            let [rb_0, rb_1] = rb_b;
-            let sv0 = update!(c_0, s_0, &lv_b[0], &rn_b[0], &ro_b[0]);
-            let sv1 = update!(c_1, s_1, &lv_b[1], &rn_b[1], &ro_b[1]);
-            score!(row_0, rb_0, &sr_b[0], &ir_b[0], sv0, kidx, false);
-            let k1 = _mm256_add_ps(kidx, eight);
-            score!(row_1, rb_1, &sr_b[1], &ir_b[1], sv1, k1, false, c1, c2, ci);
-            kidx = _mm256_add_ps(k1, eight);
+            two!(c_b, s_b, row_b, rb_b, lv_b, rn_b, ro_b, sr_b, ir_b, 0);
+            two!(c_b, s_b, row_b, rb_b, lv_b, rn_b, ro_b, sr_b, ir_b, 2);
         }
-        if z2 < z {
-            let sv = update!(&mut cx[z2], &mut s[z2], &leave[z2], &rn[z2], &ro[z2]);
-            score!(&mut row[z2], &mut rb[z2], &sr[z2], &ir[z2], sv, kidx, false);
+        let mut j = z4;
+        if j + 2 <= z {
+            let r = j..j + 2;
+            let (c_b, s_b, row_b, rb_b) = (
+                &mut cx[r.clone()],
+                &mut s[r.clone()],
+                &mut row[r.clone()],
+                &mut rb[r.clone()],
+            );
+            let (lv_b, rn_b, ro_b, sr_b, ir_b) = (
+                &leave[r.clone()],
+                &rn[r.clone()],
+                &ro[r.clone()],
+                &sr[r.clone()],
+                &ir[r],
+            );
+            two!(c_b, s_b, row_b, rb_b, lv_b, rn_b, ro_b, sr_b, ir_b, 0);
+            j += 2;
+        }
+        if j < z {
+            let sv = update!(&mut cx[j], &mut s[j], &leave[j], &rn[j], &ro[j]);
+            score!(&mut row[j], &mut rb[j], &sr[j], &ir[j], sv, kidx, false);
         }
         // Merged lane peaks: the larger best (the first index on a tie), and the largest of
         // the two second bests and the smaller best.
@@ -377,10 +426,12 @@ mod tests {
         }
         let mut seed = 0x5eed_u64;
         let stride = 72;
-        // Ranges with an odd and an even number of inner blocks (the hot loop takes them in
-        // pairs), edge blocks alone, and blocks outside on either side.
+        // Ranges with 0 to 7 inner blocks (the hot loop takes them in fours, then a pair and
+        // a block), edge blocks alone, and blocks outside on either side.
         for (lo_i, hi_i) in [
             (0, 71),
+            (0, 55),
+            (2, 47),
             (0, 63),
             (5, 60),
             (0, 31),
