@@ -279,7 +279,8 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
         b1 = _mm256_max_ps(b1, c1);
         edge!(jhi);
     }
-    for j in jhi + 1..nb {
+    // Blocks beyond the scored ones from `skip_from` on hold zeros and are left alone.
+    for j in jhi + 1..sc.skip_from.clamp(jhi + 1, nb) {
         update!(&mut cx[j], &mut s[j], &leave[j], &rn[j], &ro[j]);
         store(&mut row[j], neg);
     }
@@ -480,6 +481,8 @@ mod tests {
                     sr: &sr,
                     ir: &ir,
                 };
+                // Kinds 0 and 3 leave the blocks after the first beyond the range alone.
+                let nb = stride / 8;
                 let sc = PixelScore {
                     ln: 3.0,
                     lo: 250.0,
@@ -487,6 +490,11 @@ mod tests {
                     b_l: 0.01,
                     lo_i,
                     hi_i,
+                    skip_from: if kind == 0 || kind == 3 {
+                        hi_i / 8 + 2
+                    } else {
+                        nb
+                    },
                 };
                 let run = |simd: bool| {
                     let (mut cx, mut s, mut rb) = (cx0.clone(), s0.clone(), rb0.clone());

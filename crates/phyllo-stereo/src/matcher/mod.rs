@@ -540,6 +540,7 @@ fn sweep_row_with<P: PixelPass>(
                 b_l: terms.b_left[xc],
                 lo_i: lo,
                 hi_i: hi,
+                skip_from: zero_blocks_from(x, lay.d_min, stride / 8, sad),
             };
             let rbs = &mut out.rb[b..b + stride];
             let lanes = match (delta.is_some(), sad, terms.centred) {
@@ -658,7 +659,8 @@ pub(super) struct Streams<'a> {
 }
 
 /// One pixel's scalars for its pass: the left values entering and leaving the column, its
-/// score factors, and its valid disparity indices `lo_i..=hi_i`.
+/// score factors, its valid disparity indices `lo_i..=hi_i`, and the block from which on
+/// (when beyond `hi_i`) the pass leaves the buffers alone, see [`zero_blocks_from`].
 pub(super) struct PixelScore {
     ln: f32,
     lo: f32,
@@ -666,6 +668,24 @@ pub(super) struct PixelScore {
     b_l: f32,
     lo_i: usize,
     hi_i: usize,
+    skip_from: usize,
+}
+
+/// The first block of disparity indices whose column sums at entering column `x` are all
+/// zero and stay zero, for the product criteria (not SAD): every disparity of the block
+/// exceeds x, so the right pixel x − d lies in the zero padding of the right rows, and so does
+/// that of every column before x. Their window sums are then zero too (a row starts them at
+/// zero), and no pixel up to x scores them, so the pass need not move them; their score rows
+/// in the ring keep the −∞ the row started with (pixels further left skip more). For the
+/// left image border this saves about a tenth of all blocks on Jadeplant-Q and full Aloe.
+fn zero_blocks_from(x: usize, d_min: i32, nb: usize, sad: bool) -> usize {
+    if sad {
+        return nb;
+    }
+    match usize::try_from(x as i64 - i64::from(d_min)) {
+        Ok(v) => (v / 8 + 1).min(nb),
+        Err(_) => 0,
+    }
 }
 
 /// One pixel pass's buffers cut into eight-lane blocks, all as many as `cx` has.
@@ -770,7 +790,13 @@ fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
     let mut b1 = [f32::NEG_INFINITY; 8];
     let mut b2 = [f32::NEG_INFINITY; 8];
     let mut bi = [0i32; 8];
-    for j in 0..nb {
+    // Blocks beyond the scored ones from `skip_from` on are left alone.
+    let end = if jlo > jhi || jhi >= nb {
+        nb
+    } else {
+        sc.skip_from.clamp(jhi + 1, nb)
+    };
+    for j in 0..end {
         let mut sv = [0.0f32; 8];
         for k in 0..8 {
             let c = if MOVE {
