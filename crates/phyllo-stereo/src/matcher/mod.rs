@@ -381,6 +381,9 @@ pub(super) struct ScoreTerms<'a> {
     i_right_rev: &'a [f32],
     /// ZNCC: the score subtracts the means.
     centred: bool,
+    /// SAD: column sums over the zero padding are not zero (see [`zero_blocks_from`]). Known
+    /// here also on a band's first row, which has no [`RowDelta`].
+    sad: bool,
 }
 
 /// Sweeps one row: moves every column's window down one row (when `delta` is given), runs
@@ -540,7 +543,7 @@ fn sweep_row_with<P: PixelPass>(
                 b_l: terms.b_left[xc],
                 lo_i: lo,
                 hi_i: hi,
-                skip_from: zero_blocks_from(x, lay.d_min, stride / 8, sad),
+                skip_from: zero_blocks_from(x, lay.d_min, stride / 8, terms.sad),
             };
             let rbs = &mut out.rb[b..b + stride];
             let lanes = match (delta.is_some(), sad, terms.centred) {
@@ -1242,6 +1245,7 @@ fn match_band(
                 &i_right_rev
             },
             centred: params.criterion == Criterion::Zncc,
+            sad,
         };
         let mut out = RowOut {
             peaks: &mut peaks,
