@@ -15,9 +15,10 @@
 //! cycles per block against two load ports and one store port. Four of the streams run
 //! along the right image's diagonal and so are unaligned.
 //!
-//! The hot loop takes the blocks in pairs, each with its own lane peaks, merged after the
-//! loop, so that the two chains of maxima overlap (7 % on an Intel Xeon, Jadeplant-Q, one
-//! thread). A sixteen-lane AVX-512F version of the same loop, with half the operations per
+//! The hot loop takes the blocks in groups of four, alternating between two sets of lane
+//! peaks that are merged after the loop, so that the two chains of maxima overlap (7 % on an
+//! Intel Xeon, Jadeplant-Q, one thread), and so that its stream pointers step once per four
+//! blocks. A sixteen-lane AVX-512F version of the same loop, with half the operations per
 //! disparity, ran at the same speed there (docs/stereo.md lists what else was tried).
 //!
 //! The only unsafe operations are unaligned loads and stores of `[f32; 8]` chunks through
