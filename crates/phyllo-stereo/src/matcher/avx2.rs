@@ -200,10 +200,10 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
                 $v[a..z4].as_chunks_mut::<$k>().0.iter_mut()
             };
         }
-        // Two blocks (`$i`, `$i + 1` of the group's chunks) into the two chains.
+        // Two blocks (`$i` and `$i + 1` of the streams given) into the two chains.
         macro_rules! two {
             ($c:ident, $s:ident, $row:ident, $rb:ident, $lv:ident, $rn:ident, $ro:ident,
-             $sr:ident, $ir:ident, $i:literal) => {{
+             $sr:ident, $ir:ident, $i:expr) => {{
                 let (i0, i1) = ($i, $i + 1);
                 let (c_0, c_1) = $c.split_at_mut(i1);
                 let (s_0, s_1) = $s.split_at_mut(i1);
@@ -249,21 +249,7 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
         }
         let mut j = z4;
         if j + 2 <= z {
-            let r = j..j + 2;
-            let (c_b, s_b, row_b, rb_b) = (
-                &mut cx[r.clone()],
-                &mut s[r.clone()],
-                &mut row[r.clone()],
-                &mut rb[r.clone()],
-            );
-            let (lv_b, rn_b, ro_b, sr_b, ir_b) = (
-                &leave[r.clone()],
-                &rn[r.clone()],
-                &ro[r.clone()],
-                &sr[r.clone()],
-                &ir[r],
-            );
-            two!(c_b, s_b, row_b, rb_b, lv_b, rn_b, ro_b, sr_b, ir_b, 0);
+            two!(cx, s, row, rb, leave, rn, ro, sr, ir, j);
             j += 2;
         }
         if j < z {

@@ -293,14 +293,8 @@ impl Layout {
     }
 }
 
-fn reversed_padded(row: &[f32], pad: usize) -> Vec<f32> {
-    let mut out = vec![0.0f32; row.len() + 2 * pad];
-    reverse_into(row, pad, &mut out);
-    out
-}
-
-/// [`reversed_padded`] into a buffer made by it for a row of the same length (its padding
-/// is still zero).
+/// `row` reversed into `out`, `pad` floats in: `out` is `row.len() + 2·pad` long, and its
+/// padding zero (the reversed, zero-padded right row that [`Layout`] describes).
 fn reverse_into(row: &[f32], pad: usize, out: &mut [f32]) {
     for (o, &v) in out[pad..pad + row.len()].iter_mut().zip(row.iter().rev()) {
         *o = v;
@@ -370,7 +364,6 @@ pub(super) struct RowDelta<'a> {
     r_new: &'a [f32],
     l_old: &'a [f32],
     r_old: &'a [f32],
-    sad: bool,
 }
 
 /// Per-pixel factors of the score `(S − a_L·s_R) · b_L · i_R`.
@@ -381,8 +374,7 @@ pub(super) struct ScoreTerms<'a> {
     i_right_rev: &'a [f32],
     /// ZNCC: the score subtracts the means.
     centred: bool,
-    /// SAD: column sums over the zero padding are not zero (see [`zero_blocks_from`]). Known
-    /// here also on a band's first row, which has no [`RowDelta`].
+    /// SAD (the column sums of the zero padding are not zero, see [`zero_blocks_from`]).
     sad: bool,
 }
 
@@ -481,7 +473,7 @@ fn sweep_row_with<P: PixelPass>(
     // iteration before (so that the check does not wait for that either).
     let lag = t + 2;
     let stride = lay.stride;
-    let sad = delta.is_some_and(|d| d.sad);
+    let sad = terms.sad;
     s.fill(0.0);
     ring.fill(f32::NEG_INFINITY);
     out.rb.fill(f32::NEG_INFINITY);
@@ -1145,17 +1137,14 @@ fn match_band(
     }
     let sad = params.criterion == Criterion::Sad;
     let area = (params.window_width * params.window_height) as f32;
-    let r_rev_of = |y: usize| reversed_padded(right.row(y), lay.pad);
+    // The reversed, zero-padded right rows entering and leaving the window, and the right
+    // score factors likewise, in buffers kept for the band (their padding stays zero).
+    let buf = || vec![0.0f32; w + 2 * lay.pad];
+    let (mut r_new, mut r_old, mut s_right_rev, mut i_right_rev) = (buf(), buf(), buf(), buf());
     let mut col = Aligned::new(w * lay.stride, 0.0);
     for yy in first - m..=first + m {
-        update_columns(
-            col.as_mut_slice(),
-            lay,
-            left.row(yy),
-            &r_rev_of(yy),
-            1.0,
-            sad,
-        );
+        reverse_into(right.row(yy), lay.pad, &mut r_new);
+        update_columns(col.as_mut_slice(), lay, left.row(yy), &r_new, 1.0, sad);
     }
     let mut s = Aligned::new(lay.stride, 0.0);
     let t = params.lr_tolerance_px.map_or(0, |v| v.floor() as usize);
@@ -1164,8 +1153,6 @@ fn match_band(
     let mut rb = vec![f32::NEG_INFINITY; w + 2 * lay.pad + lay.stride];
     let (mut a_left, mut b_left) = (vec![0.0f32; w], vec![0.0f32; w]);
     let (mut s_right, mut i_right) = (vec![0.0f32; w], vec![0.0f32; w]);
-    let buf = || vec![0.0f32; w + 2 * lay.pad];
-    let (mut r_new, mut r_old, mut s_right_rev, mut i_right_rev) = (buf(), buf(), buf(), buf());
     let mut cols = ColumnSums::new(left, right, first, m);
     let empty = || RowStats {
         sum: vec![0.0; w],
@@ -1182,7 +1169,6 @@ fn match_band(
             r_new: &r_new,
             l_old: left.row(y - m - 1),
             r_old: &r_old,
-            sad,
         });
         if y > first {
             cols.advance(left, right, y, m);
