@@ -1,4 +1,5 @@
-//! The per-pixel pass of the matcher written with AVX2 intrinsics.
+//! The per-pixel pass of the matcher written with AVX2 intrinsics, and the row sweep that
+//! drives it on pointers.
 //!
 //! The portable [`super::pixel_pass`] is the definition; this is the same arithmetic, in the
 //! same order, on eight lanes at a time, so the two give identical bits (a test checks it).
@@ -21,9 +22,13 @@
 //! blocks. A sixteen-lane AVX-512F version of the same loop, with half the operations per
 //! disparity, ran at the same speed there (docs/stereo.md lists what else was tried).
 //!
-//! The only unsafe operations are unaligned loads and stores of `[f32; 8]` chunks through
-//! their own pointers, and the call into this module, which happens only after
-//! `is_x86_feature_detected!` confirmed AVX2 and FMA.
+//! The row sweep ([`sweep_avx2`]) is the portable sweep on raw pointers: every buffer's
+//! length is checked once per row against the largest offset the row uses, and each pixel's
+//! streams are then offsets from those bases, without per-pixel slices or bounds checks.
+//! The pass is called through a pointer chosen once per row, which keeps it out of line
+//! (the compiler otherwise inlined it and spilled the sweep's state around the hot loop).
+//! Unsafe code is limited to these pointer accesses, the intrinsics, and the call into this
+//! module, which happens only after `is_x86_feature_detected!` confirmed AVX2 and FMA.
 #![allow(unsafe_code, reason = "SIMD intrinsics; see the module docs")]
 
 use std::arch::x86_64::{
@@ -34,40 +39,106 @@ use std::arch::x86_64::{
     _mm256_storeu_ps, _mm256_sub_ps,
 };
 
-use super::{Blocks, Layout, Peak, PixelScore, RowDelta, RowOut, ScoreTerms, Streams};
+use super::{
+    Layout, Peak, PixelPeak, PixelScore, Ring, RowDelta, RowOut, ScoreTerms, zero_blocks_from,
+};
 
+/// Eight floats from `p`.
+///
+/// # Safety
+/// `p` addresses eight readable f32, and the CPU has AVX (every caller is compiled for it).
 #[inline(always)]
-fn load(v: &[f32; 8]) -> __m256 {
-    // SAFETY: the pointer addresses eight valid f32; AVX is enabled in every caller
-    // (`pixel_pass` below, reached only after feature detection).
-    unsafe { _mm256_loadu_ps(v.as_ptr()) }
+unsafe fn load(p: *const f32) -> __m256 {
+    // SAFETY: as the caller promises.
+    unsafe { _mm256_loadu_ps(p) }
 }
 
+/// Eight floats to `p`.
+///
+/// # Safety
+/// As [`load`], for eight writable f32 that nothing else borrows.
 #[inline(always)]
-fn store(v: &mut [f32; 8], x: __m256) {
-    // SAFETY: as in `load`, for a unique borrow of eight f32.
-    unsafe { _mm256_storeu_ps(v.as_mut_ptr(), x) }
+unsafe fn store(p: *mut f32, x: __m256) {
+    // SAFETY: as the caller promises.
+    unsafe { _mm256_storeu_ps(p, x) }
 }
 
-/// See [`super::pixel_pass`]; identical results.
+/// The streams of one pixel pass as pointers, each to `8 · nb` floats: the column, window
+/// sums, score row and right maxima, which the pass reads and writes, and the read-only
+/// leaving column, entering and leaving right rows and right score factors. The writable
+/// four do not overlap each other or the rest.
+#[derive(Clone, Copy)]
+pub(super) struct Ptrs {
+    cx: *mut f32,
+    s: *mut f32,
+    row: *mut f32,
+    rb: *mut f32,
+    leave: *const f32,
+    rn: *const f32,
+    ro: *const f32,
+    sr: *const f32,
+    ir: *const f32,
+    nb: usize,
+}
+
+/// See [`super::pixel_pass`]; identical results. Checks the lengths and runs [`pass`] (for
+/// the tests; the sweep calls [`pass`] directly).
 ///
 /// # Safety
 /// The CPU must support AVX2 and FMA.
+#[cfg(test)]
 #[target_feature(enable = "avx2,fma")]
-#[inline(never)]
-#[allow(
-    clippy::needless_range_loop,
-    reason = "the cold loops index five streams by block through `update!`"
-)]
+#[inline]
 pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
     cx: &mut [f32],
     s: &mut [f32],
     row: &mut [f32],
     rb: &mut [f32],
-    st: &Streams<'_>,
+    st: &super::Streams<'_>,
     sc: &PixelScore,
 ) -> Lanes {
-    let Blocks {
+    let nb = cx.len() / 8;
+    let len = 8 * nb;
+    for n in [
+        s.len(),
+        row.len(),
+        rb.len(),
+        st.leave.len(),
+        st.rn.len(),
+        st.ro.len(),
+        st.sr.len(),
+        st.ir.len(),
+    ] {
+        assert!(n >= len, "a pass stream is shorter than the column");
+    }
+    let p = Ptrs {
+        cx: cx.as_mut_ptr(),
+        s: s.as_mut_ptr(),
+        row: row.as_mut_ptr(),
+        rb: rb.as_mut_ptr(),
+        leave: st.leave.as_ptr(),
+        rn: st.rn.as_ptr(),
+        ro: st.ro.as_ptr(),
+        sr: st.sr.as_ptr(),
+        ir: st.ir.as_ptr(),
+        nb,
+    };
+    // SAFETY: every stream holds 8·nb floats (checked above), the four written ones are
+    // distinct unique borrows, and the caller promises the CPU features.
+    unsafe { pass::<MOVE, SAD, CENTRED>(&p, sc) }
+}
+
+/// The pass itself, on pointers.
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA, and `p` must be as [`Ptrs`] describes.
+#[target_feature(enable = "avx2,fma")]
+#[inline(never)]
+unsafe fn pass<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
+    p: &Ptrs,
+    sc: &PixelScore,
+) -> Lanes {
+    let Ptrs {
         cx,
         s,
         row,
@@ -77,8 +148,8 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
         ro,
         sr,
         ir,
-    } = Blocks::new(cx, s, row, rb, st);
-    let nb = cx.len();
+        nb,
+    } = *p;
     let (ln, lo) = (_mm256_set1_ps(sc.ln), _mm256_set1_ps(sc.lo));
     let (a_l, b_l) = (_mm256_set1_ps(sc.a_l), _mm256_set1_ps(sc.b_l));
     let (lo_f, hi_f) = (
@@ -94,44 +165,50 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
     let mut b1 = neg;
     let mut b2 = neg;
     let mut bi = _mm256_set1_ps(0.0);
-    // The column and window updates of one block (its column, window, leaving column,
-    // entering and leaving right rows); evaluates to the window sums.
+    // SAFETY (every `load` and `store` below): block j < nb of a stream is inside its
+    // 8·nb floats (`Ptrs`), and only the four writable streams are stored to.
+    //
+    // The column and window updates of block `$j`; evaluates to its window sums.
     macro_rules! update {
-        ($c:expr, $s:expr, $lv:expr, $rn:expr, $ro:expr) => {{
-            let (c_b, s_b): (&mut [f32; 8], &mut [f32; 8]) = ($c, $s);
-            let mut c = load(c_b);
+        ($j:expr) => {{
+            let o = 8 * $j;
+            let mut c = unsafe { load(cx.add(o)) };
             if MOVE {
                 if SAD {
-                    let dn = _mm256_andnot_ps(sign, _mm256_sub_ps(ln, load($rn)));
-                    let dp = _mm256_andnot_ps(sign, _mm256_sub_ps(lo, load($ro)));
+                    let dn = _mm256_andnot_ps(sign, _mm256_sub_ps(ln, unsafe { load(rn.add(o)) }));
+                    let dp = _mm256_andnot_ps(sign, _mm256_sub_ps(lo, unsafe { load(ro.add(o)) }));
                     c = _mm256_add_ps(c, _mm256_sub_ps(dn, dp));
                 } else {
-                    c = _mm256_fnmadd_ps(lo, load($ro), _mm256_fmadd_ps(ln, load($rn), c));
+                    c = _mm256_fnmadd_ps(
+                        lo,
+                        unsafe { load(ro.add(o)) },
+                        _mm256_fmadd_ps(ln, unsafe { load(rn.add(o)) }, c),
+                    );
                 }
-                store(c_b, c);
+                unsafe { store(cx.add(o), c) };
             }
-            let sv = _mm256_sub_ps(_mm256_add_ps(load(s_b), c), load($lv));
-            store(s_b, sv);
+            let sv = _mm256_sub_ps(_mm256_add_ps(unsafe { load(s.add(o)) }, c), unsafe {
+                load(leave.add(o))
+            });
+            unsafe { store(s.add(o), sv) };
             sv
         }};
     }
-    // The scores of one block (its row, right maxima and right score factors; disparity
-    // indices `kidx`) from its window sums `sv`, masked to lo_i..=hi_i when `$edge`, into
-    // the row, the right-to-left maxima and the peaks.
+    // The scores of block `$j` from its window sums `sv` (disparity indices `kidx`), masked
+    // to lo_i..=hi_i when `$edge`, into the row, the right-to-left maxima and the peaks.
     macro_rules! score {
-        ($row:expr, $rb:expr, $sr:expr, $ir:expr, $sv:expr, $kidx:expr, $edge:expr) => {
-            score!($row, $rb, $sr, $ir, $sv, $kidx, $edge, b1, b2, bi)
+        ($j:expr, $sv:expr, $kidx:expr, $edge:expr) => {
+            score!($j, $sv, $kidx, $edge, b1, b2, bi)
         };
-        ($row:expr, $rb:expr, $sr:expr, $ir:expr, $sv:expr, $kidx:expr, $edge:expr,
-         $b1:ident, $b2:ident, $bi:ident) => {{
-            let (row_b, rb_b): (&mut [f32; 8], &mut [f32; 8]) = ($row, $rb);
+        ($j:expr, $sv:expr, $kidx:expr, $edge:expr, $b1:ident, $b2:ident, $bi:ident) => {{
+            let o = 8 * $j;
             let (sv, kidx) = ($sv, $kidx);
             let num = if CENTRED {
-                _mm256_sub_ps(sv, _mm256_mul_ps(a_l, load($sr)))
+                _mm256_sub_ps(sv, _mm256_mul_ps(a_l, unsafe { load(sr.add(o)) }))
             } else {
                 sv
             };
-            let mut v = _mm256_mul_ps(_mm256_mul_ps(num, b_l), load($ir));
+            let mut v = _mm256_mul_ps(_mm256_mul_ps(num, b_l), unsafe { load(ir.add(o)) });
             if $edge {
                 let ok = _mm256_and_ps(
                     _mm256_cmp_ps::<{ _CMP_GT_OQ }>(kidx, _mm256_sub_ps(lo_f, _mm256_set1_ps(0.5))),
@@ -139,10 +216,10 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
                 );
                 v = _mm256_blendv_ps(neg, v, ok);
             }
-            store(row_b, v);
+            unsafe { store(row.add(o), v) };
             // max(a, b) is `a > b ? a : b`, as the portable `vmax`.
-            let r = _mm256_max_ps(load(rb_b), v);
-            store(rb_b, r);
+            let r = _mm256_max_ps(unsafe { load(rb.add(o)) }, v);
+            unsafe { store(rb.add(o), r) };
             $b2 = _mm256_max_ps($b2, _mm256_min_ps(v, $b1));
             // The index rises from block to block and is ≥ 0, so this is
             // `v > b1 ? kidx : bi` in two single-uop operations instead of a blend.
@@ -153,18 +230,24 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
             $b1 = _mm256_max_ps(v, $b1);
         }};
     }
+    // A block outside lo_i..=hi_i: moved, scored −∞.
+    macro_rules! outside {
+        ($j:expr) => {{
+            let j = $j;
+            update!(j);
+            unsafe { store(row.add(8 * j), neg) };
+        }};
+    }
     // Blocks wholly outside lo_i..=hi_i, the two edge blocks (masked), and the blocks between
     // them in separate loops, so that the hot loop has no branch.
     if jlo > jhi || jhi >= nb {
         for j in 0..nb {
-            update!(&mut cx[j], &mut s[j], &leave[j], &rn[j], &ro[j]);
-            store(&mut row[j], neg);
+            outside!(j);
         }
         return Lanes { b1, b2, bi };
     }
     for j in 0..jlo {
-        update!(&mut cx[j], &mut s[j], &leave[j], &rn[j], &ro[j]);
-        store(&mut row[j], neg);
+        outside!(j);
     }
     let first = _mm256_setr_ps(0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0);
     // The disparity indices of block `j` (exact in f32).
@@ -177,84 +260,42 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
     macro_rules! edge {
         ($j:expr) => {{
             let j = $j;
-            let sv = update!(&mut cx[j], &mut s[j], &leave[j], &rn[j], &ro[j]);
-            score!(&mut row[j], &mut rb[j], &sr[j], &ir[j], sv, at!(j), true);
+            let sv = update!(j);
+            score!(j, sv, at!(j), true);
         }};
     }
     edge!(jlo);
     if jhi > jlo {
-        // The hot loop over zipped groups of four blocks: one pointer per stream, no shared
-        // index, the pointers stepped once per four blocks (per two, their steps were a fifth
-        // of the loop's instructions). Blocks 1 and 3 of a group keep their own lane peaks
-        // (c1, c2, ci), so that two chains of maxima run side by side; they are merged
-        // exactly below. A leftover pair and block follow.
+        // The hot loop over groups of four blocks. Blocks 1 and 3 of a group keep their own
+        // lane peaks (c1, c2, ci), so that two chains of maxima run side by side; they are
+        // merged exactly below. A leftover pair and block follow.
         let (mut c1, mut c2, mut ci) = (neg, neg, _mm256_set1_ps(0.0));
         let mut kidx = at!(jlo + 1);
-        let (a, z) = (jlo + 1, jhi);
-        let z4 = a + (z - a) / 4 * 4;
-        macro_rules! groups {
-            ($k:literal, $v:expr) => {
-                $v[a..z4].as_chunks::<$k>().0.iter()
-            };
-            ($k:literal, mut $v:expr) => {
-                $v[a..z4].as_chunks_mut::<$k>().0.iter_mut()
-            };
-        }
-        // Two blocks (`$i` and `$i + 1` of the streams given) into the two chains.
+        // Blocks `$j` and `$j + 1` into the two chains.
         macro_rules! two {
-            ($c:ident, $s:ident, $row:ident, $rb:ident, $lv:ident, $rn:ident, $ro:ident,
-             $sr:ident, $ir:ident, $i:expr) => {{
-                let (i0, i1) = ($i, $i + 1);
-                let (c_0, c_1) = $c.split_at_mut(i1);
-                let (s_0, s_1) = $s.split_at_mut(i1);
-                let (row_0, row_1) = $row.split_at_mut(i1);
-                let (rb_0, rb_1) = $rb.split_at_mut(i1);
-                let sv0 = update!(&mut c_0[i0], &mut s_0[i0], &$lv[i0], &$rn[i0], &$ro[i0]);
-                let sv1 = update!(&mut c_1[0], &mut s_1[0], &$lv[i1], &$rn[i1], &$ro[i1]);
-                score!(
-                    &mut row_0[i0],
-                    &mut rb_0[i0],
-                    &$sr[i0],
-                    &$ir[i0],
-                    sv0,
-                    kidx,
-                    false
-                );
+            ($j:expr) => {{
+                let j = $j;
+                let sv0 = update!(j);
+                let sv1 = update!(j + 1);
+                score!(j, sv0, kidx, false);
                 let k1 = _mm256_add_ps(kidx, eight);
-                score!(
-                    &mut row_1[0],
-                    &mut rb_1[0],
-                    &$sr[i1],
-                    &$ir[i1],
-                    sv1,
-                    k1,
-                    false,
-                    c1,
-                    c2,
-                    ci
-                );
+                score!(j + 1, sv1, k1, false, c1, c2, ci);
                 kidx = _mm256_add_ps(k1, eight);
             }};
         }
-        let streams = groups!(4, mut cx)
-            .zip(groups!(4, mut s))
-            .zip(groups!(4, mut row))
-            .zip(groups!(4, mut rb))
-            .zip(groups!(4, leave))
-            .zip(groups!(4, rn).zip(groups!(4, ro)))
-            .zip(groups!(4, sr).zip(groups!(4, ir)));
-        for ((((((c_b, s_b), row_b), rb_b), lv_b), (rn_b, ro_b)), (sr_b, ir_b)) in streams {
-            two!(c_b, s_b, row_b, rb_b, lv_b, rn_b, ro_b, sr_b, ir_b, 0);
-            two!(c_b, s_b, row_b, rb_b, lv_b, rn_b, ro_b, sr_b, ir_b, 2);
+        let mut j = jlo + 1;
+        while j + 4 <= jhi {
+            two!(j);
+            two!(j + 2);
+            j += 4;
         }
-        let mut j = z4;
-        if j + 2 <= z {
-            two!(cx, s, row, rb, leave, rn, ro, sr, ir, j);
+        if j + 2 <= jhi {
+            two!(j);
             j += 2;
         }
-        if j < z {
-            let sv = update!(&mut cx[j], &mut s[j], &leave[j], &rn[j], &ro[j]);
-            score!(&mut row[j], &mut rb[j], &sr[j], &ir[j], sv, kidx, false);
+        if j < jhi {
+            let sv = update!(j);
+            score!(j, sv, kidx, false);
         }
         // Merged lane peaks: the larger best (the first index on a tie), and the largest of
         // the two second bests and the smaller best.
@@ -268,8 +309,7 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
     }
     // Blocks beyond the scored ones from `skip_from` on hold zeros and are left alone.
     for j in jhi + 1..sc.skip_from.clamp(jhi + 1, nb) {
-        update!(&mut cx[j], &mut s[j], &leave[j], &rn[j], &ro[j]);
-        store(&mut row[j], neg);
+        outside!(j);
     }
     Lanes { b1, b2, bi }
 }
@@ -325,35 +365,6 @@ fn finish(lanes: Lanes) -> Option<Peak> {
     })
 }
 
-/// [`super::pixel_pass`] through this module's AVX2 version. Only [`sweep_row`] makes one,
-/// after checking the CPU.
-#[derive(Clone, Copy)]
-struct Avx2(());
-
-impl super::PixelPass for Avx2 {
-    type Lanes = Lanes;
-
-    #[inline(always)]
-    fn run<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
-        self,
-        cx: &mut [f32],
-        s: &mut [f32],
-        row: &mut [f32],
-        rb: &mut [f32],
-        st: &Streams<'_>,
-        sc: &PixelScore,
-    ) -> Lanes {
-        // SAFETY: an `Avx2` exists only inside `sweep_row`'s feature check.
-        unsafe { pixel_pass::<MOVE, SAD, CENTRED>(cx, s, row, rb, st, sc) }
-    }
-
-    #[inline(always)]
-    fn finish(self, lanes: Lanes) -> Option<Peak> {
-        // SAFETY: as in `run`.
-        unsafe { finish(lanes) }
-    }
-}
-
 /// Sweeps one row with the AVX2 pixel pass when the CPU has AVX2 and FMA; `false` (nothing
 /// done) otherwise.
 #[allow(clippy::too_many_arguments, reason = "one row's buffers")]
@@ -375,6 +386,13 @@ pub(super) fn sweep_row(
     true
 }
 
+/// [`super::sweep_row_with`] on pointers: the same steps in the same order, so the same
+/// bits (a test checks it), without the per-pixel slicing, bounds checks and stream structs
+/// (7 % fewer instructions on Jadeplant-Q than the sweep on slices). Every buffer's length
+/// is checked once per row against the largest offset the row uses.
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA.
 #[allow(clippy::too_many_arguments, reason = "one row's buffers")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn sweep_avx2(
@@ -387,7 +405,235 @@ unsafe fn sweep_avx2(
     t: usize,
     out: &mut RowOut<'_>,
 ) {
-    super::sweep_row_with(Avx2(()), col, delta, lay, terms, s, ring, t, out);
+    let (w, nd, n, stride) = (lay.w, lay.nd, lay.n, lay.stride);
+    let nb = stride / 8;
+    let geo = Ring::new(stride, t);
+    // As in the portable sweep: a pixel's peak is found one pixel later, its left-right
+    // check `lag` pixels later.
+    let lag = t + 2;
+    let sad = terms.sad;
+    s.fill(0.0);
+    ring.fill(f32::NEG_INFINITY);
+    out.rb.fill(f32::NEG_INFINITY);
+    out.peaks.fill(PixelPeak::NONE);
+    let zeros = vec![0.0f32; stride];
+    // The largest offset into a reversed right row: base(0) + stride. Base(w − 1) ≥ 0 as
+    // the padding exceeds |d_min|.
+    assert!(i64::try_from(lay.pad).is_ok_and(|p| p + i64::from(lay.d_min) >= 0));
+    let rev = lay.base(0) + stride;
+    assert!(nd <= stride && stride % 8 == 0 && w > 2 * n);
+    assert!(col.len() >= w * stride && s.len() >= stride && ring.len() >= geo.len());
+    assert!(out.rb.len() >= rev && out.peaks.len() >= w);
+    assert!(terms.s_right_rev.len() >= rev && terms.i_right_rev.len() >= rev);
+    assert!(terms.a_left.len() >= w && terms.b_left.len() >= w);
+    if let Some(dl) = delta {
+        assert!(dl.l_new.len() >= w && dl.l_old.len() >= w);
+        assert!(dl.r_new.len() >= rev && dl.r_old.len() >= rev);
+    }
+    let colp = col.as_mut_ptr();
+    let sp = s.as_mut_ptr();
+    let ringp = ring.as_mut_ptr();
+    let rbp = out.rb.as_mut_ptr();
+    let peaks = out.peaks.as_mut_ptr();
+    let zp = zeros.as_ptr();
+    let (srp, irp) = (terms.s_right_rev.as_ptr(), terms.i_right_rev.as_ptr());
+    let (alp, blp) = (terms.a_left.as_ptr(), terms.b_left.as_ptr());
+    // SAFETY (all pointer arithmetic and accesses below): x < w and xc < w, so columns
+    // x·stride.. lie in `col`; bases are at most base(0), so stride floats from any base lie
+    // in the reversed rows and `rb`; ring rows start at row_start(·) and end at least `t`
+    // floats before the ring's end; the index read around a peak is clamped to its range.
+    // The pass's four written streams (column x, the window sums, pixel xc's ring row, the
+    // right maxima from base(xc)) are distinct buffers, and column x is not the leaving
+    // column x − 2n − 1.
+    let rows = delta.map(|dl| {
+        (
+            dl.l_new.as_ptr(),
+            dl.l_old.as_ptr(),
+            dl.r_new.as_ptr(),
+            dl.r_old.as_ptr(),
+        )
+    });
+    // The pass for this row's criterion, chosen once; called through the pointer, it stays
+    // out of line, so that the sweep's state does not crowd the hot loop's registers.
+    let run: unsafe fn(&Ptrs, &PixelScore) -> Lanes = match (delta.is_some(), sad, terms.centred) {
+        (false, _, true) => pass::<false, false, true>,
+        (false, _, false) => pass::<false, false, false>,
+        (true, true, _) => pass::<true, true, false>,
+        (true, false, true) => pass::<true, false, true>,
+        (true, false, false) => pass::<true, false, false>,
+    };
+    let mut last_xc = None;
+    let mut pending: Option<(usize, usize, Lanes, usize, usize)> = None;
+    for x in 0..w {
+        let rbase = lay.base(x);
+        let (ln, lo_v, rn, ro) = match rows {
+            Some((l_new, l_old, r_new, r_old)) => unsafe {
+                (
+                    *l_new.add(x),
+                    *l_old.add(x),
+                    r_new.add(rbase),
+                    r_old.add(rbase),
+                )
+            },
+            None => (0.0, 0.0, zp, zp),
+        };
+        let cx = unsafe { colp.add(x * stride) };
+        let leave = if x > 2 * n {
+            unsafe { colp.add((x - 2 * n - 1) * stride).cast_const() }
+        } else {
+            zp
+        };
+        let xc = x.wrapping_sub(n);
+        let valid = (xc as i64 - n as i64).min(i64::from(lay.d_min) + nd as i64 - 1);
+        let from = (xc as i64 - (w - 1 - n) as i64).max(i64::from(lay.d_min));
+        if x < 2 * n || from > valid {
+            if x >= 2 * n {
+                let at = geo.row_start(xc);
+                for k in 0..stride {
+                    unsafe { *ringp.add(at + k) = f32::NEG_INFINITY };
+                }
+            }
+            let (cx, s, leave, rn, ro) = unsafe {
+                (
+                    std::slice::from_raw_parts_mut(cx, stride),
+                    std::slice::from_raw_parts_mut(sp, stride),
+                    std::slice::from_raw_parts(leave, stride),
+                    std::slice::from_raw_parts(rn, stride),
+                    std::slice::from_raw_parts(ro, stride),
+                )
+            };
+            super::move_columns(cx, s, leave, rn, ro, ln, lo_v, sad);
+            if x < 2 * n {
+                continue;
+            }
+        }
+        last_xc = Some(xc);
+        let at = geo.row_start(xc);
+        let passed = if from > valid {
+            None
+        } else {
+            let lo = (from - i64::from(lay.d_min)) as usize;
+            let hi = (valid - i64::from(lay.d_min)) as usize;
+            let b = lay.base(xc);
+            let p = Ptrs {
+                cx,
+                s: sp,
+                row: unsafe { ringp.add(at) },
+                rb: unsafe { rbp.add(b) },
+                leave,
+                rn,
+                ro,
+                sr: unsafe { srp.add(b) },
+                ir: unsafe { irp.add(b) },
+                nb,
+            };
+            let sc = PixelScore {
+                ln,
+                lo: lo_v,
+                a_l: unsafe { *alp.add(xc) },
+                b_l: unsafe { *blp.add(xc) },
+                lo_i: lo,
+                hi_i: hi,
+                skip_from: zero_blocks_from(x, lay.d_min, nb, sad),
+            };
+            let lanes = unsafe { run(&p, &sc) };
+            Some((xc, at, lanes, lo, hi))
+        };
+        if let Some(p) = pending.take() {
+            unsafe { record(p, ringp, peaks) };
+        }
+        pending = passed;
+        if xc >= lag {
+            unsafe { check(ringp, geo, t, xc - lag, xc, peaks) };
+        }
+    }
+    if let Some(p) = pending.take() {
+        unsafe { record(p, ringp, peaks) };
+    }
+    // The last pixels' checks: their right neighbours beyond the last pixel were never scored.
+    if let Some(last) = last_xc {
+        for x0 in (last + 1).saturating_sub(lag)..=last {
+            unsafe { check(ringp, geo, t, x0, last, peaks) };
+        }
+    }
+}
+
+/// [`super::finish_pixel`] on pointers: the peak of pixel `xc` (ring row at `at`, valid
+/// indices `lo..=hi`) from its lanes, into its record.
+///
+/// # Safety
+/// AVX2 and FMA; `ring` holds the row at `at` and the floats up to `at + hi + 1`, `peaks`
+/// holds pixel `xc`.
+#[target_feature(enable = "avx2,fma")]
+#[inline]
+unsafe fn record(
+    (xc, at, lanes, lo, hi): (usize, usize, Lanes, usize, usize),
+    ring: *const f32,
+    peaks: *mut PixelPeak,
+) {
+    if let Some(peak) = finish(lanes) {
+        // The peak lies in lo..=hi (only those indices score above −∞); the clamp makes
+        // the reads safe whatever the lanes say.
+        let bi = peak.index.min(hi);
+        // SAFETY: as the caller promises.
+        unsafe {
+            *peaks.add(xc) = PixelPeak {
+                index: bi as i32,
+                best: peak.best,
+                left_nb: if bi > lo {
+                    *ring.add(at + bi - 1)
+                } else {
+                    f32::NAN
+                },
+                right_nb: if bi < hi {
+                    *ring.add(at + bi + 1)
+                } else {
+                    f32::NAN
+                },
+                second: peak.second,
+                lr: (*peaks.add(xc)).lr,
+            };
+        }
+    }
+}
+
+/// [`super::lr_candidates`] on pointers.
+///
+/// # Safety
+/// `ring` is the whole ring of `geo`, `peaks` holds pixel `x0`, whose index (if any) is
+/// below the ring's row length.
+#[inline(always)]
+unsafe fn check(
+    ring: *const f32,
+    geo: Ring,
+    t: usize,
+    x0: usize,
+    x_last: usize,
+    peaks: *mut PixelPeak,
+) {
+    // SAFETY: as the caller promises; candidates lie at most t floats outside a row, inside
+    // the ring's guards.
+    unsafe {
+        let pk = &mut *peaks.add(x0);
+        let Ok(d0) = usize::try_from(pk.index) else {
+            return;
+        };
+        if t == 1 && x0 >= 1 && x0 < x_last {
+            let a = *ring.add(geo.row_start(x0 - 1) + d0 - 1);
+            let c = *ring.add(geo.row_start(x0 + 1) + d0 + 1);
+            let v = if a > pk.best { a } else { pk.best };
+            pk.lr = if c > v { c } else { v };
+            return;
+        }
+        let k_lo = t.saturating_sub(x0);
+        let k_hi = (2 * t + 1).min(x_last + t + 1 - x0);
+        let mut v = f32::NEG_INFINITY;
+        for k in k_lo..k_hi {
+            let r = *ring.add(geo.row_start(x0 + k - t) + d0 + k - t);
+            v = if r > v { r } else { v };
+        }
+        pk.lr = v;
+    }
 }
 
 #[cfg(test)]
@@ -514,6 +760,106 @@ mod tests {
                     (peak, bits(&cx), bits(&s), bits(&row), bits(&rb))
                 };
                 assert_eq!(run(true), run(false), "range {lo_i}..={hi_i}, kind {kind}");
+            }
+        }
+    }
+
+    /// The pointer sweep gives the portable sweep's bits: the peak records, the right
+    /// maxima, the column and window sums and the ring, for every criterion's pass, with and
+    /// without a row delta, for tolerances 0 to 2 and ranges below, across and above zero.
+    #[test]
+    fn avx2_sweep_is_the_portable_sweep() {
+        use super::super::{Layout, PixelPeak, Portable, Ring, RowDelta, RowOut, ScoreTerms};
+        if !(is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")) {
+            return;
+        }
+        let mut seed = 0xa5a5_u64;
+        let (w, n) = (61, 2);
+        for (d_min, nd) in [(0i32, 24usize), (-3, 13), (5, 37), (-20, 9), (0, 40)] {
+            let d_max: i32 = d_min + nd as i32 - 1;
+            let pad = d_min.unsigned_abs().max(d_max.unsigned_abs()) as usize + n + 10;
+            let stride = nd.div_ceil(8) * 8;
+            let lay = Layout {
+                w,
+                nd,
+                n,
+                d_min,
+                pad,
+                stride,
+            };
+            let rl = w + 2 * pad;
+            for t in 0..3 {
+                for kind in 0..6 {
+                    let (moved, sad, centred) = match kind {
+                        0 => (true, false, false),
+                        1 => (true, false, true),
+                        2 => (true, true, false),
+                        3 => (false, false, true),
+                        4 => (false, false, false),
+                        _ => (false, true, false),
+                    };
+                    let int = |v: Vec<f32>| v.iter().map(|x| x.floor()).collect::<Vec<_>>();
+                    let col0 = int(buffer(&mut seed, w * stride, 3000.0));
+                    let (l_new, l_old) = (buffer(&mut seed, w, 255.0), buffer(&mut seed, w, 255.0));
+                    let (r_new, r_old) =
+                        (buffer(&mut seed, rl, 255.0), buffer(&mut seed, rl, 255.0));
+                    let a_left = buffer(&mut seed, w, 2.0);
+                    let b_left = buffer(&mut seed, w, 0.01);
+                    let s_right = buffer(&mut seed, rl, 500.0);
+                    let i_right = buffer(&mut seed, rl, 0.01);
+                    let terms = ScoreTerms {
+                        a_left: &a_left,
+                        b_left: &b_left,
+                        s_right_rev: &s_right,
+                        i_right_rev: &i_right,
+                        centred,
+                        sad,
+                    };
+                    let delta = RowDelta {
+                        l_new: &l_new,
+                        r_new: &r_new,
+                        l_old: &l_old,
+                        r_old: &r_old,
+                    };
+                    let run = |simd: bool| {
+                        let mut col = col0.clone();
+                        let mut s = vec![0.0f32; stride];
+                        let mut ring = vec![0.0f32; Ring::new(stride, t).len()];
+                        let mut peaks = vec![PixelPeak::NONE; w];
+                        let mut rb = vec![0.0f32; rl + stride];
+                        let mut out = RowOut {
+                            peaks: &mut peaks,
+                            rb: &mut rb,
+                        };
+                        let d = moved.then_some(&delta);
+                        if simd {
+                            assert!(super::sweep_row(
+                                &mut col, d, lay, &terms, &mut s, &mut ring, t, &mut out
+                            ));
+                        } else {
+                            super::super::sweep_row_with(
+                                Portable, &mut col, d, lay, &terms, &mut s, &mut ring, t, &mut out,
+                            );
+                        }
+                        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                        let pk: Vec<_> = peaks
+                            .iter()
+                            .map(|p| {
+                                (
+                                    p.index,
+                                    bits(&[p.best, p.left_nb, p.right_nb, p.second, p.lr]),
+                                )
+                            })
+                            .collect();
+                        (pk, bits(&rb), bits(&col), bits(&s), bits(&ring))
+                    };
+                    let (fast, portable) = (run(true), run(false));
+                    assert!(
+                        fast.0.iter().filter(|p| p.0 >= 0).count() > w / 2,
+                        "most pixels have a peak"
+                    );
+                    assert!(fast == portable, "range {d_min}+{nd}, t {t}, kind {kind}");
+                }
             }
         }
     }
