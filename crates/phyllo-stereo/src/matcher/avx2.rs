@@ -386,7 +386,7 @@ pub(super) fn sweep_row(
     true
 }
 
-/// [`super::sweep_row_with`] on pointers: the same steps in the same order, so the same
+/// [`super::sweep_row_portable`] on pointers: the same steps in the same order, so the same
 /// bits (a test checks it), without the per-pixel slicing, bounds checks and stream structs
 /// (7 % fewer instructions on Jadeplant-Q than the sweep on slices). Every buffer's length
 /// is checked once per row against the largest offset the row uses.
@@ -484,9 +484,8 @@ unsafe fn sweep_avx2(
             zp
         };
         let xc = x.wrapping_sub(n);
-        let valid = (xc as i64 - n as i64).min(i64::from(lay.d_min) + nd as i64 - 1);
-        let from = (xc as i64 - (w - 1 - n) as i64).max(i64::from(lay.d_min));
-        if x < 2 * n || from > valid {
+        let range = if x < 2 * n { None } else { lay.index_range(xc) };
+        if range.is_none() {
             if x >= 2 * n {
                 let at = geo.row_start(xc);
                 for k in 0..stride {
@@ -509,11 +508,7 @@ unsafe fn sweep_avx2(
         }
         last_xc = Some(xc);
         let at = geo.row_start(xc);
-        let passed = if from > valid {
-            None
-        } else {
-            let lo = (from - i64::from(lay.d_min)) as usize;
-            let hi = (valid - i64::from(lay.d_min)) as usize;
+        let passed = range.map(|(lo, hi)| {
             let b = lay.base(xc);
             let p = Ptrs {
                 cx,
@@ -537,8 +532,8 @@ unsafe fn sweep_avx2(
                 skip_from: zero_blocks_from(x, lay.d_min, nb, sad),
             };
             let lanes = unsafe { run(&p, &sc) };
-            Some((xc, at, lanes, lo, hi))
-        };
+            (xc, at, lanes, lo, hi)
+        });
         if let Some(p) = pending.take() {
             unsafe { record(p, ringp, peaks) };
         }
@@ -769,7 +764,7 @@ mod tests {
     /// without a row delta, for tolerances 0 to 2 and ranges below, across and above zero.
     #[test]
     fn avx2_sweep_is_the_portable_sweep() {
-        use super::super::{Layout, PixelPeak, Portable, Ring, RowDelta, RowOut, ScoreTerms};
+        use super::super::{Layout, PixelPeak, Ring, RowDelta, RowOut, ScoreTerms};
         if !(is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")) {
             return;
         }
@@ -837,8 +832,8 @@ mod tests {
                                 &mut col, d, lay, &terms, &mut s, &mut ring, t, &mut out
                             ));
                         } else {
-                            super::super::sweep_row_with(
-                                Portable, &mut col, d, lay, &terms, &mut s, &mut ring, t, &mut out,
+                            super::super::sweep_row_portable(
+                                &mut col, d, lay, &terms, &mut s, &mut ring, t, &mut out,
                             );
                         }
                         let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();

@@ -288,6 +288,15 @@ pub(super) struct Layout {
 }
 
 impl Layout {
+    /// Pixel xc's valid disparity indices `lo..=hi` (the right window
+    /// [xc − d − n, xc − d + n] inside the image), or `None` if there are none.
+    fn index_range(&self, xc: usize) -> Option<(usize, usize)> {
+        let d_min = i64::from(self.d_min);
+        let d_hi = (xc as i64 - self.n as i64).min(d_min + self.nd as i64 - 1);
+        let d_lo = (xc as i64 - (self.w - 1 - self.n) as i64).max(d_min);
+        (d_lo <= d_hi).then(|| ((d_lo - d_min) as usize, (d_hi - d_min) as usize))
+    }
+
     fn base(&self, x: usize) -> usize {
         (self.pad as i64 + (self.w - 1 - x) as i64 + i64::from(self.d_min)) as usize
     }
@@ -402,60 +411,13 @@ fn sweep_row(
     if avx2::sweep_row(col, delta, lay, terms, s, ring, t, out) {
         return;
     }
-    sweep_row_with(Portable, col, delta, lay, terms, s, ring, t, out);
+    sweep_row_portable(col, delta, lay, terms, s, ring, t, out);
 }
 
-/// One pixel's pass over its disparities: the portable definition or a SIMD version of it.
-trait PixelPass: Copy {
-    /// A pass's lane peaks, for [`PixelPass::finish`].
-    type Lanes: Copy;
-
-    /// See [`pixel_pass`].
-    fn run<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
-        self,
-        cx: &mut [f32],
-        s: &mut [f32],
-        row: &mut [f32],
-        rb: &mut [f32],
-        st: &Streams<'_>,
-        sc: &PixelScore,
-    ) -> Self::Lanes;
-
-    /// See [`finish_peak`].
-    fn finish(self, lanes: Self::Lanes) -> Option<Peak>;
-}
-
-/// [`pixel_pass`] as written, for any CPU.
-#[derive(Clone, Copy)]
-struct Portable;
-
-impl PixelPass for Portable {
-    type Lanes = LanePeaks;
-
-    #[inline(always)]
-    fn run<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
-        self,
-        cx: &mut [f32],
-        s: &mut [f32],
-        row: &mut [f32],
-        rb: &mut [f32],
-        st: &Streams<'_>,
-        sc: &PixelScore,
-    ) -> LanePeaks {
-        pixel_pass::<MOVE, SAD, CENTRED>(cx, s, row, rb, st, sc)
-    }
-
-    #[inline(always)]
-    fn finish(self, lanes: LanePeaks) -> Option<Peak> {
-        finish_peak(lanes)
-    }
-}
-
-/// The body of [`sweep_row`] for one implementation of the pixel pass.
+/// [`sweep_row`] with the portable pass, for any CPU: the definition that the AVX2 sweep
+/// (`avx2::sweep_avx2`) follows step for step.
 #[allow(clippy::too_many_arguments, reason = "one row's buffers")]
-#[inline(always)]
-fn sweep_row_with<P: PixelPass>(
-    pass: P,
+fn sweep_row_portable(
     col: &mut [f32],
     delta: Option<&RowDelta<'_>>,
     lay: Layout,
@@ -465,7 +427,7 @@ fn sweep_row_with<P: PixelPass>(
     t: usize,
     out: &mut RowOut<'_>,
 ) {
-    let (w, nd, n) = (lay.w, lay.nd, lay.n);
+    let (w, n) = (lay.w, lay.n);
     let geo = Ring::new(lay.stride, t);
     // A pixel's peak is found one pixel later, when its pass has long finished, so that the
     // next pass need not wait for it; its left-right check `lag` pixels later, when the
@@ -481,7 +443,7 @@ fn sweep_row_with<P: PixelPass>(
     let zeros = vec![0.0f32; stride];
     let mut last_xc = None;
     // The last pixel passed, waiting for its peak.
-    let mut pending: Option<Pending<P::Lanes>> = None;
+    let mut pending: Option<Pending> = None;
     for x in 0..w {
         // Column x's window moves down one row (the entering row added, the leaving one
         // dropped); column x − 2n − 1 leaves the horizontal window.
@@ -510,16 +472,7 @@ fn sweep_row_with<P: PixelPass>(
         last_xc = Some(xc);
         let at = geo.row_start(xc);
         let row = &mut ring[at..at + stride];
-        // Valid disparities: the right window [xc − d − n, xc − d + n] inside the image.
-        let d_hi = (xc as i64 - n as i64).min(i64::from(lay.d_min) + nd as i64 - 1);
-        let d_lo = (xc as i64 - (w - 1 - n) as i64).max(i64::from(lay.d_min));
-        let passed = if d_lo > d_hi {
-            row.fill(f32::NEG_INFINITY);
-            move_columns(cx, s, leave, rn, ro, ln, lo_v, sad);
-            None
-        } else {
-            let lo = (d_lo - i64::from(lay.d_min)) as usize;
-            let hi = (d_hi - i64::from(lay.d_min)) as usize;
+        let passed = if let Some((lo, hi)) = lay.index_range(xc) {
             let b = lay.base(xc);
             let st = Streams {
                 leave,
@@ -539,11 +492,11 @@ fn sweep_row_with<P: PixelPass>(
             };
             let rbs = &mut out.rb[b..b + stride];
             let lanes = match (delta.is_some(), sad, terms.centred) {
-                (false, _, true) => pass.run::<false, false, true>(cx, s, row, rbs, &st, &sc),
-                (false, _, false) => pass.run::<false, false, false>(cx, s, row, rbs, &st, &sc),
-                (true, true, _) => pass.run::<true, true, false>(cx, s, row, rbs, &st, &sc),
-                (true, false, true) => pass.run::<true, false, true>(cx, s, row, rbs, &st, &sc),
-                (true, false, false) => pass.run::<true, false, false>(cx, s, row, rbs, &st, &sc),
+                (false, _, true) => pixel_pass::<false, false, true>(cx, s, row, rbs, &st, &sc),
+                (false, _, false) => pixel_pass::<false, false, false>(cx, s, row, rbs, &st, &sc),
+                (true, true, _) => pixel_pass::<true, true, false>(cx, s, row, rbs, &st, &sc),
+                (true, false, true) => pixel_pass::<true, false, true>(cx, s, row, rbs, &st, &sc),
+                (true, false, false) => pixel_pass::<true, false, false>(cx, s, row, rbs, &st, &sc),
             };
             Some(Pending {
                 xc,
@@ -552,9 +505,13 @@ fn sweep_row_with<P: PixelPass>(
                 lo,
                 hi,
             })
+        } else {
+            row.fill(f32::NEG_INFINITY);
+            move_columns(cx, s, leave, rn, ro, ln, lo_v, sad);
+            None
         };
         if let Some(p) = pending.take() {
-            finish_pixel(pass, ring, stride, p, out);
+            finish_pixel(ring, stride, p, out);
         }
         pending = passed;
         if xc >= lag {
@@ -562,7 +519,7 @@ fn sweep_row_with<P: PixelPass>(
         }
     }
     if let Some(p) = pending.take() {
-        finish_pixel(pass, ring, stride, p, out);
+        finish_pixel(ring, stride, p, out);
     }
     // The last pixels' checks: their right neighbours beyond the last pixel were never scored.
     if let Some(last) = last_xc {
@@ -611,11 +568,11 @@ impl Ring {
 }
 
 /// A pixel whose pass has run and whose peak is still to be found.
-struct Pending<L> {
+struct Pending {
     xc: usize,
     /// Where its score row starts in the ring.
     at: usize,
-    lanes: L,
+    lanes: LanePeaks,
     /// Its valid disparity indices `lo..=hi`.
     lo: usize,
     hi: usize,
@@ -623,13 +580,7 @@ struct Pending<L> {
 
 /// Finds and records the peak of a pixel passed earlier.
 #[inline(always)]
-fn finish_pixel<P: PixelPass>(
-    pass: P,
-    ring: &[f32],
-    stride: usize,
-    p: Pending<P::Lanes>,
-    out: &mut RowOut<'_>,
-) {
+fn finish_pixel(ring: &[f32], stride: usize, p: Pending, out: &mut RowOut<'_>) {
     let Pending {
         xc,
         at,
@@ -637,7 +588,7 @@ fn finish_pixel<P: PixelPass>(
         lo,
         hi,
     } = p;
-    if let Some(peak) = pass.finish(lanes) {
+    if let Some(peak) = finish_peak(lanes) {
         record_peak(out, xc, &ring[at..at + stride], &peak, lo, hi);
     }
 }
