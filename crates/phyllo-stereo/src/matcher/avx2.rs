@@ -27,21 +27,27 @@
 //! streams are then offsets from those bases, without per-pixel slices or bounds checks.
 //! The pass is called through a pointer chosen once per row, which keeps it out of line
 //! (the compiler otherwise inlined it and spilled the sweep's state around the hot loop).
+//! Peaks are found, and left-right checks made, for eight pixels at a time
+//! ([`finish_group`], [`check_group`]): their lane peaks transposed so that each pixel's
+//! reduction is one lane, and the neighbours and candidates gathered from the ring. A pixel
+//! at a time, the horizontal reductions formed a serial chain of some forty cycles per
+//! pixel; the groups took 4 % off a Jadeplant-Q match (same-time A/B, one thread).
 //! Unsafe code is limited to these pointer accesses, the intrinsics, and the call into this
 //! module, which happens only after `is_x86_feature_detected!` confirmed AVX2 and FMA.
 #![allow(unsafe_code, reason = "SIMD intrinsics; see the module docs")]
 
 use std::arch::x86_64::{
-    __m256, _CMP_EQ_OQ, _CMP_GT_OQ, _CMP_LE_OQ, _mm256_add_ps, _mm256_and_ps, _mm256_andnot_ps,
-    _mm256_blendv_ps, _mm256_cmp_ps, _mm256_cvtsi256_si32, _mm256_cvtss_f32, _mm256_cvttps_epi32,
-    _mm256_fmadd_ps, _mm256_fnmadd_ps, _mm256_loadu_ps, _mm256_max_ps, _mm256_min_ps,
-    _mm256_mul_ps, _mm256_permute_ps, _mm256_permute2f128_ps, _mm256_set1_ps, _mm256_setr_ps,
-    _mm256_storeu_ps, _mm256_sub_ps,
+    __m256, __m256i, _CMP_EQ_OQ, _CMP_GT_OQ, _CMP_LE_OQ, _mm256_add_epi32, _mm256_add_ps,
+    _mm256_and_ps, _mm256_and_si256, _mm256_andnot_ps, _mm256_blendv_epi8, _mm256_blendv_ps,
+    _mm256_castps_si256, _mm256_castsi256_ps, _mm256_cmp_ps, _mm256_cmpgt_epi32,
+    _mm256_cvttps_epi32, _mm256_fmadd_ps, _mm256_fnmadd_ps, _mm256_loadu_ps, _mm256_loadu_si256,
+    _mm256_mask_i32gather_ps, _mm256_max_epi32, _mm256_max_ps, _mm256_min_epi32, _mm256_min_ps,
+    _mm256_mul_ps, _mm256_mullo_epi32, _mm256_permute2f128_ps, _mm256_set1_epi32, _mm256_set1_ps,
+    _mm256_setr_epi32, _mm256_setr_ps, _mm256_shuffle_ps, _mm256_storeu_ps, _mm256_storeu_si256,
+    _mm256_sub_epi32, _mm256_sub_ps, _mm256_unpackhi_ps, _mm256_unpacklo_ps,
 };
 
-use super::{
-    Layout, Peak, PixelPeak, PixelScore, Ring, RowDelta, RowOut, ScoreTerms, zero_blocks_from,
-};
+use super::{Layout, Peaks, PixelScore, Ring, RowDelta, RowOut, ScoreTerms, zero_blocks_from};
 
 /// Eight floats from `p`.
 ///
@@ -315,7 +321,7 @@ unsafe fn pass<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
 }
 
 /// One pixel pass's lane peaks: each lane's best, second best and the first index of its
-/// best, for [`finish`].
+/// best, for [`finish_group`].
 #[derive(Clone, Copy)]
 pub(super) struct Lanes {
     b1: __m256,
@@ -323,46 +329,247 @@ pub(super) struct Lanes {
     bi: __m256,
 }
 
-/// Every lane set to the largest lane (`MAX`) or the smallest.
-#[inline]
-#[target_feature(enable = "avx2,fma")]
-fn spread<const MAX: bool>(v: __m256) -> __m256 {
-    let f = |a, b| {
-        if MAX {
-            _mm256_max_ps(a, b)
-        } else {
-            _mm256_min_ps(a, b)
-        }
-    };
-    let m = f(v, _mm256_permute2f128_ps::<1>(v, v));
-    let m = f(m, _mm256_permute_ps::<0b01_00_11_10>(m));
-    f(m, _mm256_permute_ps::<0b10_11_00_01>(m))
+/// The lane peaks and valid index ranges of a group of eight pixels `q..q + 8`, `q` a
+/// multiple of 8, pixel `q + i` in slot `i`. A pixel that was not passed has best −∞ in
+/// every lane.
+struct Group {
+    b1: [__m256; 8],
+    b2: [__m256; 8],
+    bi: [__m256; 8],
+    lo: [i32; 8],
+    hi: [i32; 8],
 }
 
-/// [`super::finish_peak`] without branches: the same peak, index and second best.
+impl Group {
+    /// No pixel passed.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    fn new() -> Self {
+        let neg = _mm256_set1_ps(f32::NEG_INFINITY);
+        let zero = _mm256_set1_ps(0.0);
+        Self {
+            b1: [neg; 8],
+            b2: [neg; 8],
+            bi: [zero; 8],
+            lo: [0; 8],
+            hi: [0; 8],
+        }
+    }
+
+    /// Slot `i`'s pass result, or none.
+    #[inline]
+    #[target_feature(enable = "avx2,fma")]
+    fn put(&mut self, i: usize, passed: Option<(Lanes, usize, usize)>) {
+        match passed {
+            Some((l, lo, hi)) => {
+                self.b1[i] = l.b1;
+                self.b2[i] = l.b2;
+                self.bi[i] = l.bi;
+                // Disparity indices are far below 2³¹.
+                self.lo[i] = lo as i32;
+                self.hi[i] = hi as i32;
+            }
+            None => self.b1[i] = _mm256_set1_ps(f32::NEG_INFINITY),
+        }
+    }
+}
+
+/// The 8 × 8 transpose: afterwards `r[k]` holds lane `k` of the eight vectors.
 #[inline]
 #[target_feature(enable = "avx2,fma")]
-fn finish(lanes: Lanes) -> Option<Peak> {
-    let Lanes { b1, b2, bi } = lanes;
-    let best = spread::<true>(b1);
-    let top = _mm256_cvtss_f32(best);
-    if !top.is_finite() {
-        return None;
+fn transpose8(r: &mut [__m256; 8]) {
+    let t0 = _mm256_unpacklo_ps(r[0], r[1]);
+    let t1 = _mm256_unpackhi_ps(r[0], r[1]);
+    let t2 = _mm256_unpacklo_ps(r[2], r[3]);
+    let t3 = _mm256_unpackhi_ps(r[2], r[3]);
+    let t4 = _mm256_unpacklo_ps(r[4], r[5]);
+    let t5 = _mm256_unpackhi_ps(r[4], r[5]);
+    let t6 = _mm256_unpacklo_ps(r[6], r[7]);
+    let t7 = _mm256_unpackhi_ps(r[6], r[7]);
+    let s0 = _mm256_shuffle_ps::<0x44>(t0, t2);
+    let s1 = _mm256_shuffle_ps::<0xee>(t0, t2);
+    let s2 = _mm256_shuffle_ps::<0x44>(t1, t3);
+    let s3 = _mm256_shuffle_ps::<0xee>(t1, t3);
+    let s4 = _mm256_shuffle_ps::<0x44>(t4, t6);
+    let s5 = _mm256_shuffle_ps::<0xee>(t4, t6);
+    let s6 = _mm256_shuffle_ps::<0x44>(t5, t7);
+    let s7 = _mm256_shuffle_ps::<0xee>(t5, t7);
+    r[0] = _mm256_permute2f128_ps::<0x20>(s0, s4);
+    r[1] = _mm256_permute2f128_ps::<0x20>(s1, s5);
+    r[2] = _mm256_permute2f128_ps::<0x20>(s2, s6);
+    r[3] = _mm256_permute2f128_ps::<0x20>(s3, s7);
+    r[4] = _mm256_permute2f128_ps::<0x31>(s0, s4);
+    r[5] = _mm256_permute2f128_ps::<0x31>(s1, s5);
+    r[6] = _mm256_permute2f128_ps::<0x31>(s2, s6);
+    r[7] = _mm256_permute2f128_ps::<0x31>(s3, s7);
+}
+
+/// Ring row starts `lead + (p mod slots)·pitch` of the pixels `p`.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+fn row_starts(geo: Ring, p: __m256i) -> __m256i {
+    // The ring is a few thousand floats: its offsets fit in i32.
+    let slot = _mm256_and_si256(p, _mm256_set1_epi32((geo.slots - 1) as i32));
+    _mm256_add_epi32(
+        _mm256_set1_epi32(geo.lead as i32),
+        _mm256_mullo_epi32(slot, _mm256_set1_epi32(geo.pitch as i32)),
+    )
+}
+
+/// The pixels `q..q + 8` as i32 lanes.
+#[inline]
+#[target_feature(enable = "avx2,fma")]
+fn pixels(q: usize) -> __m256i {
+    // Rows are far narrower than 2³¹ pixels.
+    _mm256_add_epi32(
+        _mm256_set1_epi32(q as i32),
+        _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
+    )
+}
+
+/// [`super::finish_pixel`] for the group of eight pixels `q..q + 8`, on its transposed lane
+/// peaks: the same peak, first index and second best as [`super::finish_peak`] (the lanes
+/// folded in the same order, so even the sign of a zero agrees), and the neighbours around
+/// the peak from the ring, into the records. Eight pixels at once, without the serial chain
+/// of horizontal reductions a pixel at a time needs.
+///
+/// # Safety
+/// AVX2 and FMA; `ring` is the whole ring of `geo`, holding the rows of pixels `q..q + 8`;
+/// `pk` holds pixels `q..q + 8`.
+#[inline(never)]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn finish_group(q: usize, g: &Group, ring: *const f32, geo: Ring, pk: PeakPtrs) {
+    let (mut t1, mut t2, mut ti) = (g.b1, g.b2, g.bi);
+    transpose8(&mut t1);
+    transpose8(&mut t2);
+    transpose8(&mut ti);
+    let neg = _mm256_set1_ps(f32::NEG_INFINITY);
+    let big = _mm256_set1_ps(f32::MAX);
+    let mut best = neg;
+    for v in t1 {
+        best = _mm256_max_ps(best, v);
     }
-    let at_best = _mm256_cmp_ps::<{ _CMP_EQ_OQ }>(b1, best);
-    let idx = _mm256_blendv_ps(_mm256_set1_ps(f32::MAX), bi, at_best);
-    let spread_index = spread::<false>(idx);
-    let off = _mm256_andnot_ps(_mm256_set1_ps(-0.0), _mm256_sub_ps(bi, spread_index));
-    let near = _mm256_cmp_ps::<{ _CMP_LE_OQ }>(off, _mm256_set1_ps(1.0));
-    let second = spread::<true>(_mm256_blendv_ps(b1, b2, near));
-    // The index is a small whole number in f32: truncation to i32 is exact, without the
-    // saturating float-to-usize conversion.
-    let index = _mm256_cvtsi256_si32(_mm256_cvttps_epi32(spread_index)) as u32 as usize;
-    Some(Peak {
-        best: top,
-        index,
-        second: _mm256_cvtss_f32(second),
-    })
+    let mut idx = big;
+    for k in 0..8 {
+        let at_best = _mm256_cmp_ps::<{ _CMP_EQ_OQ }>(t1[k], best);
+        idx = _mm256_min_ps(idx, _mm256_blendv_ps(big, ti[k], at_best));
+    }
+    let mut second = neg;
+    for k in 0..8 {
+        let off = _mm256_andnot_ps(_mm256_set1_ps(-0.0), _mm256_sub_ps(ti[k], idx));
+        let near = _mm256_cmp_ps::<{ _CMP_LE_OQ }>(off, _mm256_set1_ps(1.0));
+        second = _mm256_max_ps(second, _mm256_blendv_ps(t1[k], t2[k], near));
+    }
+    let valid = _mm256_cmp_ps::<{ _CMP_GT_OQ }>(best, neg);
+    let vi = _mm256_castps_si256(valid);
+    // SAFETY: the group's arrays hold eight i32 each.
+    let (lo, hi) = unsafe {
+        (
+            _mm256_loadu_si256(g.lo.as_ptr().cast()),
+            _mm256_loadu_si256(g.hi.as_ptr().cast()),
+        )
+    };
+    // The index is a small whole number in f32 (exact in i32); the clamp to lo..=hi, where
+    // the peak lies, keeps the reads inside the row whatever the lanes say.
+    let idx = _mm256_max_epi32(_mm256_min_epi32(_mm256_cvttps_epi32(idx), hi), lo);
+    let at = _mm256_add_epi32(row_starts(geo, pixels(q)), idx);
+    let one = _mm256_set1_epi32(1);
+    let nan = _mm256_set1_ps(f32::NAN);
+    let has_left = _mm256_and_si256(vi, _mm256_cmpgt_epi32(idx, lo));
+    let has_right = _mm256_and_si256(vi, _mm256_cmpgt_epi32(hi, idx));
+    // SAFETY: only lanes with a peak and a neighbour inside lo..=hi are read, from their
+    // rows in the ring; the records hold pixels q..q + 8.
+    unsafe {
+        let left = _mm256_mask_i32gather_ps::<4>(
+            nan,
+            ring,
+            _mm256_sub_epi32(at, one),
+            _mm256_castsi256_ps(has_left),
+        );
+        let right = _mm256_mask_i32gather_ps::<4>(
+            nan,
+            ring,
+            _mm256_add_epi32(at, one),
+            _mm256_castsi256_ps(has_right),
+        );
+        _mm256_storeu_si256(
+            pk.index.add(q).cast(),
+            _mm256_blendv_epi8(_mm256_set1_epi32(-1), idx, vi),
+        );
+        _mm256_storeu_ps(pk.best.add(q), _mm256_blendv_ps(nan, best, valid));
+        _mm256_storeu_ps(pk.left_nb.add(q), left);
+        _mm256_storeu_ps(pk.right_nb.add(q), right);
+        _mm256_storeu_ps(pk.second.add(q), _mm256_blendv_ps(nan, second, valid));
+    }
+}
+
+/// [`super::lr_candidates`] for the eight pixels `c..c + 8`: for each pixel with a peak
+/// `d0`, the largest of the candidates `(x0 + k − t, d0 + k − t)`, k = 0..=2t in that order,
+/// that lie in `0..=x_last`, into its record.
+///
+/// # Safety
+/// AVX2 and FMA; `ring` is the whole ring of `geo`, holding the rows of every candidate in
+/// `0..=x_last`; `pk` holds pixels `c..c + 8`, their peaks found.
+#[inline(never)]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn check_group(
+    c: usize,
+    x_last: usize,
+    t: usize,
+    ring: *const f32,
+    geo: Ring,
+    pk: PeakPtrs,
+) {
+    // SAFETY: the records hold pixels c..c + 8.
+    let d0 = unsafe { _mm256_loadu_si256(pk.index.add(c).cast()) };
+    let has = _mm256_cmpgt_epi32(d0, _mm256_set1_epi32(-1));
+    let x0 = pixels(c);
+    // Pixels are far below 2³¹.
+    let end = _mm256_set1_epi32(x_last as i32 + 1);
+    let neg = _mm256_set1_ps(f32::NEG_INFINITY);
+    let mut v = neg;
+    for k in 0..=2 * t {
+        let off = _mm256_set1_epi32(k as i32 - t as i32);
+        let p = _mm256_add_epi32(x0, off);
+        let inside = _mm256_and_si256(
+            _mm256_cmpgt_epi32(p, _mm256_set1_epi32(-1)),
+            _mm256_cmpgt_epi32(end, p),
+        );
+        let ok = _mm256_and_si256(has, inside);
+        let addr = _mm256_add_epi32(row_starts(geo, p), _mm256_add_epi32(d0, off));
+        // SAFETY: only candidates of pixels with a peak, inside 0..=x_last, are read: their
+        // rows are in the ring, and a candidate at most t floats outside its row reads the
+        // ring's −∞ guard.
+        let r = unsafe { _mm256_mask_i32gather_ps::<4>(neg, ring, addr, _mm256_castsi256_ps(ok)) };
+        // `r > v ? r : v`, as the portable loop; a lane not read is −∞ and keeps v.
+        v = _mm256_max_ps(r, v);
+    }
+    // SAFETY: as above.
+    unsafe { _mm256_storeu_ps(pk.lr.add(c), v) };
+}
+
+/// The records of [`super::Peaks`] as pointers.
+#[derive(Clone, Copy)]
+struct PeakPtrs {
+    index: *mut i32,
+    best: *mut f32,
+    left_nb: *mut f32,
+    right_nb: *mut f32,
+    second: *mut f32,
+    lr: *mut f32,
+}
+
+impl PeakPtrs {
+    fn new(p: &mut Peaks) -> Self {
+        Self {
+            index: p.index.as_mut_ptr(),
+            best: p.best.as_mut_ptr(),
+            left_nb: p.left_nb.as_mut_ptr(),
+            right_nb: p.right_nb.as_mut_ptr(),
+            second: p.second.as_mut_ptr(),
+            lr: p.lr.as_mut_ptr(),
+        }
+    }
 }
 
 /// Sweeps one row with the AVX2 pixel pass when the CPU has AVX2 and FMA; `false` (nothing
@@ -408,14 +615,11 @@ unsafe fn sweep_avx2(
     let (w, nd, n, stride) = (lay.w, lay.nd, lay.n, lay.stride);
     let nb = stride / 8;
     let geo = Ring::new(stride, t);
-    // As in the portable sweep: a pixel's peak is found one pixel later, its left-right
-    // check `lag` pixels later.
-    let lag = t + 2;
     let sad = terms.sad;
     s.fill(0.0);
     ring.fill(f32::NEG_INFINITY);
     out.rb.fill(f32::NEG_INFINITY);
-    out.peaks.fill(PixelPeak::NONE);
+    out.peaks.reset();
     let zeros = vec![0.0f32; stride];
     // The largest offset into a reversed right row: base(0) + stride. Base(w − 1) ≥ 0 as
     // the padding exceeds |d_min|.
@@ -423,7 +627,7 @@ unsafe fn sweep_avx2(
     let rev = lay.base(0) + stride;
     assert!(nd <= stride && stride % 8 == 0 && w > 2 * n);
     assert!(col.len() >= w * stride && s.len() >= stride && ring.len() >= geo.len());
-    assert!(out.rb.len() >= rev && out.peaks.len() >= w);
+    assert!(out.rb.len() >= rev && out.peaks.len() >= w + 7);
     assert!(terms.s_right_rev.len() >= rev && terms.i_right_rev.len() >= rev);
     assert!(terms.a_left.len() >= w && terms.b_left.len() >= w);
     if let Some(dl) = delta {
@@ -434,7 +638,6 @@ unsafe fn sweep_avx2(
     let sp = s.as_mut_ptr();
     let ringp = ring.as_mut_ptr();
     let rbp = out.rb.as_mut_ptr();
-    let peaks = out.peaks.as_mut_ptr();
     let zp = zeros.as_ptr();
     let (srp, irp) = (terms.s_right_rev.as_ptr(), terms.i_right_rev.as_ptr());
     let (alp, blp) = (terms.a_left.as_ptr(), terms.b_left.as_ptr());
@@ -462,8 +665,15 @@ unsafe fn sweep_avx2(
         (true, false, true) => pass::<true, false, true>,
         (true, false, false) => pass::<true, false, false>,
     };
+    // Peaks are found for the pixels below `found`, and checked below `checked`, eight at a
+    // time from the group of the first pixel: a group's peaks once its last pixel's pass is
+    // a pixel behind (as in the portable sweep), its checks once the candidates of all its
+    // pixels are scored ([`Ring::new`] keeps their rows).
+    let mut group = Group::new();
+    let mut found = n / 8 * 8;
+    let mut checked = found;
+    let pk = PeakPtrs::new(out.peaks);
     let mut last_xc = None;
-    let mut pending: Option<(usize, usize, Lanes, usize, usize)> = None;
     for x in 0..w {
         let rbase = lay.base(x);
         let (ln, lo_v, rn, ro) = match rows {
@@ -507,13 +717,12 @@ unsafe fn sweep_avx2(
             }
         }
         last_xc = Some(xc);
-        let at = geo.row_start(xc);
         let passed = range.map(|(lo, hi)| {
             let b = lay.base(xc);
             let p = Ptrs {
                 cx,
                 s: sp,
-                row: unsafe { ringp.add(at) },
+                row: unsafe { ringp.add(geo.row_start(xc)) },
                 rb: unsafe { rbp.add(b) },
                 leave,
                 rn,
@@ -531,108 +740,36 @@ unsafe fn sweep_avx2(
                 hi_i: hi,
                 skip_from: zero_blocks_from(x, lay.d_min, nb, sad),
             };
-            let lanes = unsafe { run(&p, &sc) };
-            (xc, at, lanes, lo, hi)
+            (unsafe { run(&p, &sc) }, lo, hi)
         });
-        if let Some(p) = pending.take() {
-            unsafe { record(p, ringp, peaks) };
+        if xc == found + 8 {
+            unsafe { finish_group(found, &group, ringp, geo, pk) };
+            found = xc;
+            while checked + 7 + t.max(1) <= xc {
+                unsafe { check_group(checked, xc, t, ringp, geo, pk) };
+                checked += 8;
+            }
         }
-        pending = passed;
-        if xc >= lag {
-            unsafe { check(ringp, geo, t, xc - lag, xc, peaks) };
-        }
+        group.put(xc & 7, passed);
     }
-    if let Some(p) = pending.take() {
-        unsafe { record(p, ringp, peaks) };
-    }
-    // The last pixels' checks: their right neighbours beyond the last pixel were never scored.
+    // The last group (its slots past the last pixel emptied), and the last pixels' checks:
+    // their candidates beyond the last pixel were never scored.
     if let Some(last) = last_xc {
-        for x0 in (last + 1).saturating_sub(lag)..=last {
-            unsafe { check(ringp, geo, t, x0, last, peaks) };
+        for i in last + 1 - found..8 {
+            group.put(i, None);
         }
-    }
-}
-
-/// [`super::finish_pixel`] on pointers: the peak of pixel `xc` (ring row at `at`, valid
-/// indices `lo..=hi`) from its lanes, into its record.
-///
-/// # Safety
-/// AVX2 and FMA; `ring` holds the row at `at` and the floats up to `at + hi + 1`, `peaks`
-/// holds pixel `xc`.
-#[target_feature(enable = "avx2,fma")]
-#[inline]
-unsafe fn record(
-    (xc, at, lanes, lo, hi): (usize, usize, Lanes, usize, usize),
-    ring: *const f32,
-    peaks: *mut PixelPeak,
-) {
-    if let Some(peak) = finish(lanes) {
-        // The peak lies in lo..=hi (only those indices score above −∞); the clamp makes
-        // the reads safe whatever the lanes say.
-        let bi = peak.index.min(hi);
-        // SAFETY: as the caller promises.
-        unsafe {
-            *peaks.add(xc) = PixelPeak {
-                index: bi as i32,
-                best: peak.best,
-                left_nb: if bi > lo {
-                    *ring.add(at + bi - 1)
-                } else {
-                    f32::NAN
-                },
-                right_nb: if bi < hi {
-                    *ring.add(at + bi + 1)
-                } else {
-                    f32::NAN
-                },
-                second: peak.second,
-                lr: (*peaks.add(xc)).lr,
-            };
+        unsafe { finish_group(found, &group, ringp, geo, pk) };
+        while checked <= last {
+            unsafe { check_group(checked, last, t, ringp, geo, pk) };
+            checked += 8;
         }
-    }
-}
-
-/// [`super::lr_candidates`] on pointers.
-///
-/// # Safety
-/// `ring` is the whole ring of `geo`, `peaks` holds pixel `x0`, whose index (if any) is
-/// below the ring's row length.
-#[inline(always)]
-unsafe fn check(
-    ring: *const f32,
-    geo: Ring,
-    t: usize,
-    x0: usize,
-    x_last: usize,
-    peaks: *mut PixelPeak,
-) {
-    // SAFETY: as the caller promises; candidates lie at most t floats outside a row, inside
-    // the ring's guards.
-    unsafe {
-        let pk = &mut *peaks.add(x0);
-        let Ok(d0) = usize::try_from(pk.index) else {
-            return;
-        };
-        if t == 1 && x0 >= 1 && x0 < x_last {
-            let a = *ring.add(geo.row_start(x0 - 1) + d0 - 1);
-            let c = *ring.add(geo.row_start(x0 + 1) + d0 + 1);
-            let v = if a > pk.best { a } else { pk.best };
-            pk.lr = if c > v { c } else { v };
-            return;
-        }
-        let k_lo = t.saturating_sub(x0);
-        let k_hi = (2 * t + 1).min(x_last + t + 1 - x0);
-        let mut v = f32::NEG_INFINITY;
-        for k in k_lo..k_hi {
-            let r = *ring.add(geo.row_start(x0 + k - t) + d0 + k - t);
-            v = if r > v { r } else { v };
-        }
-        pk.lr = v;
     }
 }
 
 #[cfg(test)]
 mod tests {
+    use std::arch::x86_64::__m256;
+
     use super::super::{PixelScore, Streams};
 
     /// A small deterministic generator (xorshift) for test buffers.
@@ -727,19 +864,25 @@ mod tests {
                 let run = |simd: bool| {
                     let (mut cx, mut s, mut rb) = (cx0.clone(), s0.clone(), rb0.clone());
                     let mut row = vec![0.0f32; stride];
+                    // The lane peaks as (best, second best) bits and first indices.
                     macro_rules! pass {
                         ($m:literal, $sad:literal, $c:literal) => {
                             if simd {
-                                // SAFETY: the features were checked above.
+                                // SAFETY: the features were checked above; a vector of
+                                // eight f32 is their array.
                                 unsafe {
-                                    super::finish(super::pixel_pass::<$m, $sad, $c>(
+                                    let l = super::pixel_pass::<$m, $sad, $c>(
                                         &mut cx, &mut s, &mut row, &mut rb, &st, &sc,
-                                    ))
+                                    );
+                                    let v = |x| std::mem::transmute::<__m256, [f32; 8]>(x);
+                                    let bi = v(l.bi).map(|i| i as i32);
+                                    (v(l.b1).map(f32::to_bits), v(l.b2).map(f32::to_bits), bi)
                                 }
                             } else {
-                                super::super::finish_peak(super::super::pixel_pass::<$m, $sad, $c>(
+                                let l = super::super::pixel_pass::<$m, $sad, $c>(
                                     &mut cx, &mut s, &mut row, &mut rb, &st, &sc,
-                                ))
+                                );
+                                (l.b1.map(f32::to_bits), l.b2.map(f32::to_bits), l.bi)
                             }
                         };
                     }
@@ -750,7 +893,6 @@ mod tests {
                         4 => pass!(false, false, true),
                         _ => pass!(false, false, false),
                     };
-                    let peak = peak.map(|p| (p.best.to_bits(), p.index, p.second.to_bits()));
                     let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
                     (peak, bits(&cx), bits(&s), bits(&row), bits(&rb))
                 };
@@ -759,12 +901,94 @@ mod tests {
         }
     }
 
+    /// The peaks of a group of eight found at once are the portable ones, bit for bit: rows
+    /// of few levels (many ties, zeros of both signs), partly or wholly unscored rows, and
+    /// peaks at the ends of the valid range.
+    #[test]
+    fn group_finish_is_the_portable_finish() {
+        use super::super::{LanePeaks, Peaks, Ring, RowOut, finish_peak, record_peak, vmax};
+        use super::{Group, Lanes, PeakPtrs, finish_group};
+        if !(is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")) {
+            return;
+        }
+        let mut seed = 0x9e37_u64;
+        let mut next = |m: u64| {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed % m
+        };
+        let v = |a: [f32; 8]| unsafe { std::mem::transmute::<[f32; 8], __m256>(a) };
+        for trial in 0..500 {
+            let stride = 8 * (1 + next(5) as usize);
+            let geo = Ring::new(stride, 1);
+            let mut ring = vec![f32::NEG_INFINITY; geo.len()];
+            let q = 8 * next(4) as usize;
+            let w = q + 8;
+            let mut group = unsafe { Group::new() };
+            let mut expect = Peaks::new(w);
+            for i in 0..8 {
+                let unscored = next(8) == 0;
+                let lo = next(stride as u64) as usize;
+                let hi = lo + next((stride - lo) as u64) as usize;
+                let levels = 2 + next(if trial % 2 == 0 { 3 } else { 30 });
+                let at = geo.row_start(q + i);
+                for k in 0..stride {
+                    ring[at + k] = if unscored || k < lo || k > hi {
+                        f32::NEG_INFINITY
+                    } else {
+                        match next(levels) {
+                            0 if next(2) == 0 => -0.0,
+                            l => l as f32,
+                        }
+                    };
+                }
+                let row = &ring[at..at + stride];
+                let (mut b1, mut b2) = ([f32::NEG_INFINITY; 8], [f32::NEG_INFINITY; 8]);
+                let mut bi = [0i32; 8];
+                for (j, &x) in row.iter().enumerate() {
+                    let k = j % 8;
+                    b2[k] = vmax(b2[k], if x < b1[k] { x } else { b1[k] });
+                    if x > b1[k] {
+                        bi[k] = j as i32;
+                    }
+                    b1[k] = vmax(x, b1[k]);
+                }
+                let lanes = Lanes {
+                    b1: v(b1),
+                    b2: v(b2),
+                    bi: v(bi.map(|j| j as f32)),
+                };
+                unsafe { group.put(i, (!unscored).then_some((lanes, lo, hi))) };
+                if let Some(peak) = finish_peak(LanePeaks { b1, b2, bi }) {
+                    let mut rb = [];
+                    let mut out = RowOut {
+                        peaks: &mut expect,
+                        rb: &mut rb,
+                    };
+                    record_peak(&mut out, q + i, row, &peak, lo, hi);
+                }
+            }
+            let mut got = Peaks::new(w);
+            // SAFETY: AVX2 and FMA were checked; the ring and records hold the group.
+            unsafe { finish_group(q, &group, ring.as_ptr(), geo, PeakPtrs::new(&mut got)) };
+            let bits = |p: &Peaks| {
+                let b = |v: &Vec<f32>| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                (
+                    p.index.clone(),
+                    [&p.best, &p.left_nb, &p.right_nb, &p.second, &p.lr].map(b),
+                )
+            };
+            assert!(bits(&got) == bits(&expect), "trial {trial}");
+        }
+    }
+
     /// The pointer sweep gives the portable sweep's bits: the peak records, the right
     /// maxima, the column and window sums and the ring, for every criterion's pass, with and
     /// without a row delta, for tolerances 0 to 2 and ranges below, across and above zero.
     #[test]
     fn avx2_sweep_is_the_portable_sweep() {
-        use super::super::{Layout, PixelPeak, Ring, RowDelta, RowOut, ScoreTerms};
+        use super::super::{Layout, Peaks, Ring, RowDelta, RowOut, ScoreTerms};
         if !(is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")) {
             return;
         }
@@ -820,7 +1044,7 @@ mod tests {
                         let mut col = col0.clone();
                         let mut s = vec![0.0f32; stride];
                         let mut ring = vec![0.0f32; Ring::new(stride, t).len()];
-                        let mut peaks = vec![PixelPeak::NONE; w];
+                        let mut peaks = Peaks::new(w);
                         let mut rb = vec![0.0f32; rl + stride];
                         let mut out = RowOut {
                             peaks: &mut peaks,
@@ -837,20 +1061,22 @@ mod tests {
                             );
                         }
                         let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-                        let pk: Vec<_> = peaks
-                            .iter()
-                            .map(|p| {
-                                (
-                                    p.index,
-                                    bits(&[p.best, p.left_nb, p.right_nb, p.second, p.lr]),
-                                )
-                            })
-                            .collect();
+                        let pk = (
+                            peaks.index.clone(),
+                            [
+                                &peaks.best,
+                                &peaks.left_nb,
+                                &peaks.right_nb,
+                                &peaks.second,
+                                &peaks.lr,
+                            ]
+                            .map(|v| bits(v)),
+                        );
                         (pk, bits(&rb), bits(&col), bits(&s), bits(&ring))
                     };
                     let (fast, portable) = (run(true), run(false));
                     assert!(
-                        fast.0.iter().filter(|p| p.0 >= 0).count() > w / 2,
+                        fast.0.0.iter().filter(|&&i| i >= 0).count() > w / 2,
                         "most pixels have a peak"
                     );
                     assert!(fast == portable, "range {d_min}+{nd}, t {t}, kind {kind}");

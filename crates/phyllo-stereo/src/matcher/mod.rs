@@ -329,40 +329,64 @@ fn update_columns(col: &mut [f32], lay: Layout, l: &[f32], r_rev: &[f32], sign: 
     }
 }
 
-/// A left pixel's peak as the sweep records it, in one place so that recording it touches
-/// one cache line.
-#[derive(Clone, Copy)]
-struct PixelPeak {
+/// The left pixels' peaks as the sweep records them, one array per quantity (so that the
+/// AVX2 sweep stores eight pixels' at once), each [`Peaks::PAD`] longer than the row.
+pub(super) struct Peaks {
     /// The best disparity index (−1: none).
-    index: i32,
-    /// The best score.
-    best: f32,
+    index: Vec<i32>,
+    /// The best score (NaN: none).
+    best: Vec<f32>,
     /// The scores one index below and above the peak (NaN at the ends of the valid range).
-    left_nb: f32,
-    right_nb: f32,
-    /// The best score at least 2 indices from the peak.
-    second: f32,
+    left_nb: Vec<f32>,
+    right_nb: Vec<f32>,
+    /// The best score at least 2 indices from the peak (NaN: no peak).
+    second: Vec<f32>,
     /// For the left-right check: the best score of its right pixel within the tolerance of
-    /// its peak.
-    lr: f32,
+    /// its peak (−∞: no peak).
+    lr: Vec<f32>,
 }
 
-impl PixelPeak {
-    /// No peak.
-    const NONE: Self = Self {
-        index: -1,
-        best: f32::NAN,
-        left_nb: f32::NAN,
-        right_nb: f32::NAN,
-        second: f32::NAN,
-        lr: f32::NEG_INFINITY,
-    };
+impl Peaks {
+    /// Floats past the row's end, so that eight pixels from any pixel of the row fit.
+    const PAD: usize = 8;
+
+    /// No peaks, for a row of `w` pixels.
+    fn new(w: usize) -> Self {
+        let len = w + Self::PAD;
+        Self {
+            index: vec![-1; len],
+            best: vec![f32::NAN; len],
+            left_nb: vec![f32::NAN; len],
+            right_nb: vec![f32::NAN; len],
+            second: vec![f32::NAN; len],
+            lr: vec![f32::NEG_INFINITY; len],
+        }
+    }
+
+    /// Every pixel back to no peak.
+    fn reset(&mut self) {
+        self.index.fill(-1);
+        for v in [
+            &mut self.best,
+            &mut self.left_nb,
+            &mut self.right_nb,
+            &mut self.second,
+        ] {
+            v.fill(f32::NAN);
+        }
+        self.lr.fill(f32::NEG_INFINITY);
+    }
+
+    /// The pixels the arrays hold (the row and its padding).
+    fn len(&self) -> usize {
+        self.index.len()
+    }
 }
 
 /// The per-row outputs of the sweep.
 pub(super) struct RowOut<'a> {
     /// Per left pixel x.
-    peaks: &'a mut [PixelPeak],
+    peaks: &'a mut Peaks,
     /// Right-to-left search: per reversed right index `w − 1 − xr`, the best score.
     rb: &'a mut [f32],
 }
@@ -439,7 +463,7 @@ fn sweep_row_portable(
     s.fill(0.0);
     ring.fill(f32::NEG_INFINITY);
     out.rb.fill(f32::NEG_INFINITY);
-    out.peaks.fill(PixelPeak::NONE);
+    out.peaks.reset();
     let zeros = vec![0.0f32; stride];
     let mut last_xc = None;
     // The last pixel passed, waiting for its peak.
@@ -532,10 +556,11 @@ fn sweep_row_portable(
 /// Where the sweep keeps the score rows of the last pixels for a left-right tolerance of `t`
 /// disparities: at least those of the 2t + 1 candidates of the pixel being checked, `t + 2`
 /// pixels back, and of the two pixels after them (the one whose peak is being found and the
-/// one being scored). Pixel x's row is in slot `x mod slots`, `slots` a power of two. Rows
-/// start on a cache line and are at least `t` floats apart, with `t` floats before the first:
-/// the floats between rows stay −∞, so that a candidate up to `t` disparities outside the
-/// row reads −∞ and needs no test.
+/// one being scored). The AVX2 sweep, which finds peaks and checks eight pixels at a time,
+/// needs more: see [`Ring::new`]. Pixel x's row is in slot `x mod slots`, `slots` a power of
+/// two. Rows start on a cache line and are at least `t` floats apart, with `t` floats before
+/// the first: the floats between rows stay −∞, so that a candidate up to `t` disparities
+/// outside the row reads −∞ and needs no test.
 #[derive(Clone, Copy)]
 struct Ring {
     slots: usize,
@@ -546,10 +571,16 @@ struct Ring {
 }
 
 impl Ring {
+    /// The ring for rows of `stride` floats and tolerance `t`. The AVX2 sweep checks pixels
+    /// in groups of eight, as soon as the eight's candidates are all scored and their peaks
+    /// found, which is at most `lag = 8·⌈(7 + max(t, 1))/8⌉` pixels behind the pixel just
+    /// scored; with the group's candidates reaching `t` further back it needs `lag + t + 1`
+    /// rows (16 slots for t ≤ 1). That is more than the portable sweep's 2t + 3.
     fn new(stride: usize, t: usize) -> Self {
         let guard = t.max(1);
+        let lag = (7 + t.max(1)).next_multiple_of(8);
         Self {
-            slots: (2 * t + 3).next_power_of_two(),
+            slots: (lag + t + 1).next_power_of_two(),
             pitch: (stride + guard).next_multiple_of(16),
             lead: guard.next_multiple_of(16),
         }
@@ -844,19 +875,9 @@ fn lr_candidates(
     x_last: usize,
     out: &mut RowOut<'_>,
 ) {
-    let pk = out.peaks[x0];
-    let Ok(d0) = usize::try_from(pk.index) else {
+    let Ok(d0) = usize::try_from(out.peaks.index[x0]) else {
         return;
     };
-    if t == 1 && x0 >= 1 && x0 < x_last {
-        // The default tolerance, written out: the pixel's own peak and its two diagonal
-        // neighbours (a row's start is at least one float into the ring).
-        let a = ring[geo.row_start(x0 - 1) + d0 - 1];
-        let c = ring[geo.row_start(x0 + 1) + d0 + 1];
-        let v = if a > pk.best { a } else { pk.best };
-        out.peaks[x0].lr = if c > v { c } else { v };
-        return;
-    }
     // Candidate k (0..=2t) is (x0 + k − t, d0 + k − t); it exists for x0 + k ≥ t and
     // x0 + k − t ≤ x_last. A row's start is at least t floats into the ring.
     let k_lo = t.saturating_sub(x0);
@@ -866,7 +887,7 @@ fn lr_candidates(
         let r = ring[geo.row_start(x0 + k - t) + d0 + k - t];
         v = if r > v { r } else { v };
     }
-    out.peaks[x0].lr = v;
+    out.peaks.lr[x0] = v;
 }
 
 /// A score row's peak.
@@ -879,12 +900,12 @@ pub(super) struct Peak {
 #[inline(always)]
 fn record_peak(out: &mut RowOut<'_>, xc: usize, row: &[f32], peak: &Peak, lo: usize, hi: usize) {
     let bi = peak.index;
-    let p = &mut out.peaks[xc];
-    p.index = bi as i32;
-    p.best = peak.best;
-    p.left_nb = if bi > lo { row[bi - 1] } else { f32::NAN };
-    p.right_nb = if bi < hi { row[bi + 1] } else { f32::NAN };
-    p.second = peak.second;
+    let p = &mut out.peaks;
+    p.index[xc] = bi as i32;
+    p.best[xc] = peak.best;
+    p.left_nb[xc] = if bi > lo { row[bi - 1] } else { f32::NAN };
+    p.right_nb[xc] = if bi < hi { row[bi + 1] } else { f32::NAN };
+    p.second[xc] = peak.second;
 }
 
 /// Zero-pads an image by `px` columns and `py` rows on every side.
@@ -1100,7 +1121,17 @@ fn match_band(
     let mut s = Aligned::new(lay.stride, 0.0);
     let t = params.lr_tolerance_px.map_or(0, |v| v.floor() as usize);
     let mut ring = Aligned::new(Ring::new(lay.stride, t).len(), 0.0);
-    let mut peaks = vec![PixelPeak::NONE; w];
+    let mut peaks = Peaks::new(w);
+    let mut back = vec![0.0f32; w];
+    let post = PostParams {
+        d_min: lay.d_min,
+        sad,
+        lr_check: params.lr_tolerance_px.is_some(),
+        min_texture: params.min_texture.unwrap_or(f32::NEG_INFINITY),
+        area: (params.window_width * params.window_height) as f32,
+        min_peak_ratio: params.min_peak_ratio,
+        subpixel: params.subpixel,
+    };
     let mut rb = vec![f32::NEG_INFINITY; w + 2 * lay.pad + lay.stride];
     let (mut a_left, mut b_left) = (vec![0.0f32; w], vec![0.0f32; w]);
     let (mut s_right, mut i_right) = (vec![0.0f32; w], vec![0.0f32; w]);
@@ -1199,60 +1230,109 @@ fn match_band(
             &mut out,
         );
         let row = (y - y0) * w;
-        for (x, pk) in peaks.iter().enumerate().take(w - n).skip(n) {
-            let bi = pk.index;
-            if bi < 0 {
-                continue;
-            }
-            let (best, second) = (pk.best, pk.second);
-            let d_int = lay.d_min + bi;
-            p_out[row + x] = best;
-            let ratio = if sad {
-                if best < 0.0 {
-                    second / best
-                } else {
-                    f32::INFINITY
-                }
-            } else {
-                (1.0 - second) / (1.0 - best).max(1e-9)
-            };
-            r_out[row + x] = if second.is_finite() { ratio } else { f32::NAN };
-            // Left-right check: the right pixel's own best match lies within the tolerance.
-            if params.lr_tolerance_px.is_some() {
-                let xr = x as i64 - i64::from(d_int);
-                let back = usize::try_from(lay.pad as i64 + w as i64 - 1 - xr)
-                    .ok()
-                    .and_then(|j| rb.get(j).copied());
-                if back.is_none_or(|b| pk.lr < b) {
-                    continue;
-                }
-            }
-            if let Some(t) = params.min_texture {
-                let mean = ls.sum[x] / area;
-                let sd = (ls.sum_sq[x] / area - mean * mean).max(0.0).sqrt();
-                if sd < t {
-                    continue;
-                }
-            }
-            if let Some(u) = params.min_peak_ratio
-                && (r_out[row + x].is_nan() || r_out[row + x] < u)
-            {
-                continue;
-            }
-            let mut d = d_int as f32;
-            if params.subpixel {
-                let (a, c) = (pk.left_nb, pk.right_nb);
-                if !(a.is_finite() && c.is_finite()) {
-                    // A peak at the end of the searched range is not a located maximum.
-                    continue;
-                }
-                let denom = a - 2.0 * best + c;
-                if denom < 0.0 {
-                    d += (0.5 * (a - c) / denom).clamp(-0.5, 0.5);
-                }
-            }
-            d_out[row + x] = d;
+        // The right pixel's own best score, for the left-right check.
+        for (x, b) in back.iter_mut().enumerate().take(w - n).skip(n) {
+            let j = lay.base(x) + peaks.index[x].max(0) as usize;
+            *b = rb.get(j).copied().unwrap_or(f32::INFINITY);
         }
+        let rows = RowMaps {
+            disparity: &mut d_out[row..row + w],
+            peak: &mut p_out[row..row + w],
+            peak_ratio: &mut r_out[row..row + w],
+        };
+        row_outputs(&peaks, &back, &ls, &post, n, rows);
+    }
+}
+
+/// One row of the output maps.
+struct RowMaps<'a> {
+    disparity: &'a mut [f32],
+    peak: &'a mut [f32],
+    peak_ratio: &'a mut [f32],
+}
+
+/// What turns a row's peaks into its outputs: the rejection tests and the refinement.
+#[derive(Clone, Copy)]
+struct PostParams {
+    /// The disparity of index 0.
+    d_min: i32,
+    sad: bool,
+    lr_check: bool,
+    /// The texture threshold (gray levels; −∞: off) and the window area.
+    min_texture: f32,
+    area: f32,
+    min_peak_ratio: Option<f32>,
+    subpixel: bool,
+}
+
+/// The disparity, peak and peak ratio of pixels `n..w − n` of a row from their peaks
+/// (`back`: the best score of each pixel's right pixel, for the left-right check); pixels
+/// without a peak stay NaN. Branch-free, so that it vectorises.
+#[multiversion(targets("x86_64+avx2+fma"))]
+fn row_outputs(
+    peaks: &Peaks,
+    back: &[f32],
+    ls: &RowStats,
+    pp: &PostParams,
+    n: usize,
+    out: RowMaps<'_>,
+) {
+    let w = out.disparity.len();
+    let r = n..w - n;
+    let (use_ratio, u) = match pp.min_peak_ratio {
+        Some(u) => (true, u),
+        None => (false, 0.0),
+    };
+    let it = peaks.index[r.clone()]
+        .iter()
+        .zip(&peaks.best[r.clone()])
+        .zip(&peaks.second[r.clone()])
+        .zip(&peaks.left_nb[r.clone()])
+        .zip(&peaks.right_nb[r.clone()])
+        .zip(&peaks.lr[r.clone()])
+        .zip(&back[r.clone()])
+        .zip(&ls.sum[r.clone()])
+        .zip(&ls.sum_sq[r.clone()])
+        .zip(&mut out.disparity[r.clone()])
+        .zip(&mut out.peak[r.clone()])
+        .zip(&mut out.peak_ratio[r]);
+    for (((((((((((&bi, &best), &second), &a), &c), &lr), &back), &sum), &sq), d_o), p_o), r_o) in
+        it
+    {
+        let valid = bi >= 0;
+        let ratio = if pp.sad {
+            if best < 0.0 {
+                second / best
+            } else {
+                f32::INFINITY
+            }
+        } else {
+            (1.0 - second) / (1.0 - best).max(1e-9)
+        };
+        let ratio = if second.is_finite() { ratio } else { f32::NAN };
+        // Left-right check: the right pixel's own best match lies within the tolerance (no
+        // NaN here: lr is a score or −∞, back a score or ±∞, sd ≥ 0).
+        let lr_ok = !pp.lr_check || lr >= back;
+        let mean = sum / pp.area;
+        let sd = (sq / pp.area - mean * mean).max(0.0).sqrt();
+        let texture_ok = sd >= pp.min_texture;
+        let ratio_ok = !use_ratio || !(ratio.is_nan() || ratio < u);
+        // A peak at the end of the searched range is not a located maximum.
+        let located = !pp.subpixel || (a.is_finite() && c.is_finite());
+        let denom = a - 2.0 * best + c;
+        let step = if pp.subpixel && denom < 0.0 {
+            (0.5 * (a - c) / denom).clamp(-0.5, 0.5)
+        } else {
+            0.0
+        };
+        let d = (pp.d_min + bi) as f32 + step;
+        *p_o = if valid { best } else { f32::NAN };
+        *r_o = if valid { ratio } else { f32::NAN };
+        *d_o = if valid && lr_ok && texture_ok && ratio_ok && located {
+            d
+        } else {
+            f32::NAN
+        };
     }
 }
 
