@@ -504,7 +504,8 @@ unsafe fn finish_group(q: usize, g: &Group, ring: *const f32, geo: Ring, pk: Pea
 }
 
 /// [`super::lr_candidates`] for the eight pixels `c..c + 8`: for each pixel with a peak
-/// `d0`, the largest of the candidates `(x0 + k − t, d0 + k − t)`, k = 0..=2t in that order,
+/// `d0`, the largest of the candidates `(x0 + k − t, d0 + k − t)`, k = 0..=2t in that order
+/// (k = t: its peak),
 /// that lie in `0..=x_last`, into its record.
 ///
 /// # Safety
@@ -528,7 +529,14 @@ unsafe fn check_group(
     let end = _mm256_set1_epi32(x_last as i32 + 1);
     let neg = _mm256_set1_ps(f32::NEG_INFINITY);
     let mut v = neg;
+    // SAFETY: the records hold pixels c..c + 8.
+    let own = unsafe { _mm256_loadu_ps(pk.best.add(c)) };
     for k in 0..=2 * t {
+        if k == t {
+            // The pixel's own candidate is its peak.
+            v = _mm256_max_ps(_mm256_blendv_ps(neg, own, _mm256_castsi256_ps(has)), v);
+            continue;
+        }
         let off = _mm256_set1_epi32(k as i32 - t as i32);
         let p = _mm256_add_epi32(x0, off);
         let inside = _mm256_and_si256(
@@ -619,7 +627,6 @@ unsafe fn sweep_avx2(
     s.fill(0.0);
     ring.fill(f32::NEG_INFINITY);
     out.rb.fill(f32::NEG_INFINITY);
-    out.peaks.reset();
     let zeros = vec![0.0f32; stride];
     // The largest offset into a reversed right row: base(0) + stride. Base(w − 1) ≥ 0 as
     // the padding exceeds |d_min|.
@@ -672,6 +679,10 @@ unsafe fn sweep_avx2(
     let mut group = Group::new();
     let mut found = n / 8 * 8;
     let mut checked = found;
+    // The groups write every record from `found` to the end of the last pixel's group; the
+    // rest get none.
+    let groups_end = (w - n).next_multiple_of(8).max(found);
+    out.peaks.reset_outside(found, groups_end);
     let pk = PeakPtrs::new(out.peaks);
     let mut last_xc = None;
     for x in 0..w {

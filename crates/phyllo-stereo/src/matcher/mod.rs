@@ -377,6 +377,23 @@ impl Peaks {
         self.lr.fill(f32::NEG_INFINITY);
     }
 
+    /// Every pixel outside `a..b` back to no peak.
+    fn reset_outside(&mut self, a: usize, b: usize) {
+        let len = self.len();
+        for r in [0..a.min(len), b.min(len)..len] {
+            self.index[r.clone()].fill(-1);
+            for v in [
+                &mut self.best,
+                &mut self.left_nb,
+                &mut self.right_nb,
+                &mut self.second,
+            ] {
+                v[r.clone()].fill(f32::NAN);
+            }
+            self.lr[r].fill(f32::NEG_INFINITY);
+        }
+    }
+
     /// The pixels the arrays hold (the row and its padding).
     fn len(&self) -> usize {
         self.index.len()
@@ -864,8 +881,9 @@ fn finish_peak(lanes: LanePeaks) -> Option<Peak> {
 }
 
 /// For pixel `x0` with left peak `d0`: the best score of its right pixel `x0 − d0` among the
-/// candidates `(x0 + k, d0 + k)`, |k| ≤ t, that lie at or before pixel `x_last`. Candidates
-/// outside the disparity range read the −∞ between the ring's rows.
+/// candidates `(x0 + k, d0 + k)`, |k| ≤ t, that lie at or before pixel `x_last` (k = 0 is
+/// the pixel's own peak). Candidates outside the disparity range read the −∞ between the
+/// ring's rows.
 #[inline(always)]
 fn lr_candidates(
     ring: &[f32],
@@ -884,7 +902,12 @@ fn lr_candidates(
     let k_hi = (2 * t + 1).min(x_last + t + 1 - x0);
     let mut v = f32::NEG_INFINITY;
     for k in k_lo..k_hi {
-        let r = ring[geo.row_start(x0 + k - t) + d0 + k - t];
+        // The pixel's own candidate is its peak.
+        let r = if k == t {
+            out.peaks.best[x0]
+        } else {
+            ring[geo.row_start(x0 + k - t) + d0 + k - t]
+        };
         v = if r > v { r } else { v };
     }
     out.peaks.lr[x0] = v;
@@ -1277,6 +1300,26 @@ fn row_outputs(
     n: usize,
     out: RowMaps<'_>,
 ) {
+    // One loop per criterion kind and texture test, so that neither computes what the other
+    // needs.
+    match (pp.sad, pp.min_texture > f32::NEG_INFINITY) {
+        (false, false) => outputs::<false, false>(peaks, back, ls, pp, n, out),
+        (false, true) => outputs::<false, true>(peaks, back, ls, pp, n, out),
+        (true, false) => outputs::<true, false>(peaks, back, ls, pp, n, out),
+        (true, true) => outputs::<true, true>(peaks, back, ls, pp, n, out),
+    }
+}
+
+/// [`row_outputs`] for SAD or not, with the texture test or without.
+#[inline(always)]
+fn outputs<const SAD: bool, const TEXTURE: bool>(
+    peaks: &Peaks,
+    back: &[f32],
+    ls: &RowStats,
+    pp: &PostParams,
+    n: usize,
+    out: RowMaps<'_>,
+) {
     let w = out.disparity.len();
     let r = n..w - n;
     let (use_ratio, u) = match pp.min_peak_ratio {
@@ -1300,7 +1343,7 @@ fn row_outputs(
         it
     {
         let valid = bi >= 0;
-        let ratio = if pp.sad {
+        let ratio = if SAD {
             if best < 0.0 {
                 second / best
             } else {
@@ -1313,9 +1356,11 @@ fn row_outputs(
         // Left-right check: the right pixel's own best match lies within the tolerance (no
         // NaN here: lr is a score or −∞, back a score or ±∞, sd ≥ 0).
         let lr_ok = !pp.lr_check || lr >= back;
-        let mean = sum / pp.area;
-        let sd = (sq / pp.area - mean * mean).max(0.0).sqrt();
-        let texture_ok = sd >= pp.min_texture;
+        let texture_ok = !TEXTURE || {
+            let mean = sum / pp.area;
+            let sd = (sq / pp.area - mean * mean).max(0.0).sqrt();
+            sd >= pp.min_texture
+        };
         let ratio_ok = !use_ratio || !(ratio.is_nan() || ratio < u);
         // A peak at the end of the searched range is not a located maximum.
         let located = !pp.subpixel || (a.is_finite() && c.is_finite());
