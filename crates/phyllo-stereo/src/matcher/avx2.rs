@@ -129,21 +129,29 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
         ir: st.ir.as_ptr(),
         nb,
     };
+    let mut lanes = std::mem::MaybeUninit::<Lanes>::uninit();
     // SAFETY: every stream holds 8·nb floats (checked above), the four written ones are
-    // distinct unique borrows, and the caller promises the CPU features.
-    unsafe { pass::<MOVE, SAD, CENTRED>(&p, sc) }
+    // distinct unique borrows, and the caller promises the CPU features; the pass writes
+    // the lanes.
+    unsafe {
+        pass::<MOVE, SAD, CENTRED>(&p, sc, lanes.as_mut_ptr());
+        lanes.assume_init()
+    }
 }
 
-/// The pass itself, on pointers.
+/// The pass itself, on pointers; its lane peaks into `out` (a slot of the pixel's group,
+/// written in place rather than returned and copied).
 ///
 /// # Safety
-/// The CPU must support AVX2 and FMA, and `p` must be as [`Ptrs`] describes.
+/// The CPU must support AVX2 and FMA, `p` must be as [`Ptrs`] describes, and `out` must
+/// be writable.
 #[target_feature(enable = "avx2,fma")]
 #[inline(never)]
 unsafe fn pass<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
     p: &Ptrs,
     sc: &PixelScore,
-) -> Lanes {
+    out: *mut Lanes,
+) {
     let Ptrs {
         cx,
         s,
@@ -250,7 +258,9 @@ unsafe fn pass<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
         for j in 0..nb {
             outside!(j);
         }
-        return Lanes { b1, b2, bi };
+        // SAFETY: as the caller promises.
+        unsafe { out.write(Lanes { b1, b2, bi }) };
+        return;
     }
     for j in 0..jlo {
         outside!(j);
@@ -317,7 +327,8 @@ unsafe fn pass<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
     for j in jhi + 1..sc.skip_from.clamp(jhi + 1, nb) {
         outside!(j);
     }
-    Lanes { b1, b2, bi }
+    // SAFETY: as the caller promises.
+    unsafe { out.write(Lanes { b1, b2, bi }) };
 }
 
 /// One pixel pass's lane peaks: each lane's best, second best and the first index of its
@@ -333,9 +344,7 @@ pub(super) struct Lanes {
 /// multiple of 8, pixel `q + i` in slot `i`. A pixel that was not passed has best −∞ in
 /// every lane.
 struct Group {
-    b1: [__m256; 8],
-    b2: [__m256; 8],
-    bi: [__m256; 8],
+    lanes: [Lanes; 8],
     lo: [i32; 8],
     hi: [i32; 8],
 }
@@ -346,31 +355,23 @@ impl Group {
     #[target_feature(enable = "avx2,fma")]
     fn new() -> Self {
         let neg = _mm256_set1_ps(f32::NEG_INFINITY);
-        let zero = _mm256_set1_ps(0.0);
+        let none = Lanes {
+            b1: neg,
+            b2: neg,
+            bi: _mm256_set1_ps(0.0),
+        };
         Self {
-            b1: [neg; 8],
-            b2: [neg; 8],
-            bi: [zero; 8],
+            lanes: [none; 8],
             lo: [0; 8],
             hi: [0; 8],
         }
     }
 
-    /// Slot `i`'s pass result, or none.
+    /// Slot `i` holds no pixel, or one that was not passed.
     #[inline]
     #[target_feature(enable = "avx2,fma")]
-    fn put(&mut self, i: usize, passed: Option<(Lanes, usize, usize)>) {
-        match passed {
-            Some((l, lo, hi)) => {
-                self.b1[i] = l.b1;
-                self.b2[i] = l.b2;
-                self.bi[i] = l.bi;
-                // Disparity indices are far below 2³¹.
-                self.lo[i] = lo as i32;
-                self.hi[i] = hi as i32;
-            }
-            None => self.b1[i] = _mm256_set1_ps(f32::NEG_INFINITY),
-        }
+    fn clear(&mut self, i: usize) {
+        self.lanes[i].b1 = _mm256_set1_ps(f32::NEG_INFINITY);
     }
 }
 
@@ -439,7 +440,9 @@ fn pixels(q: usize) -> __m256i {
 #[inline(never)]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn finish_group(q: usize, g: &Group, ring: *const f32, geo: Ring, pk: PeakPtrs) {
-    let (mut t1, mut t2, mut ti) = (g.b1, g.b2, g.bi);
+    let mut t1 = g.lanes.map(|l| l.b1);
+    let mut t2 = g.lanes.map(|l| l.b2);
+    let mut ti = g.lanes.map(|l| l.bi);
     transpose8(&mut t1);
     transpose8(&mut t2);
     transpose8(&mut ti);
@@ -665,7 +668,8 @@ unsafe fn sweep_avx2(
     });
     // The pass for this row's criterion, chosen once; called through the pointer, it stays
     // out of line, so that the sweep's state does not crowd the hot loop's registers.
-    let run: unsafe fn(&Ptrs, &PixelScore) -> Lanes = match (delta.is_some(), sad, terms.centred) {
+    let run: unsafe fn(&Ptrs, &PixelScore, *mut Lanes) = match (delta.is_some(), sad, terms.centred)
+    {
         (false, _, true) => pass::<false, false, true>,
         (false, _, false) => pass::<false, false, false>,
         (true, true, _) => pass::<true, true, false>,
@@ -676,7 +680,9 @@ unsafe fn sweep_avx2(
     // time from the group of the first pixel: a group's peaks once its last pixel's pass is
     // a pixel behind (as in the portable sweep), its checks once the candidates of all its
     // pixels are scored ([`Ring::new`] keeps their rows).
-    let mut group = Group::new();
+    // Two groups: the one being passed, and the one before, whose peaks are found after the
+    // pass of the next group's first pixel.
+    let mut groups = [Group::new(), Group::new()];
     let mut found = n / 8 * 8;
     let mut checked = found;
     // The groups write every record from `found` to the end of the last pixel's group; the
@@ -728,7 +734,9 @@ unsafe fn sweep_avx2(
             }
         }
         last_xc = Some(xc);
-        let passed = range.map(|(lo, hi)| {
+        let group = &mut groups[(xc >> 3) & 1];
+        let slot = xc & 7;
+        if let Some((lo, hi)) = range {
             let b = lay.base(xc);
             let p = Ptrs {
                 cx,
@@ -751,25 +759,30 @@ unsafe fn sweep_avx2(
                 hi_i: hi,
                 skip_from: zero_blocks_from(x, lay.d_min, nb, sad),
             };
-            (unsafe { run(&p, &sc) }, lo, hi)
-        });
+            // Disparity indices are far below 2³¹.
+            (group.lo[slot], group.hi[slot]) = (lo as i32, hi as i32);
+            unsafe { run(&p, &sc, &raw mut group.lanes[slot]) };
+        } else {
+            group.clear(slot);
+        }
         if xc == found + 8 {
-            unsafe { finish_group(found, &group, ringp, geo, pk) };
+            let done = &groups[(found >> 3) & 1];
+            unsafe { finish_group(found, done, ringp, geo, pk) };
             found = xc;
             while checked + 7 + t.max(1) <= xc {
                 unsafe { check_group(checked, xc, t, ringp, geo, pk) };
                 checked += 8;
             }
         }
-        group.put(xc & 7, passed);
     }
     // The last group (its slots past the last pixel emptied), and the last pixels' checks:
     // their candidates beyond the last pixel were never scored.
     if let Some(last) = last_xc {
+        let group = &mut groups[(found >> 3) & 1];
         for i in last + 1 - found..8 {
-            group.put(i, None);
+            group.clear(i);
         }
-        unsafe { finish_group(found, &group, ringp, geo, pk) };
+        unsafe { finish_group(found, group, ringp, geo, pk) };
         while checked <= last {
             unsafe { check_group(checked, last, t, ringp, geo, pk) };
             checked += 8;
@@ -970,7 +983,11 @@ mod tests {
                     b2: v(b2),
                     bi: v(bi.map(|j| j as f32)),
                 };
-                unsafe { group.put(i, (!unscored).then_some((lanes, lo, hi))) };
+                if unscored {
+                    unsafe { group.clear(i) };
+                } else {
+                    (group.lanes[i], group.lo[i], group.hi[i]) = (lanes, lo as i32, hi as i32);
+                }
                 if let Some(peak) = finish_peak(LanePeaks { b1, b2, bi }) {
                     let mut rb = [];
                     let mut out = RowOut {
