@@ -1043,7 +1043,8 @@ fn match_interior(
         if img
             .as_slice()
             .par_chunks(1 << 16)
-            .any(|c| c.iter().any(|v| !v.is_finite()))
+            // A fold rather than `any`, so that it vectorises.
+            .any(|c| !c.iter().fold(true, |ok, v| ok & v.is_finite()))
         {
             return Err(StereoError::NonFinite { image: what });
         }
@@ -1064,10 +1065,10 @@ fn match_interior(
         pad,
         stride: nd.div_ceil(8) * 8,
     };
-    // Filled with NaN by the bands, in parallel.
-    let mut disparity = GrayF32::new(w, h, 0.0);
-    let mut peak = GrayF32::new(w, h, 0.0);
-    let mut peak_ratio = GrayF32::new(w, h, 0.0);
+    // NaN where the bands write nothing (the border rows and columns).
+    let mut disparity = GrayF32::new(w, h, f32::NAN);
+    let mut peak = GrayF32::new(w, h, f32::NAN);
+    let mut peak_ratio = GrayF32::new(w, h, f32::NAN);
     let band = if params.band_rows > 0 {
         params.band_rows
     } else {
@@ -1093,9 +1094,6 @@ fn match_interior(
         .zip(peak_ratio.as_mut_slice().par_chunks_mut(band * w))
         .enumerate()
         .for_each(|(bidx, ((d_out, p_out), r_out))| {
-            d_out.fill(f32::NAN);
-            p_out.fill(f32::NAN);
-            r_out.fill(f32::NAN);
             // Rows y0..y1 of the padded images.
             let y0 = bidx * band + py;
             let y1 = (y0 + band).min(h + py);
