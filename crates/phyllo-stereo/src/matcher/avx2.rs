@@ -1035,7 +1035,7 @@ mod tests {
                 stride,
             };
             let rl = w + 2 * pad;
-            for t in 0..3 {
+            for t in [0, 1, 2, 9] {
                 for kind in 0..6 {
                     let (moved, sad, centred) = match kind {
                         0 => (true, false, false),

@@ -236,6 +236,71 @@ fn box_rows(col: &[[f64; 4]], n: usize, left: &mut RowStats, right: &mut RowStat
     }
 }
 
+/// The per-pixel score factors of a row, see [`ScoreTerms`] (the right ones not yet
+/// reversed).
+struct Factors<'a> {
+    a_left: &'a mut [f32],
+    b_left: &'a mut [f32],
+    s_right: &'a mut [f32],
+    i_right: &'a mut [f32],
+}
+
+/// The score factors `(S − a_L·s_R)·b_L·i_R` of a row for the criterion, from the window
+/// statistics of both images.
+#[multiversion(targets("x86_64+avx2+fma"))]
+fn score_factors(criterion: Criterion, area: f32, ls: &RowStats, rs: &RowStats, f: Factors<'_>) {
+    // 1/√v, or 0 for a flat window; written without a branch so that it vectorises.
+    let inv_sqrt = |v: f32| {
+        let r = 1.0 / v.sqrt();
+        if v > 1e-6 * area { r } else { 0.0 }
+    };
+    let centred_sq = |sum: f32, sq: f32| sq - sum * sum / area;
+    let Factors {
+        a_left,
+        b_left,
+        s_right,
+        i_right,
+    } = f;
+    match criterion {
+        Criterion::C2 => {
+            a_left.fill(0.0);
+            s_right.fill(0.0);
+            for (b, &sq) in b_left.iter_mut().zip(&ls.sum_sq) {
+                *b = inv_sqrt(sq);
+            }
+            for (i, &sq) in i_right.iter_mut().zip(&rs.sum_sq) {
+                *i = inv_sqrt(sq);
+            }
+        }
+        Criterion::Zncc => {
+            for (((a, b), &sum), &sq) in a_left
+                .iter_mut()
+                .zip(b_left.iter_mut())
+                .zip(&ls.sum)
+                .zip(&ls.sum_sq)
+            {
+                *a = sum / area;
+                *b = inv_sqrt(centred_sq(sum, sq));
+            }
+            for (((s, i), &sum), &sq) in s_right
+                .iter_mut()
+                .zip(i_right.iter_mut())
+                .zip(&rs.sum)
+                .zip(&rs.sum_sq)
+            {
+                *s = sum;
+                *i = inv_sqrt(centred_sq(sum, sq));
+            }
+        }
+        Criterion::Sad => {
+            a_left.fill(0.0);
+            b_left.fill(-1.0);
+            s_right.fill(0.0);
+            i_right.fill(1.0);
+        }
+    }
+}
+
 /// Per-column sums `[Σ L, Σ L², Σ R, Σ R²]` over the 2m + 1 rows of a window, moved down one
 /// row at a time (the entering rows added, the leaving ones subtracted; exact in f64 for 8-
 /// and 16-bit images).
@@ -255,6 +320,24 @@ fn add_rows(c: &mut [[f64; 4]], l: &[f32], r: &[f32], sign: f64) {
     }
 }
 
+/// [`add_rows`] of the entering rows, then of the leaving ones (`[l_new, r_new, l_old,
+/// r_old]`), in one pass: the same operations in the same order.
+#[multiversion(targets("x86_64+avx2+fma"))]
+fn move_rows(c: &mut [[f64; 4]], rows: [&[f32]; 4]) {
+    let [l_new, r_new, l_old, r_old] = rows;
+    let term = |l: f32, r: f32, sign: f64| {
+        let (l, r) = (f64::from(l), f64::from(r));
+        let (a, b) = ([l, l, r, r], [1.0, l, 1.0, r]);
+        [0, 1, 2, 3].map(|k| sign * a[k] * b[k])
+    };
+    for ((((c, &ln), &rn), &lo), &ro) in c.iter_mut().zip(l_new).zip(r_new).zip(l_old).zip(r_old) {
+        let (tn, to) = (term(ln, rn, 1.0), term(lo, ro, -1.0));
+        for k in 0..4 {
+            c[k] = c[k] + tn[k] + to[k];
+        }
+    }
+}
+
 impl ColumnSums {
     /// The sums over rows `y − m ..= y + m`.
     fn new(left: Padded<'_>, right: Padded<'_>, y: usize, m: usize) -> Self {
@@ -269,8 +352,9 @@ impl ColumnSums {
 
     /// Moves the window from rows `y − 1 − m ..= y − 1 + m` to `y − m ..= y + m`.
     fn advance(&mut self, left: Padded<'_>, right: Padded<'_>, y: usize, m: usize) {
-        add_rows(&mut self.c, left.row(y + m), right.row(y + m), 1.0);
-        add_rows(&mut self.c, left.row(y - m - 1), right.row(y - m - 1), -1.0);
+        let (l_new, r_new) = (left.row(y + m), right.row(y + m));
+        let (l_old, r_old) = (left.row(y - m - 1), right.row(y - m - 1));
+        move_rows(&mut self.c, [l_new, r_new, l_old, r_old]);
     }
 }
 
@@ -304,6 +388,7 @@ impl Layout {
 
 /// `row` reversed into `out`, `pad` floats in: `out` is `row.len() + 2·pad` long, and its
 /// padding zero (the reversed, zero-padded right row that [`Layout`] describes).
+#[multiversion(targets("x86_64+avx2+fma"))]
 fn reverse_into(row: &[f32], pad: usize, out: &mut [f32]) {
     for (o, &v) in out[pad..pad + row.len()].iter_mut().zip(row.iter().rev()) {
         *o = v;
@@ -1177,51 +1262,13 @@ fn match_band(
             cols.advance(left, right, y, m);
         }
         box_rows(&cols.c, n, &mut ls, &mut rs);
-        // Score factors per criterion: (S − a_L·s_R)·b_L·i_R.
-        // 1/√v, or 0 for a flat window; written without a branch so that it vectorises.
-        let inv_sqrt = |v: f32| {
-            let r = 1.0 / v.sqrt();
-            if v > 1e-6 * area { r } else { 0.0 }
+        let factors = Factors {
+            a_left: &mut a_left,
+            b_left: &mut b_left,
+            s_right: &mut s_right,
+            i_right: &mut i_right,
         };
-        let centred_sq = |sum: f32, sq: f32| sq - sum * sum / area;
-        match params.criterion {
-            Criterion::C2 => {
-                a_left.fill(0.0);
-                s_right.fill(0.0);
-                for (b, &sq) in b_left.iter_mut().zip(&ls.sum_sq) {
-                    *b = inv_sqrt(sq);
-                }
-                for (i, &sq) in i_right.iter_mut().zip(&rs.sum_sq) {
-                    *i = inv_sqrt(sq);
-                }
-            }
-            Criterion::Zncc => {
-                for (((a, b), &sum), &sq) in a_left
-                    .iter_mut()
-                    .zip(&mut b_left)
-                    .zip(&ls.sum)
-                    .zip(&ls.sum_sq)
-                {
-                    *a = sum / area;
-                    *b = inv_sqrt(centred_sq(sum, sq));
-                }
-                for (((s, i), &sum), &sq) in s_right
-                    .iter_mut()
-                    .zip(&mut i_right)
-                    .zip(&rs.sum)
-                    .zip(&rs.sum_sq)
-                {
-                    *s = sum;
-                    *i = inv_sqrt(centred_sq(sum, sq));
-                }
-            }
-            Criterion::Sad => {
-                a_left.fill(0.0);
-                b_left.fill(-1.0);
-                s_right.fill(0.0);
-                i_right.fill(1.0);
-            }
-        }
+        score_factors(params.criterion, area, &ls, &rs, factors);
         let terms = ScoreTerms {
             a_left: &a_left,
             b_left: &b_left,
@@ -1251,17 +1298,24 @@ fn match_band(
             &mut out,
         );
         let row = (y - y0) * w;
-        // The right pixel's own best score, for the left-right check.
-        for (x, b) in back.iter_mut().enumerate().take(w - n).skip(n) {
-            let j = lay.base(x) + peaks.index[x].max(0) as usize;
-            *b = rb.get(j).copied().unwrap_or(f32::INFINITY);
-        }
+        right_best(&peaks.index, &rb, lay, &mut back);
         let rows = RowMaps {
             disparity: &mut d_out[row..row + w],
             peak: &mut p_out[row..row + w],
             peak_ratio: &mut r_out[row..row + w],
         };
         row_outputs(&peaks, &back, &ls, &post, n, rows);
+    }
+}
+
+/// The right-to-left best score of each pixel's right pixel `x − d` (+∞ where outside `rb`:
+/// that fails the check), for pixels `n..w − n`.
+#[multiversion(targets("x86_64+avx2+fma"))]
+fn right_best(index: &[i32], rb: &[f32], lay: Layout, back: &mut [f32]) {
+    let (w, n) = (lay.w, lay.n);
+    for (x, b) in back.iter_mut().enumerate().take(w - n).skip(n) {
+        let j = lay.base(x) + index[x].max(0) as usize;
+        *b = rb.get(j).copied().unwrap_or(f32::INFINITY);
     }
 }
 
