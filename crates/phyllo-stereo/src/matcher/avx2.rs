@@ -273,14 +273,20 @@ unsafe fn pass<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
         };
     }
     // An edge block `j`, masked to lo_i..=hi_i.
+    // (Unmasked when `$full`: the range covers the whole block, as for most pixels.)
     macro_rules! edge {
-        ($j:expr) => {{
+        ($j:expr, $full:expr) => {{
             let j = $j;
             let sv = update!(j);
-            score!(j, sv, at!(j), true);
+            if $full {
+                score!(j, sv, at!(j), false);
+            } else {
+                score!(j, sv, at!(j), true);
+            }
         }};
     }
-    edge!(jlo);
+    let top_full = sc.hi_i % 8 == 7;
+    edge!(jlo, sc.lo_i % 8 == 0 && (jhi > jlo || top_full));
     if jhi > jlo {
         // The hot loop over groups of four blocks. Blocks 1 and 3 of a group keep their own
         // lane peaks (c1, c2, ci), so that two chains of maxima run side by side; they are
@@ -321,7 +327,7 @@ unsafe fn pass<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
         bi = _mm256_blendv_ps(bi, ci, gt);
         bi = _mm256_blendv_ps(bi, _mm256_min_ps(bi, ci), eq);
         b1 = _mm256_max_ps(b1, c1);
-        edge!(jhi);
+        edge!(jhi, top_full);
     }
     // Blocks beyond the scored ones from `skip_from` on hold zeros and are left alone.
     for j in jhi + 1..sc.skip_from.clamp(jhi + 1, nb) {
