@@ -37,7 +37,7 @@
 #![allow(unsafe_code, reason = "SIMD intrinsics; see the module docs")]
 
 use std::arch::x86_64::{
-    __m256, __m256i, _CMP_EQ_OQ, _CMP_GT_OQ, _CMP_LE_OQ, _mm256_add_epi32, _mm256_add_ps,
+    __cpuid, __m256, __m256i, _CMP_EQ_OQ, _CMP_GT_OQ, _CMP_LE_OQ, _mm256_add_epi32, _mm256_add_ps,
     _mm256_and_ps, _mm256_and_si256, _mm256_andnot_ps, _mm256_blendv_epi8, _mm256_blendv_ps,
     _mm256_castps_si256, _mm256_castsi256_ps, _mm256_cmp_ps, _mm256_cmpgt_epi32,
     _mm256_cvttps_epi32, _mm256_fmadd_ps, _mm256_fnmadd_ps, _mm256_loadu_ps, _mm256_loadu_si256,
@@ -46,6 +46,8 @@ use std::arch::x86_64::{
     _mm256_setr_epi32, _mm256_setr_ps, _mm256_shuffle_ps, _mm256_storeu_ps, _mm256_storeu_si256,
     _mm256_sub_epi32, _mm256_sub_ps, _mm256_unpackhi_ps, _mm256_unpacklo_ps,
 };
+
+use std::sync::OnceLock;
 
 use super::{Layout, Peaks, PixelScore, Ring, RowDelta, RowOut, ScoreTerms, zero_blocks_from};
 
@@ -95,7 +97,12 @@ pub(super) struct Ptrs {
 #[cfg(test)]
 #[target_feature(enable = "avx2,fma")]
 #[inline]
-pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
+pub(super) unsafe fn pixel_pass<
+    const MOVE: bool,
+    const SAD: bool,
+    const CENTRED: bool,
+    const BLEND: bool,
+>(
     cx: &mut [f32],
     s: &mut [f32],
     row: &mut [f32],
@@ -134,7 +141,7 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
     // distinct unique borrows, and the caller promises the CPU features; the pass writes
     // the lanes.
     unsafe {
-        pass::<MOVE, SAD, CENTRED>(&p, sc, lanes.as_mut_ptr());
+        pass::<MOVE, SAD, CENTRED, BLEND>(&p, sc, lanes.as_mut_ptr());
         lanes.assume_init()
     }
 }
@@ -147,7 +154,7 @@ pub(super) unsafe fn pixel_pass<const MOVE: bool, const SAD: bool, const CENTRED
 /// be writable.
 #[target_feature(enable = "avx2,fma")]
 #[inline(never)]
-unsafe fn pass<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
+unsafe fn pass<const MOVE: bool, const SAD: bool, const CENTRED: bool, const BLEND: bool>(
     p: &Ptrs,
     sc: &PixelScore,
     out: *mut Lanes,
@@ -235,12 +242,16 @@ unsafe fn pass<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
             let r = _mm256_max_ps(unsafe { load(rb.add(o)) }, v);
             unsafe { store(rb.add(o), r) };
             $b2 = _mm256_max_ps($b2, _mm256_min_ps(v, $b1));
-            // The index rises from block to block and is ≥ 0, so this is
-            // `v > b1 ? kidx : bi` in two single-uop operations instead of a blend.
-            $bi = _mm256_max_ps(
-                $bi,
-                _mm256_and_ps(_mm256_cmp_ps::<{ _CMP_GT_OQ }>(v, $b1), kidx),
-            );
+            // `v > b1 ? kidx : bi`: a blend where that is one operation (`BLEND`, AMD
+            // Zen), else — the index rises from block to block and is ≥ 0 — an `and` and a
+            // `max`, two single-uop operations where a blend takes three (Intel since Ice
+            // Lake).
+            let gt = _mm256_cmp_ps::<{ _CMP_GT_OQ }>(v, $b1);
+            $bi = if BLEND {
+                _mm256_blendv_ps($bi, kidx, gt)
+            } else {
+                _mm256_max_ps($bi, _mm256_and_ps(gt, kidx))
+            };
             $b1 = _mm256_max_ps(v, $b1);
         }};
     }
@@ -286,7 +297,7 @@ unsafe fn pass<const MOVE: bool, const SAD: bool, const CENTRED: bool>(
         }};
     }
     let top_full = sc.hi_i % 8 == 7;
-    edge!(jlo, sc.lo_i % 8 == 0 && (jhi > jlo || top_full));
+    edge!(jlo, sc.lo_i.is_multiple_of(8) && (jhi > jlo || top_full));
     if jhi > jlo {
         // The hot loop over groups of four blocks. Blocks 1 and 3 of a group keep their own
         // lane peaks (c1, c2, ci), so that two chains of maxima run side by side; they are
@@ -432,6 +443,33 @@ fn pixels(q: usize) -> __m256i {
         _mm256_set1_epi32(q as i32),
         _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7),
     )
+}
+
+/// The pass for a row with or without a row delta, SAD or not, centred (ZNCC) or not.
+fn pass_for<const BLEND: bool>(
+    moved: bool,
+    sad: bool,
+    centred: bool,
+) -> unsafe fn(&Ptrs, &PixelScore, *mut Lanes) {
+    match (moved, sad, centred) {
+        (false, _, true) => pass::<false, false, true, BLEND>,
+        (false, _, false) => pass::<false, false, false, BLEND>,
+        (true, true, _) => pass::<true, true, false, BLEND>,
+        (true, false, true) => pass::<true, false, true, BLEND>,
+        (true, false, false) => pass::<true, false, false, BLEND>,
+    }
+}
+
+/// Whether a variable blend of 256 bits is a single operation: on AMD processors (Zen 1 to
+/// 4), where the pass's index update then takes two operations instead of three (1 % of a
+/// Jadeplant-Q match on Zen 3); on Intel since Ice Lake it takes three µops. From the CPU
+/// vendor, read once.
+fn blend_is_one_op() -> bool {
+    static AMD: OnceLock<bool> = OnceLock::new();
+    *AMD.get_or_init(|| {
+        let v = __cpuid(0);
+        [v.ebx, v.edx, v.ecx] == [0x6874_7541, 0x6974_6e65, 0x444d_4163] // "AuthenticAMD"
+    })
 }
 
 /// [`super::finish_pixel`] for the group of eight pixels `q..q + 8`, on its transposed lane
@@ -674,13 +712,10 @@ unsafe fn sweep_avx2(
     });
     // The pass for this row's criterion, chosen once; called through the pointer, it stays
     // out of line, so that the sweep's state does not crowd the hot loop's registers.
-    let run: unsafe fn(&Ptrs, &PixelScore, *mut Lanes) = match (delta.is_some(), sad, terms.centred)
-    {
-        (false, _, true) => pass::<false, false, true>,
-        (false, _, false) => pass::<false, false, false>,
-        (true, true, _) => pass::<true, true, false>,
-        (true, false, true) => pass::<true, false, true>,
-        (true, false, false) => pass::<true, false, false>,
+    let run = if blend_is_one_op() {
+        pass_for::<true>(delta.is_some(), sad, terms.centred)
+    } else {
+        pass_for::<false>(delta.is_some(), sad, terms.centred)
     };
     // Peaks are found for the pixels below `found`, and checked below `checked`, eight at a
     // time from the group of the first pixel: a group's peaks once its last pixel's pass is
@@ -891,19 +926,25 @@ mod tests {
                         nb
                     },
                 };
-                let run = |simd: bool| {
+                let run = |simd: Option<bool>| {
                     let (mut cx, mut s, mut rb) = (cx0.clone(), s0.clone(), rb0.clone());
                     let mut row = vec![0.0f32; stride];
                     // The lane peaks as (best, second best) bits and first indices.
                     macro_rules! pass {
                         ($m:literal, $sad:literal, $c:literal) => {
-                            if simd {
+                            if let Some(blend) = simd {
                                 // SAFETY: the features were checked above; a vector of
                                 // eight f32 is their array.
                                 unsafe {
-                                    let l = super::pixel_pass::<$m, $sad, $c>(
-                                        &mut cx, &mut s, &mut row, &mut rb, &st, &sc,
-                                    );
+                                    let l = if blend {
+                                        super::pixel_pass::<$m, $sad, $c, true>(
+                                            &mut cx, &mut s, &mut row, &mut rb, &st, &sc,
+                                        )
+                                    } else {
+                                        super::pixel_pass::<$m, $sad, $c, false>(
+                                            &mut cx, &mut s, &mut row, &mut rb, &st, &sc,
+                                        )
+                                    };
                                     let v = |x| std::mem::transmute::<__m256, [f32; 8]>(x);
                                     let bi = v(l.bi).map(|i| i as i32);
                                     (v(l.b1).map(f32::to_bits), v(l.b2).map(f32::to_bits), bi)
@@ -926,7 +967,15 @@ mod tests {
                     let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
                     (peak, bits(&cx), bits(&s), bits(&row), bits(&rb))
                 };
-                assert_eq!(run(true), run(false), "range {lo_i}..={hi_i}, kind {kind}");
+                // Both forms of the index update (a blend, or an and and a max).
+                let portable = run(None);
+                for blend in [false, true] {
+                    let simd = run(Some(blend));
+                    assert_eq!(
+                        simd, portable,
+                        "range {lo_i}..={hi_i}, kind {kind}, {blend}"
+                    );
+                }
             }
         }
     }
