@@ -1313,9 +1313,11 @@ fn match_band(
 #[multiversion(targets("x86_64+avx2+fma"))]
 fn right_best(index: &[i32], rb: &[f32], lay: Layout, back: &mut [f32]) {
     let (w, n) = (lay.w, lay.n);
-    for (x, b) in back.iter_mut().enumerate().take(w - n).skip(n) {
-        let j = lay.base(x) + index[x].max(0) as usize;
-        *b = rb.get(j).copied().unwrap_or(f32::INFINITY);
+    // base(x) = base(0) − x.
+    let base0 = lay.base(0);
+    for x in n..w - n {
+        let j = base0 - x + index[x].max(0) as usize;
+        back[x] = if j < rb.len() { rb[j] } else { f32::INFINITY };
     }
 }
 
