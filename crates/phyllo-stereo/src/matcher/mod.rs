@@ -1409,17 +1409,19 @@ fn outputs<const SAD: bool, const TEXTURE: bool>(
         let ratio = if second.is_finite() { ratio } else { f32::NAN };
         // Left-right check: the right pixel's own best match lies within the tolerance (no
         // NaN here: lr is a score or −∞, back a score or ±∞, sd ≥ 0).
-        let lr_ok = !pp.lr_check || lr >= back;
-        let texture_ok = !TEXTURE || {
+        // Bitwise `|` and `&` rather than `||` and `&&` throughout: short-circuits become
+        // masked stores, which are slow on AMD processors.
+        let lr_ok = !pp.lr_check | (lr >= back);
+        let texture_ok = !TEXTURE | {
             let mean = sum / pp.area;
             let sd = (sq / pp.area - mean * mean).max(0.0).sqrt();
             sd >= pp.min_texture
         };
-        let ratio_ok = !use_ratio || !(ratio.is_nan() || ratio < u);
+        let ratio_ok = !use_ratio | !(ratio.is_nan() | (ratio < u));
         // A peak at the end of the searched range is not a located maximum.
-        let located = !pp.subpixel || (a.is_finite() && c.is_finite());
+        let located = !pp.subpixel | (a.is_finite() & c.is_finite());
         let denom = a - 2.0 * best + c;
-        let step = if pp.subpixel && denom < 0.0 {
+        let step = if pp.subpixel & (denom < 0.0) {
             (0.5 * (a - c) / denom).clamp(-0.5, 0.5)
         } else {
             0.0
@@ -1427,7 +1429,7 @@ fn outputs<const SAD: bool, const TEXTURE: bool>(
         let d = (pp.d_min + bi) as f32 + step;
         *p_o = if valid { best } else { f32::NAN };
         *r_o = if valid { ratio } else { f32::NAN };
-        *d_o = if valid && lr_ok && texture_ok && ratio_ok && located {
+        *d_o = if valid & lr_ok & texture_ok & ratio_ok & located {
             d
         } else {
             f32::NAN
