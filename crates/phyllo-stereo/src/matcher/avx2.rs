@@ -159,193 +159,283 @@ unsafe fn pass<const MOVE: bool, const SAD: bool, const CENTRED: bool, const BLE
     sc: &PixelScore,
     out: *mut Lanes,
 ) {
-    let Ptrs {
-        cx,
-        s,
-        row,
-        rb,
-        leave,
-        rn,
-        ro,
-        sr,
-        ir,
-        nb,
-    } = *p;
-    let (ln, lo) = (_mm256_set1_ps(sc.ln), _mm256_set1_ps(sc.lo));
-    let (a_l, b_l) = (_mm256_set1_ps(sc.a_l), _mm256_set1_ps(sc.b_l));
-    let (lo_f, hi_f) = (
-        // Through i32 (disparity indices are far below 2³¹): one conversion instruction
-        // instead of the unsigned 64-bit sequence.
-        _mm256_set1_ps(sc.lo_i as i32 as f32),
-        _mm256_set1_ps(sc.hi_i as i32 as f32),
-    );
-    let sign = _mm256_set1_ps(-0.0);
-    let neg = _mm256_set1_ps(f32::NEG_INFINITY);
-    let eight = _mm256_set1_ps(8.0);
-    let (jlo, jhi) = (sc.lo_i / 8, sc.hi_i / 8);
-    let mut b1 = neg;
-    let mut b2 = neg;
-    let mut bi = _mm256_set1_ps(0.0);
-    // SAFETY (every `load` and `store` below): block j < nb of a stream is inside its
-    // 8·nb floats (`Ptrs`), and only the four writable streams are stored to.
-    //
-    // The column and window updates of block `$j`; evaluates to its window sums.
-    macro_rules! update {
-        ($j:expr) => {{
-            let o = 8 * $j;
-            let mut c = unsafe { load(cx.add(o)) };
-            if MOVE {
-                if SAD {
-                    let dn = _mm256_andnot_ps(sign, _mm256_sub_ps(ln, unsafe { load(rn.add(o)) }));
-                    let dp = _mm256_andnot_ps(sign, _mm256_sub_ps(lo, unsafe { load(ro.add(o)) }));
-                    c = _mm256_add_ps(c, _mm256_sub_ps(dn, dp));
-                } else {
-                    c = _mm256_fnmadd_ps(
-                        lo,
-                        unsafe { load(ro.add(o)) },
-                        _mm256_fmadd_ps(ln, unsafe { load(rn.add(o)) }, c),
-                    );
+    // SAFETY: as the caller promises.
+    unsafe { pass_body::<MOVE, SAD, CENTRED, BLEND>(p, sc, out) }
+}
+
+/// The pixels of [`pass8`]: the left values entering and leaving their columns and their
+/// score factors (each from the first pixel on, 8 floats), the column stride, the ring, and
+/// the first pixel and the last disparity index.
+struct Eight {
+    ln: *const f32,
+    lo: *const f32,
+    a_l: *const f32,
+    b_l: *const f32,
+    stride: usize,
+    ring: *mut f32,
+    geo: Ring,
+    xc: usize,
+    hi: usize,
+}
+
+/// Eight neighbouring pixels' passes in one call, for pixels whose whole disparity range
+/// is valid (so none of their blocks is skipped): pixel `e.xc + i` has the streams of the
+/// first (`p0`) moved `i` columns on (`i·stride` floats for the column and the leaving
+/// column, `i` floats back along the reversed right rows), its ring row, and its lane peaks
+/// into slot `i` of `out`. The per-pixel set-up stays in registers and the sweep's state
+/// out of the loop (about a sixth of the time a pixel took besides its blocks).
+///
+/// # Safety
+/// AVX2 and FMA; each pixel's streams are as [`Ptrs`] describes (the entering and leaving
+/// right rows are read only with `MOVE`), `e` holds eight floats from each of its pointers
+/// and the ring of `e.geo`, and `out` is writable.
+#[target_feature(enable = "avx2,fma")]
+#[inline(never)]
+unsafe fn pass8<const MOVE: bool, const SAD: bool, const CENTRED: bool, const BLEND: bool>(
+    p0: &Ptrs,
+    e: &Eight,
+    out: *mut Group,
+) {
+    for i in 0..8 {
+        // SAFETY: as the caller promises.
+        unsafe {
+            let p = Ptrs {
+                cx: p0.cx.add(i * e.stride),
+                s: p0.s,
+                row: e.ring.add(e.geo.row_start(e.xc + i)),
+                rb: p0.rb.sub(i),
+                leave: p0.leave.add(i * e.stride),
+                rn: if MOVE { p0.rn.sub(i) } else { p0.rn },
+                ro: if MOVE { p0.ro.sub(i) } else { p0.ro },
+                sr: p0.sr.sub(i),
+                ir: p0.ir.sub(i),
+                nb: p0.nb,
+            };
+            let sc = PixelScore {
+                ln: *e.ln.add(i),
+                lo: *e.lo.add(i),
+                a_l: *e.a_l.add(i),
+                b_l: *e.b_l.add(i),
+                lo_i: 0,
+                hi_i: e.hi,
+                skip_from: p0.nb,
+            };
+            pass_body::<MOVE, SAD, CENTRED, BLEND>(&p, &sc, &raw mut (*out).lanes[i]);
+            // Disparity indices are far below 2³¹.
+            (*out).lo[i] = 0;
+            (*out).hi[i] = e.hi as i32;
+        }
+    }
+}
+
+/// The body of [`pass`] and [`pass8`].
+///
+/// # Safety
+/// As [`pass`].
+// Not `#[target_feature]` (which rules out `inline(always)`): always inlined into the
+// two callers, which are compiled for AVX2 and FMA, so the intrinsics are too.
+#[inline(always)]
+#[allow(
+    unused_unsafe,
+    reason = "the inner blocks name what each access relies on"
+)]
+unsafe fn pass_body<const MOVE: bool, const SAD: bool, const CENTRED: bool, const BLEND: bool>(
+    p: &Ptrs,
+    sc: &PixelScore,
+    out: *mut Lanes,
+) {
+    // SAFETY: the caller is compiled for AVX2 and FMA, and promises the rest.
+    unsafe {
+        let Ptrs {
+            cx,
+            s,
+            row,
+            rb,
+            leave,
+            rn,
+            ro,
+            sr,
+            ir,
+            nb,
+        } = *p;
+        let (ln, lo) = (_mm256_set1_ps(sc.ln), _mm256_set1_ps(sc.lo));
+        let (a_l, b_l) = (_mm256_set1_ps(sc.a_l), _mm256_set1_ps(sc.b_l));
+        let (lo_f, hi_f) = (
+            // Through i32 (disparity indices are far below 2³¹): one conversion instruction
+            // instead of the unsigned 64-bit sequence.
+            _mm256_set1_ps(sc.lo_i as i32 as f32),
+            _mm256_set1_ps(sc.hi_i as i32 as f32),
+        );
+        let sign = _mm256_set1_ps(-0.0);
+        let neg = _mm256_set1_ps(f32::NEG_INFINITY);
+        let eight = _mm256_set1_ps(8.0);
+        let (jlo, jhi) = (sc.lo_i / 8, sc.hi_i / 8);
+        let mut b1 = neg;
+        let mut b2 = neg;
+        let mut bi = _mm256_set1_ps(0.0);
+        // SAFETY (every `load` and `store` below): block j < nb of a stream is inside its
+        // 8·nb floats (`Ptrs`), and only the four writable streams are stored to.
+        //
+        // The column and window updates of block `$j`; evaluates to its window sums.
+        macro_rules! update {
+            ($j:expr) => {{
+                let o = 8 * $j;
+                let mut c = unsafe { load(cx.add(o)) };
+                if MOVE {
+                    if SAD {
+                        let dn =
+                            _mm256_andnot_ps(sign, _mm256_sub_ps(ln, unsafe { load(rn.add(o)) }));
+                        let dp =
+                            _mm256_andnot_ps(sign, _mm256_sub_ps(lo, unsafe { load(ro.add(o)) }));
+                        c = _mm256_add_ps(c, _mm256_sub_ps(dn, dp));
+                    } else {
+                        c = _mm256_fnmadd_ps(
+                            lo,
+                            unsafe { load(ro.add(o)) },
+                            _mm256_fmadd_ps(ln, unsafe { load(rn.add(o)) }, c),
+                        );
+                    }
+                    unsafe { store(cx.add(o), c) };
                 }
-                unsafe { store(cx.add(o), c) };
-            }
-            let sv = _mm256_sub_ps(_mm256_add_ps(unsafe { load(s.add(o)) }, c), unsafe {
-                load(leave.add(o))
-            });
-            unsafe { store(s.add(o), sv) };
-            sv
-        }};
-    }
-    // The scores of block `$j` from its window sums `sv` (disparity indices `kidx`), masked
-    // to lo_i..=hi_i when `$edge`, into the row, the right-to-left maxima and the peaks.
-    macro_rules! score {
-        ($j:expr, $sv:expr, $kidx:expr, $edge:expr) => {
-            score!($j, $sv, $kidx, $edge, b1, b2, bi)
-        };
-        ($j:expr, $sv:expr, $kidx:expr, $edge:expr, $b1:ident, $b2:ident, $bi:ident) => {{
-            let o = 8 * $j;
-            let (sv, kidx) = ($sv, $kidx);
-            let num = if CENTRED {
-                _mm256_sub_ps(sv, _mm256_mul_ps(a_l, unsafe { load(sr.add(o)) }))
-            } else {
+                let sv = _mm256_sub_ps(_mm256_add_ps(unsafe { load(s.add(o)) }, c), unsafe {
+                    load(leave.add(o))
+                });
+                unsafe { store(s.add(o), sv) };
                 sv
+            }};
+        }
+        // The scores of block `$j` from its window sums `sv` (disparity indices `kidx`), masked
+        // to lo_i..=hi_i when `$edge`, into the row, the right-to-left maxima and the peaks.
+        macro_rules! score {
+            ($j:expr, $sv:expr, $kidx:expr, $edge:expr) => {
+                score!($j, $sv, $kidx, $edge, b1, b2, bi)
             };
-            let mut v = _mm256_mul_ps(_mm256_mul_ps(num, b_l), unsafe { load(ir.add(o)) });
-            if $edge {
-                let ok = _mm256_and_ps(
-                    _mm256_cmp_ps::<{ _CMP_GT_OQ }>(kidx, _mm256_sub_ps(lo_f, _mm256_set1_ps(0.5))),
-                    _mm256_cmp_ps::<{ _CMP_GT_OQ }>(_mm256_add_ps(hi_f, _mm256_set1_ps(0.5)), kidx),
-                );
-                v = _mm256_blendv_ps(neg, v, ok);
+            ($j:expr, $sv:expr, $kidx:expr, $edge:expr, $b1:ident, $b2:ident, $bi:ident) => {{
+                let o = 8 * $j;
+                let (sv, kidx) = ($sv, $kidx);
+                let num = if CENTRED {
+                    _mm256_sub_ps(sv, _mm256_mul_ps(a_l, unsafe { load(sr.add(o)) }))
+                } else {
+                    sv
+                };
+                let mut v = _mm256_mul_ps(_mm256_mul_ps(num, b_l), unsafe { load(ir.add(o)) });
+                if $edge {
+                    let ok = _mm256_and_ps(
+                        _mm256_cmp_ps::<{ _CMP_GT_OQ }>(kidx, _mm256_sub_ps(lo_f, _mm256_set1_ps(0.5))),
+                        _mm256_cmp_ps::<{ _CMP_GT_OQ }>(_mm256_add_ps(hi_f, _mm256_set1_ps(0.5)), kidx),
+                    );
+                    v = _mm256_blendv_ps(neg, v, ok);
+                }
+                unsafe { store(row.add(o), v) };
+                // max(a, b) is `a > b ? a : b`, as the portable `vmax`.
+                let r = _mm256_max_ps(unsafe { load(rb.add(o)) }, v);
+                unsafe { store(rb.add(o), r) };
+                $b2 = _mm256_max_ps($b2, _mm256_min_ps(v, $b1));
+                // `v > b1 ? kidx : bi`: a blend where that is one operation (`BLEND`, AMD
+                // Zen), else — the index rises from block to block and is ≥ 0 — an `and` and a
+                // `max`, two single-uop operations where a blend takes three (Intel since Ice
+                // Lake).
+                let gt = _mm256_cmp_ps::<{ _CMP_GT_OQ }>(v, $b1);
+                $bi = if BLEND {
+                    _mm256_blendv_ps($bi, kidx, gt)
+                } else {
+                    _mm256_max_ps($bi, _mm256_and_ps(gt, kidx))
+                };
+                $b1 = _mm256_max_ps(v, $b1);
+            }};
+        }
+        // A block outside lo_i..=hi_i: moved, scored −∞.
+        macro_rules! outside {
+            ($j:expr) => {{
+                let j = $j;
+                update!(j);
+                unsafe { store(row.add(8 * j), neg) };
+            }};
+        }
+        // Blocks wholly outside lo_i..=hi_i, the two edge blocks (masked), and the blocks between
+        // them in separate loops, so that the hot loop has no branch.
+        if jlo > jhi || jhi >= nb {
+            for j in 0..nb {
+                outside!(j);
             }
-            unsafe { store(row.add(o), v) };
-            // max(a, b) is `a > b ? a : b`, as the portable `vmax`.
-            let r = _mm256_max_ps(unsafe { load(rb.add(o)) }, v);
-            unsafe { store(rb.add(o), r) };
-            $b2 = _mm256_max_ps($b2, _mm256_min_ps(v, $b1));
-            // `v > b1 ? kidx : bi`: a blend where that is one operation (`BLEND`, AMD
-            // Zen), else — the index rises from block to block and is ≥ 0 — an `and` and a
-            // `max`, two single-uop operations where a blend takes three (Intel since Ice
-            // Lake).
-            let gt = _mm256_cmp_ps::<{ _CMP_GT_OQ }>(v, $b1);
-            $bi = if BLEND {
-                _mm256_blendv_ps($bi, kidx, gt)
-            } else {
-                _mm256_max_ps($bi, _mm256_and_ps(gt, kidx))
+            // SAFETY: as the caller promises.
+            unsafe { out.write(Lanes { b1, b2, bi }) };
+            return;
+        }
+        for j in 0..jlo {
+            outside!(j);
+        }
+        let first = _mm256_setr_ps(0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0);
+        // The disparity indices of block `j` (exact in f32).
+        macro_rules! at {
+            ($j:expr) => {
+                _mm256_add_ps(first, _mm256_set1_ps((8 * $j) as i32 as f32))
             };
-            $b1 = _mm256_max_ps(v, $b1);
-        }};
-    }
-    // A block outside lo_i..=hi_i: moved, scored −∞.
-    macro_rules! outside {
-        ($j:expr) => {{
-            let j = $j;
-            update!(j);
-            unsafe { store(row.add(8 * j), neg) };
-        }};
-    }
-    // Blocks wholly outside lo_i..=hi_i, the two edge blocks (masked), and the blocks between
-    // them in separate loops, so that the hot loop has no branch.
-    if jlo > jhi || jhi >= nb {
-        for j in 0..nb {
+        }
+        // An edge block `j`, masked to lo_i..=hi_i.
+        // (Unmasked when `$full`: the range covers the whole block, as for most pixels.)
+        macro_rules! edge {
+            ($j:expr, $full:expr) => {{
+                let j = $j;
+                let sv = update!(j);
+                if $full {
+                    score!(j, sv, at!(j), false);
+                } else {
+                    score!(j, sv, at!(j), true);
+                }
+            }};
+        }
+        let top_full = sc.hi_i % 8 == 7;
+        edge!(jlo, sc.lo_i.is_multiple_of(8) && (jhi > jlo || top_full));
+        if jhi > jlo {
+            // The hot loop over groups of four blocks. Blocks 1 and 3 of a group keep their own
+            // lane peaks (c1, c2, ci), so that two chains of maxima run side by side; they are
+            // merged exactly below. A leftover pair and block follow.
+            let (mut c1, mut c2, mut ci) = (neg, neg, _mm256_set1_ps(0.0));
+            let mut kidx = at!(jlo + 1);
+            // Blocks `$j` and `$j + 1` into the two chains.
+            macro_rules! two {
+                ($j:expr) => {{
+                    let j = $j;
+                    let sv0 = update!(j);
+                    let sv1 = update!(j + 1);
+                    score!(j, sv0, kidx, false);
+                    let k1 = _mm256_add_ps(kidx, eight);
+                    score!(j + 1, sv1, k1, false, c1, c2, ci);
+                    kidx = _mm256_add_ps(k1, eight);
+                }};
+            }
+            let mut j = jlo + 1;
+            while j + 4 <= jhi {
+                two!(j);
+                two!(j + 2);
+                j += 4;
+            }
+            if j + 2 <= jhi {
+                two!(j);
+                j += 2;
+            }
+            if j < jhi {
+                let sv = update!(j);
+                score!(j, sv, kidx, false);
+            }
+            // Merged lane peaks: the larger best (the first index on a tie), and the largest of
+            // the two second bests and the smaller best.
+            let gt = _mm256_cmp_ps::<{ _CMP_GT_OQ }>(c1, b1);
+            let eq = _mm256_cmp_ps::<{ _CMP_EQ_OQ }>(c1, b1);
+            b2 = _mm256_max_ps(_mm256_max_ps(b2, c2), _mm256_min_ps(b1, c1));
+            bi = _mm256_blendv_ps(bi, ci, gt);
+            bi = _mm256_blendv_ps(bi, _mm256_min_ps(bi, ci), eq);
+            b1 = _mm256_max_ps(b1, c1);
+            edge!(jhi, top_full);
+        }
+        // Blocks beyond the scored ones from `skip_from` on hold zeros and are left alone.
+        for j in jhi + 1..sc.skip_from.clamp(jhi + 1, nb) {
             outside!(j);
         }
         // SAFETY: as the caller promises.
         unsafe { out.write(Lanes { b1, b2, bi }) };
-        return;
     }
-    for j in 0..jlo {
-        outside!(j);
-    }
-    let first = _mm256_setr_ps(0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0);
-    // The disparity indices of block `j` (exact in f32).
-    macro_rules! at {
-        ($j:expr) => {
-            _mm256_add_ps(first, _mm256_set1_ps((8 * $j) as i32 as f32))
-        };
-    }
-    // An edge block `j`, masked to lo_i..=hi_i.
-    // (Unmasked when `$full`: the range covers the whole block, as for most pixels.)
-    macro_rules! edge {
-        ($j:expr, $full:expr) => {{
-            let j = $j;
-            let sv = update!(j);
-            if $full {
-                score!(j, sv, at!(j), false);
-            } else {
-                score!(j, sv, at!(j), true);
-            }
-        }};
-    }
-    let top_full = sc.hi_i % 8 == 7;
-    edge!(jlo, sc.lo_i.is_multiple_of(8) && (jhi > jlo || top_full));
-    if jhi > jlo {
-        // The hot loop over groups of four blocks. Blocks 1 and 3 of a group keep their own
-        // lane peaks (c1, c2, ci), so that two chains of maxima run side by side; they are
-        // merged exactly below. A leftover pair and block follow.
-        let (mut c1, mut c2, mut ci) = (neg, neg, _mm256_set1_ps(0.0));
-        let mut kidx = at!(jlo + 1);
-        // Blocks `$j` and `$j + 1` into the two chains.
-        macro_rules! two {
-            ($j:expr) => {{
-                let j = $j;
-                let sv0 = update!(j);
-                let sv1 = update!(j + 1);
-                score!(j, sv0, kidx, false);
-                let k1 = _mm256_add_ps(kidx, eight);
-                score!(j + 1, sv1, k1, false, c1, c2, ci);
-                kidx = _mm256_add_ps(k1, eight);
-            }};
-        }
-        let mut j = jlo + 1;
-        while j + 4 <= jhi {
-            two!(j);
-            two!(j + 2);
-            j += 4;
-        }
-        if j + 2 <= jhi {
-            two!(j);
-            j += 2;
-        }
-        if j < jhi {
-            let sv = update!(j);
-            score!(j, sv, kidx, false);
-        }
-        // Merged lane peaks: the larger best (the first index on a tie), and the largest of
-        // the two second bests and the smaller best.
-        let gt = _mm256_cmp_ps::<{ _CMP_GT_OQ }>(c1, b1);
-        let eq = _mm256_cmp_ps::<{ _CMP_EQ_OQ }>(c1, b1);
-        b2 = _mm256_max_ps(_mm256_max_ps(b2, c2), _mm256_min_ps(b1, c1));
-        bi = _mm256_blendv_ps(bi, ci, gt);
-        bi = _mm256_blendv_ps(bi, _mm256_min_ps(bi, ci), eq);
-        b1 = _mm256_max_ps(b1, c1);
-        edge!(jhi, top_full);
-    }
-    // Blocks beyond the scored ones from `skip_from` on hold zeros and are left alone.
-    for j in jhi + 1..sc.skip_from.clamp(jhi + 1, nb) {
-        outside!(j);
-    }
-    // SAFETY: as the caller promises.
-    unsafe { out.write(Lanes { b1, b2, bi }) };
 }
 
 /// One pixel pass's lane peaks: each lane's best, second best and the first index of its
@@ -457,6 +547,21 @@ fn pass_for<const BLEND: bool>(
         (true, true, _) => pass::<true, true, false, BLEND>,
         (true, false, true) => pass::<true, false, true, BLEND>,
         (true, false, false) => pass::<true, false, false, BLEND>,
+    }
+}
+
+/// [`pass_for`] for [`pass8`].
+fn pass8_for<const BLEND: bool>(
+    moved: bool,
+    sad: bool,
+    centred: bool,
+) -> unsafe fn(&Ptrs, &Eight, *mut Group) {
+    match (moved, sad, centred) {
+        (false, _, true) => pass8::<false, false, true, BLEND>,
+        (false, _, false) => pass8::<false, false, false, BLEND>,
+        (true, true, _) => pass8::<true, true, false, BLEND>,
+        (true, false, true) => pass8::<true, false, true, BLEND>,
+        (true, false, false) => pass8::<true, false, false, BLEND>,
     }
 }
 
@@ -717,6 +822,16 @@ unsafe fn sweep_avx2(
     } else {
         pass_for::<false>(delta.is_some(), sad, terms.centred)
     };
+    let run8 = if blend_is_one_op() {
+        pass8_for::<true>(delta.is_some(), sad, terms.centred)
+    } else {
+        pass8_for::<false>(delta.is_some(), sad, terms.centred)
+    };
+    // The pixels whose whole disparity range is valid, and whose leaving column is inside
+    // the row: [`pass8`] takes them eight at a time.
+    let d_max = i64::from(lay.d_min) + nd as i64 - 1;
+    let steady = (n as i64 + 1).max(n as i64 + d_max)
+        ..=(w as i64 - 1 - n as i64).min(w as i64 - 1 - n as i64 + i64::from(lay.d_min));
     // Peaks are found for the pixels below `found`, and checked below `checked`, eight at a
     // time from the group of the first pixel: a group's peaks once its last pixel's pass is
     // a pixel behind (as in the portable sweep), its checks once the candidates of all its
@@ -732,7 +847,63 @@ unsafe fn sweep_avx2(
     out.peaks.reset_outside(found, groups_end);
     let pk = PeakPtrs::new(out.peaks);
     let mut last_xc = None;
-    for x in 0..w {
+    // At a group's first pixel `xc`, once the pixels up to `newest` are passed: the peaks of
+    // the group before, and the checks of every group whose candidates are all scored.
+    let mut next_group = |xc: usize, newest: usize, groups: &[Group; 2]| {
+        if xc == found + 8 {
+            unsafe { finish_group(found, &groups[(found >> 3) & 1], ringp, geo, pk) };
+            found = xc;
+            while checked + 8 <= found && checked + 7 + t <= newest {
+                unsafe { check_group(checked, newest, t, ringp, geo, pk) };
+                checked += 8;
+            }
+        }
+    };
+    let mut x = 0;
+    while x < w {
+        let xc = x.wrapping_sub(n);
+        if xc & 7 == 0 && steady.contains(&(xc as i64)) && steady.contains(&(xc as i64 + 7)) {
+            let b = lay.base(xc);
+            let (rn, ro, ln, lo) = match rows {
+                Some((l_new, l_old, r_new, r_old)) => unsafe {
+                    (
+                        r_new.add(lay.base(x)),
+                        r_old.add(lay.base(x)),
+                        l_new.add(x),
+                        l_old.add(x),
+                    )
+                },
+                None => (zp, zp, zp, zp),
+            };
+            let p0 = Ptrs {
+                cx: unsafe { colp.add(x * stride) },
+                s: sp,
+                row: ringp,
+                rb: unsafe { rbp.add(b) },
+                leave: unsafe { colp.add((x - 2 * n - 1) * stride).cast_const() },
+                rn,
+                ro,
+                sr: unsafe { srp.add(b) },
+                ir: unsafe { irp.add(b) },
+                nb,
+            };
+            let e = Eight {
+                ln,
+                lo,
+                a_l: unsafe { alp.add(xc) },
+                b_l: unsafe { blp.add(xc) },
+                stride,
+                ring: ringp,
+                geo,
+                xc,
+                hi: nd - 1,
+            };
+            unsafe { run8(&p0, &e, &raw mut groups[(xc >> 3) & 1]) };
+            last_xc = Some(xc + 7);
+            next_group(xc, xc + 7, &groups);
+            x += 8;
+            continue;
+        }
         let rbase = lay.base(x);
         let (ln, lo_v, rn, ro) = match rows {
             Some((l_new, l_old, r_new, r_old)) => unsafe {
@@ -751,7 +922,6 @@ unsafe fn sweep_avx2(
         } else {
             zp
         };
-        let xc = x.wrapping_sub(n);
         let range = if x < 2 * n { None } else { lay.index_range(xc) };
         if range.is_none() {
             if x >= 2 * n {
@@ -771,6 +941,7 @@ unsafe fn sweep_avx2(
             };
             super::move_columns(cx, s, leave, rn, ro, ln, lo_v, sad);
             if x < 2 * n {
+                x += 1;
                 continue;
             }
         }
@@ -806,15 +977,8 @@ unsafe fn sweep_avx2(
         } else {
             group.clear(slot);
         }
-        if xc == found + 8 {
-            let done = &groups[(found >> 3) & 1];
-            unsafe { finish_group(found, done, ringp, geo, pk) };
-            found = xc;
-            while checked + 7 + t.max(1) <= xc {
-                unsafe { check_group(checked, xc, t, ringp, geo, pk) };
-                checked += 8;
-            }
-        }
+        next_group(xc, xc, &groups);
+        x += 1;
     }
     // The last group (its slots past the last pixel emptied), and the last pixels' checks:
     // their candidates beyond the last pixel were never scored.
