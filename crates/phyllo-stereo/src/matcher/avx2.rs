@@ -27,11 +27,17 @@
 //! streams are then offsets from those bases, without per-pixel slices or bounds checks.
 //! The pass is called through a pointer chosen once per row, which keeps it out of line
 //! (the compiler otherwise inlined it and spilled the sweep's state around the hot loop).
+//! Pixels whose whole disparity range is valid (most of them) are passed eight at a time
+//! by [`pass8`], with the pass body inlined, so that the call, the register saves and the
+//! set-up are paid once per eight pixels: with one disparity block per pixel a Jadeplant-Q
+//! match still took 11 ms of its 25 (one thread), nearly all of it such per-pixel cost.
 //! Peaks are found, and left-right checks made, for eight pixels at a time
 //! ([`finish_group`], [`check_group`]): their lane peaks transposed so that each pixel's
 //! reduction is one lane, and the neighbours and candidates gathered from the ring. A pixel
 //! at a time, the horizontal reductions formed a serial chain of some forty cycles per
-//! pixel; the groups took 4 % off a Jadeplant-Q match (same-time A/B, one thread).
+//! pixel. Measured with same-time A/B runs on an AMD EPYC (Zen 3), one thread, Jadeplant-Q:
+//! the groups 4 %, `pass8` 5 %, the row outputs without masked stores 2.5 %, the index
+//! update as a blend (AMD only, see [`blend_is_one_op`]) 1 %.
 //! Unsafe code is limited to these pointer accesses, the intrinsics, and the call into this
 //! module, which happens only after `is_x86_feature_detected!` confirmed AVX2 and FMA.
 #![allow(unsafe_code, reason = "SIMD intrinsics; see the module docs")]
