@@ -53,6 +53,7 @@ use std::arch::x86_64::{
     _mm256_sub_epi32, _mm256_sub_ps, _mm256_unpackhi_ps, _mm256_unpacklo_ps,
 };
 
+use std::ops::RangeInclusive;
 use std::sync::OnceLock;
 
 use super::{Layout, Peaks, PixelScore, Ring, RowDelta, RowOut, ScoreTerms, zero_blocks_from};
@@ -664,17 +665,22 @@ unsafe fn finish_group(q: usize, g: &Group, ring: *const f32, geo: Ring, pk: Pea
 /// [`super::lr_candidates`] for the eight pixels `c..c + 8`: for each pixel with a peak
 /// `d0`, the largest of the candidates `(x0 + k − t, d0 + k − t)`, k = 0..=2t in that order
 /// (k = t: its peak),
-/// that lie in `0..=x_last`, into its record.
+/// that lie in `0..=x_last`, into its record. Only the candidates `ks` (k = 0..=2t for the
+/// whole check); `resume`: carry on from the maxima of the candidates before `ks`, which an
+/// earlier call left in the records (the same maxima in the same order as one call).
 ///
 /// # Safety
 /// AVX2 and FMA; `ring` is the whole ring of `geo`, holding the rows of every candidate in
-/// `0..=x_last`; `pk` holds pixels `c..c + 8`, their peaks found.
+/// `ks` and `0..=x_last`; `pk` holds pixels `c..c + 8`, their peaks found.
 #[inline(never)]
 #[target_feature(enable = "avx2,fma")]
+#[allow(clippy::too_many_arguments, reason = "a group's check and its part")]
 unsafe fn check_group(
     c: usize,
     x_last: usize,
     t: usize,
+    ks: RangeInclusive<usize>,
+    resume: bool,
     ring: *const f32,
     geo: Ring,
     pk: PeakPtrs,
@@ -686,10 +692,14 @@ unsafe fn check_group(
     // Pixels are far below 2³¹.
     let end = _mm256_set1_epi32(x_last as i32 + 1);
     let neg = _mm256_set1_ps(f32::NEG_INFINITY);
-    let mut v = neg;
-    // SAFETY: the records hold pixels c..c + 8.
+    // SAFETY (both): the records hold pixels c..c + 8.
+    let mut v = if resume {
+        unsafe { _mm256_loadu_ps(pk.lr.add(c)) }
+    } else {
+        neg
+    };
     let own = unsafe { _mm256_loadu_ps(pk.best.add(c)) };
-    for k in 0..=2 * t {
+    for k in ks {
         if k == t {
             // The pixel's own candidate is its peak.
             v = _mm256_max_ps(_mm256_blendv_ps(neg, own, _mm256_castsi256_ps(has)), v);
@@ -855,16 +865,17 @@ unsafe fn sweep_avx2(
     let mut last_xc = None;
     // At a group's first pixel `xc`, once the pixels up to `newest` are passed: the peaks of
     // the group before, and the checks of every group whose candidates are all scored.
-    let mut next_group = |xc: usize, newest: usize, groups: &[Group; 2]| {
-        if xc == found + 8 {
-            unsafe { finish_group(found, &groups[(found >> 3) & 1], ringp, geo, pk) };
-            found = xc;
-            while checked + 8 <= found && checked + 7 + t <= newest {
-                unsafe { check_group(checked, newest, t, ringp, geo, pk) };
-                checked += 8;
+    let next_group =
+        |found: &mut usize, checked: &mut usize, xc: usize, newest: usize, g: &Group| {
+            if xc == *found + 8 {
+                unsafe { finish_group(*found, g, ringp, geo, pk) };
+                *found = xc;
+                while *checked + 8 <= *found && *checked + 7 + t <= newest {
+                    unsafe { check_group(*checked, newest, t, 0..=2 * t, false, ringp, geo, pk) };
+                    *checked += 8;
+                }
             }
-        }
-    };
+        };
     let mut x = 0;
     while x < w {
         let xc = x.wrapping_sub(n);
@@ -904,9 +915,25 @@ unsafe fn sweep_avx2(
                 xc,
                 hi: nd - 1,
             };
-            unsafe { run8(&p0, &e, &raw mut groups[(xc >> 3) & 1]) };
+            if t <= 1 {
+                // The group before is found and its left candidates taken before the eight
+                // passes overwrite their rows, its right candidates after (which need the
+                // row of this group's first pixel): so a ring of 16 rows does. For t ≤ 1
+                // every group start checks the group before it, so none is left behind.
+                assert!(xc == found + 8 && checked == found, "groups out of step");
+                unsafe { finish_group(found, &groups[(found >> 3) & 1], ringp, geo, pk) };
+                unsafe { check_group(found, xc - 1, t, 0..=t, false, ringp, geo, pk) };
+                unsafe { run8(&p0, &e, &raw mut groups[(xc >> 3) & 1]) };
+                if t == 1 {
+                    unsafe { check_group(found, xc + 7, t, 2..=2, true, ringp, geo, pk) };
+                }
+                (found, checked) = (xc, xc);
+            } else {
+                unsafe { run8(&p0, &e, &raw mut groups[(xc >> 3) & 1]) };
+                let g = &groups[(found >> 3) & 1];
+                next_group(&mut found, &mut checked, xc, xc + 7, g);
+            }
             last_xc = Some(xc + 7);
-            next_group(xc, xc + 7, &groups);
             x += 8;
             continue;
         }
@@ -983,7 +1010,8 @@ unsafe fn sweep_avx2(
         } else {
             group.clear(slot);
         }
-        next_group(xc, xc, &groups);
+        let g = &groups[(found >> 3) & 1];
+        next_group(&mut found, &mut checked, xc, xc, g);
         x += 1;
     }
     // The last group (its slots past the last pixel emptied), and the last pixels' checks:
@@ -995,7 +1023,7 @@ unsafe fn sweep_avx2(
         }
         unsafe { finish_group(found, group, ringp, geo, pk) };
         while checked <= last {
-            unsafe { check_group(checked, last, t, ringp, geo, pk) };
+            unsafe { check_group(checked, last, t, 0..=2 * t, false, ringp, geo, pk) };
             checked += 8;
         }
     }

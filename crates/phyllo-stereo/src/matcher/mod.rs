@@ -676,14 +676,17 @@ impl Ring {
     /// The ring for rows of `stride` floats and tolerance `t`. The AVX2 sweep checks pixels
     /// in groups of eight, as soon as the eight's candidates are all scored and their peaks
     /// found. A pixel at a time, that is at most `lag = 8·⌈(7 + max(t, 1))/8⌉` pixels behind
-    /// the pixel just scored, and the group's candidates reach `t` further back; eight pixels
-    /// at a time ([`avx2`]'s `pass8`), seven more pixels are scored before the check. So it
-    /// keeps `lag + t + 8` rows (32 slots for t ≤ 8), more than the portable sweep's 2t + 3.
+    /// the pixel just scored, and the group's candidates reach `t` further back: `lag + t + 1`
+    /// rows. Eight pixels at a time ([`avx2`]'s `pass8`), seven more pixels are scored before
+    /// the check, so it keeps `lag + t + 8` rows (32 for 2 ≤ t ≤ 8); for t ≤ 1 `pass8` splits
+    /// the check around its passes instead, and 16 rows do. More than the portable sweep's
+    /// 2t + 3 either way.
     fn new(stride: usize, t: usize) -> Self {
         let guard = t.max(1);
         let lag = (7 + t.max(1)).next_multiple_of(8);
+        let rows = if t <= 1 { lag + t + 1 } else { lag + t + 8 };
         Self {
-            slots: (lag + t + 8).next_power_of_two(),
+            slots: rows.next_power_of_two(),
             pitch: (stride + guard).next_multiple_of(16),
             lead: guard.next_multiple_of(16),
         }
