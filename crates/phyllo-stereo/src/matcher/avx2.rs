@@ -765,14 +765,15 @@ pub(super) fn sweep_row(
         return false;
     }
     // SAFETY: the features were just checked.
-    unsafe { sweep_avx2(col, delta, lay, terms, s, ring, t, out) };
+    unsafe { sweep_avx2(col, delta, lay, terms, s, ring, t, out, blend_is_one_op()) };
     true
 }
 
 /// [`super::sweep_row_portable`] on pointers: the same steps in the same order, so the same
 /// bits (a test checks it), without the per-pixel slicing, bounds checks and stream structs
 /// (7 % fewer instructions on Jadeplant-Q than the sweep on slices). Every buffer's length
-/// is checked once per row against the largest offset the row uses.
+/// is checked once per row against the largest offset the row uses. `blend`: the form of
+/// the pass's index update ([`blend_is_one_op`]; both give the same bits).
 ///
 /// # Safety
 /// The CPU must support AVX2 and FMA.
@@ -787,6 +788,7 @@ unsafe fn sweep_avx2(
     ring: &mut [f32],
     t: usize,
     out: &mut RowOut<'_>,
+    blend: bool,
 ) {
     let (w, nd, n, stride) = (lay.w, lay.nd, lay.n, lay.stride);
     let nb = stride / 8;
@@ -833,12 +835,12 @@ unsafe fn sweep_avx2(
     });
     // The pass for this row's criterion, chosen once; called through the pointer, it stays
     // out of line, so that the sweep's state does not crowd the hot loop's registers.
-    let run = if blend_is_one_op() {
+    let run = if blend {
         pass_for::<true>(delta.is_some(), sad, terms.centred)
     } else {
         pass_for::<false>(delta.is_some(), sad, terms.centred)
     };
-    let run8 = if blend_is_one_op() {
+    let run8 = if blend {
         pass8_for::<true>(delta.is_some(), sad, terms.centred)
     } else {
         pass8_for::<false>(delta.is_some(), sad, terms.centred)
@@ -1321,7 +1323,9 @@ mod tests {
                         l_old: &l_old,
                         r_old: &r_old,
                     };
-                    let run = |simd: bool| {
+                    // None: the portable sweep; Some(blend): the AVX2 sweep with that form
+                    // of the index update (both, whatever this CPU's vendor).
+                    let run = |simd: Option<bool>| {
                         let mut col = col0.clone();
                         let mut s = vec![0.0f32; stride];
                         let mut ring = vec![0.0f32; Ring::new(stride, t).len()];
@@ -1332,10 +1336,13 @@ mod tests {
                             rb: &mut rb,
                         };
                         let d = moved.then_some(&delta);
-                        if simd {
-                            assert!(super::sweep_row(
-                                &mut col, d, lay, &terms, &mut s, &mut ring, t, &mut out
-                            ));
+                        if let Some(blend) = simd {
+                            // SAFETY: AVX2 and FMA were checked above.
+                            unsafe {
+                                super::sweep_avx2(
+                                    &mut col, d, lay, &terms, &mut s, &mut ring, t, &mut out, blend,
+                                );
+                            }
                         } else {
                             super::super::sweep_row_portable(
                                 &mut col, d, lay, &terms, &mut s, &mut ring, t, &mut out,
@@ -1355,12 +1362,16 @@ mod tests {
                         );
                         (pk, bits(&rb), bits(&col), bits(&s), bits(&ring))
                     };
-                    let (fast, portable) = (run(true), run(false));
-                    assert!(
-                        fast.0.0.iter().filter(|&&i| i >= 0).count() > w / 2,
-                        "most pixels have a peak"
-                    );
-                    assert!(fast == portable, "range {d_min}+{nd}, t {t}, kind {kind}");
+                    let portable = run(None);
+                    for blend in [false, true] {
+                        let fast = run(Some(blend));
+                        assert!(
+                            fast.0.0.iter().filter(|&&i| i >= 0).count() > w / 2,
+                            "most pixels have a peak"
+                        );
+                        let what = format!("range {d_min}+{nd}, t {t}, kind {kind}, {blend}");
+                        assert!(fast == portable, "{what}");
+                    }
                 }
             }
         }
