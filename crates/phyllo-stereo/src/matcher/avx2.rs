@@ -845,11 +845,38 @@ unsafe fn sweep_avx2(
     } else {
         pass8_for::<false>(delta.is_some(), sad, terms.centred)
     };
-    // The pixels whose whole disparity range is valid, and whose leaving column is inside
-    // the row: [`pass8`] takes them eight at a time.
-    let d_max = i64::from(lay.d_min) + nd as i64 - 1;
-    let steady = (n as i64 + 1).max(n as i64 + d_max)
-        ..=(w as i64 - 1 - n as i64).min(w as i64 - 1 - n as i64 + i64::from(lay.d_min));
+    // Whether the eight pixels from xc (in the row, their leaving columns too) all have
+    // their whole disparity range valid: [`pass8`] takes them. The valid ranges are
+    // intervals that move with the pixel, so the first and the last decide.
+    let full = |xc: usize| lay.index_range(xc) == Some((0, nd - 1));
+    let steady = |xc: usize| xc & 7 == 0 && xc > n && xc + 7 < w - n && full(xc) && full(xc + 7);
+    // The streams of entering column x (pixel x − n) as a pass takes them, its ring row
+    // still to be set: zeros for the leaving column before the row's first window, and for
+    // the right rows of a band's first row. (Before pixel 0, x < n, the pixel's streams
+    // point at pixel 0's: only the column streams are used there.)
+    let streams = |x: usize| {
+        let (b, rbase) = (lay.base(x.saturating_sub(n)), lay.base(x));
+        let (rn, ro) = match rows {
+            Some((_, _, r_new, r_old)) => unsafe { (r_new.add(rbase), r_old.add(rbase)) },
+            None => (zp, zp),
+        };
+        Ptrs {
+            cx: unsafe { colp.add(x * stride) },
+            s: sp,
+            row: ringp,
+            rb: unsafe { rbp.add(b) },
+            leave: if x > 2 * n {
+                unsafe { colp.add((x - 2 * n - 1) * stride).cast_const() }
+            } else {
+                zp
+            },
+            rn,
+            ro,
+            sr: unsafe { srp.add(b) },
+            ir: unsafe { irp.add(b) },
+            nb,
+        }
+    };
     // Peaks are found for the pixels below `found`, and checked below `checked`, eight at a
     // time from the group of the first pixel: a group's peaks once its last pixel's pass is
     // a pixel behind (as in the portable sweep), its checks once the candidates of all its
@@ -881,31 +908,12 @@ unsafe fn sweep_avx2(
     let mut x = 0;
     while x < w {
         let xc = x.wrapping_sub(n);
-        if xc & 7 == 0 && steady.contains(&(xc as i64)) && steady.contains(&(xc as i64 + 7)) {
-            let b = lay.base(xc);
-            let (rn, ro, ln, lo) = match rows {
-                Some((l_new, l_old, r_new, r_old)) => unsafe {
-                    (
-                        r_new.add(lay.base(x)),
-                        r_old.add(lay.base(x)),
-                        l_new.add(x),
-                        l_old.add(x),
-                    )
-                },
-                None => (zp, zp, zp, zp),
+        if steady(xc) {
+            let (ln, lo) = match rows {
+                Some((l_new, l_old, _, _)) => unsafe { (l_new.add(x), l_old.add(x)) },
+                None => (zp, zp),
             };
-            let p0 = Ptrs {
-                cx: unsafe { colp.add(x * stride) },
-                s: sp,
-                row: ringp,
-                rb: unsafe { rbp.add(b) },
-                leave: unsafe { colp.add((x - 2 * n - 1) * stride).cast_const() },
-                rn,
-                ro,
-                sr: unsafe { srp.add(b) },
-                ir: unsafe { irp.add(b) },
-                nb,
-            };
+            let p0 = streams(x);
             let e = Eight {
                 ln,
                 lo,
@@ -939,24 +947,11 @@ unsafe fn sweep_avx2(
             x += 8;
             continue;
         }
-        let rbase = lay.base(x);
-        let (ln, lo_v, rn, ro) = match rows {
-            Some((l_new, l_old, r_new, r_old)) => unsafe {
-                (
-                    *l_new.add(x),
-                    *l_old.add(x),
-                    r_new.add(rbase),
-                    r_old.add(rbase),
-                )
-            },
-            None => (0.0, 0.0, zp, zp),
+        let (ln, lo_v) = match rows {
+            Some((l_new, l_old, _, _)) => unsafe { (*l_new.add(x), *l_old.add(x)) },
+            None => (0.0, 0.0),
         };
-        let cx = unsafe { colp.add(x * stride) };
-        let leave = if x > 2 * n {
-            unsafe { colp.add((x - 2 * n - 1) * stride).cast_const() }
-        } else {
-            zp
-        };
+        let mut p = streams(x);
         let range = if x < 2 * n { None } else { lay.index_range(xc) };
         if range.is_none() {
             if x >= 2 * n {
@@ -967,11 +962,11 @@ unsafe fn sweep_avx2(
             }
             let (cx, s, leave, rn, ro) = unsafe {
                 (
-                    std::slice::from_raw_parts_mut(cx, stride),
-                    std::slice::from_raw_parts_mut(sp, stride),
-                    std::slice::from_raw_parts(leave, stride),
-                    std::slice::from_raw_parts(rn, stride),
-                    std::slice::from_raw_parts(ro, stride),
+                    std::slice::from_raw_parts_mut(p.cx, stride),
+                    std::slice::from_raw_parts_mut(p.s, stride),
+                    std::slice::from_raw_parts(p.leave, stride),
+                    std::slice::from_raw_parts(p.rn, stride),
+                    std::slice::from_raw_parts(p.ro, stride),
                 )
             };
             super::move_columns(cx, s, leave, rn, ro, ln, lo_v, sad);
@@ -984,19 +979,7 @@ unsafe fn sweep_avx2(
         let group = &mut groups[(xc >> 3) & 1];
         let slot = xc & 7;
         if let Some((lo, hi)) = range {
-            let b = lay.base(xc);
-            let p = Ptrs {
-                cx,
-                s: sp,
-                row: unsafe { ringp.add(geo.row_start(xc)) },
-                rb: unsafe { rbp.add(b) },
-                leave,
-                rn,
-                ro,
-                sr: unsafe { srp.add(b) },
-                ir: unsafe { irp.add(b) },
-                nb,
-            };
+            p.row = unsafe { ringp.add(geo.row_start(xc)) };
             let sc = PixelScore {
                 ln,
                 lo: lo_v,

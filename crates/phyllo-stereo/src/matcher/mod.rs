@@ -308,14 +308,21 @@ struct ColumnSums {
     c: Vec<[f64; 4]>,
 }
 
+/// `sign · [l, l², r, r²]`.
+#[inline(always)]
+fn row_terms(l: f32, r: f32, sign: f64) -> [f64; 4] {
+    let (l, r) = (f64::from(l), f64::from(r));
+    // Written out: `array::map` here is not inlined into the loops (a fifth of a match).
+    [sign * l * 1.0, sign * l * l, sign * r * 1.0, sign * r * r]
+}
+
 /// `c += sign · [l, l², r, r²]` per column.
 #[multiversion(targets("x86_64+avx2+fma"))]
 fn add_rows(c: &mut [[f64; 4]], l: &[f32], r: &[f32], sign: f64) {
     for ((c, &l), &r) in c.iter_mut().zip(l).zip(r) {
-        let (l, r) = (f64::from(l), f64::from(r));
-        let (a, b) = ([l, l, r, r], [1.0, l, 1.0, r]);
+        let t = row_terms(l, r, sign);
         for k in 0..4 {
-            c[k] += sign * a[k] * b[k];
+            c[k] += t[k];
         }
     }
 }
@@ -325,13 +332,8 @@ fn add_rows(c: &mut [[f64; 4]], l: &[f32], r: &[f32], sign: f64) {
 #[multiversion(targets("x86_64+avx2+fma"))]
 fn move_rows(c: &mut [[f64; 4]], rows: [&[f32]; 4]) {
     let [l_new, r_new, l_old, r_old] = rows;
-    let term = |l: f32, r: f32, sign: f64| {
-        let (l, r) = (f64::from(l), f64::from(r));
-        let (a, b) = ([l, l, r, r], [1.0, l, 1.0, r]);
-        [0, 1, 2, 3].map(|k| sign * a[k] * b[k])
-    };
     for ((((c, &ln), &rn), &lo), &ro) in c.iter_mut().zip(l_new).zip(r_new).zip(l_old).zip(r_old) {
-        let (tn, to) = (term(ln, rn, 1.0), term(lo, ro, -1.0));
+        let (tn, to) = (row_terms(ln, rn, 1.0), row_terms(lo, ro, -1.0));
         for k in 0..4 {
             c[k] = c[k] + tn[k] + to[k];
         }
@@ -450,16 +452,7 @@ impl Peaks {
 
     /// Every pixel back to no peak.
     fn reset(&mut self) {
-        self.index.fill(-1);
-        for v in [
-            &mut self.best,
-            &mut self.left_nb,
-            &mut self.right_nb,
-            &mut self.second,
-        ] {
-            v.fill(f32::NAN);
-        }
-        self.lr.fill(f32::NEG_INFINITY);
+        self.reset_outside(0, 0);
     }
 
     /// Every pixel outside `a..b` back to no peak.
