@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
 # Chessboard detection + calibration: `phyllo calibrate` against OpenCV
-# (../shared/bench/calib_peers.py) on the same images, alternating runs on this machine.
+# (scripts/peers/calib_peers.py) on the same images, alternating runs on this machine.
 # Prints the median seconds of each and the ratio (< 1: phyllo is faster), per image set.
 # Needs the peers' venv (scripts/peers/setup.sh) and a release build (built here).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
-data=${PHYLLO_DATA_DIR:-$root/../shared/data}
+data=${PHYLLO_DATA_DIR:-$root/data}
 py=${PHYLLO_PEER_PYTHON:-$root/target/peers-venv/bin/python}
 runs=${RUNS:-5}
 cd "$root"
@@ -17,10 +17,10 @@ bench() { # name board left-glob [right-glob]
   for _ in $(seq "$runs"); do
     if [ -n "$right" ]; then
       target/release/phyllo calibrate --json --board "$board" --square-mm 1 --left "$left" --right "$right" -o "$out/rig.toml" >> "$out/$name.phyllo"
-      "$py" ../shared/bench/calib_peers.py --board "$board" --left "$left" --right "$right" >> "$out/$name.opencv"
+      "$py" scripts/peers/calib_peers.py --board "$board" --left "$left" --right "$right" >> "$out/$name.opencv"
     else
       target/release/phyllo calibrate --json --board "$board" --square-mm 1 --left "$left" -o "$out/rig.toml" >> "$out/$name.phyllo"
-      "$py" ../shared/bench/calib_peers.py --board "$board" --left "$left" >> "$out/$name.opencv"
+      "$py" scripts/peers/calib_peers.py --board "$board" --left "$left" >> "$out/$name.opencv"
     fi
   done
   "$py" - "$name" "$out/$name.phyllo" "$out/$name.opencv" <<'PY'

@@ -4,7 +4,7 @@
 # (ratio < 1: phyllo is faster). Needs the peers' venv (scripts/peers/setup.sh).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
-data=${PHYLLO_DATA_DIR:-$root/../shared/data}
+data=${PHYLLO_DATA_DIR:-$root/data}
 py=${PHYLLO_PEER_PYTHON:-$root/target/peers-venv/bin/python}
 cd "$root"
 cargo bench -p phyllo-image --bench kernels -- --noplot "$@" >&2

@@ -4,7 +4,7 @@
 # other. Prints segment counts, medians and the ratio (< 1: phyllo is faster).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
-data=${PHYLLO_DATA_DIR:-$root/../shared/data}
+data=${PHYLLO_DATA_DIR:-$root/data}
 py=${PHYLLO_PEER_PYTHON:-$root/target/peers-venv/bin/python}
 runs=${RUNS:-5}
 cd "$root"

@@ -1,12 +1,12 @@
 #!/usr/bin/env bash
 # Stereo matching: `phyllo bench stereo` (C2, 17x7, LR check) against OpenCV StereoBM and
-# StereoSGBM (../shared/bench/stereo_peers.py) on the same pairs, one after the other on this
+# StereoSGBM (scripts/peers/stereo_peers.py) on the same pairs, one after the other on this
 # machine, with the same number of threads (THREADS, default 2). Prints each median and the
 # ratio to StereoBM (< 1: phyllo is faster), then the accuracy of both on the pairs with
 # ground truth, and phyllo's peak memory on an 8-megapixel pair with 256 disparities.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
-data=${PHYLLO_DATA_DIR:-$root/../shared/data}
+data=${PHYLLO_DATA_DIR:-$root/data}
 py=${PHYLLO_PEER_PYTHON:-$root/target/peers-venv/bin/python}
 threads=${THREADS:-2}
 runs=${RUNS:-7}
@@ -17,7 +17,7 @@ trap 'rm -rf "$out"' EXIT
 speed() { # name left right min max
   local name=$1 l=$2 r=$3 lo=$4 hi=$5
   RAYON_NUM_THREADS=$threads target/release/phyllo bench stereo "$l" "$r" --disparities "$lo:$hi" --runs "$runs" > "$out/p.json"
-  "$py" ../shared/bench/stereo_peers.py "$l" "$r" --min-disp "$lo" --num-disp $((hi - lo + 1)) --runs "$runs" --threads "$threads" > "$out/o.json"
+  "$py" scripts/peers/stereo_peers.py "$l" "$r" --min-disp "$lo" --num-disp $((hi - lo + 1)) --runs "$runs" --threads "$threads" > "$out/o.json"
   "$py" - "$name" "$out/p.json" "$out/o.json" <<'PY'
 import json, sys
 name, p, o = sys.argv[1], json.load(open(sys.argv[2])), [json.loads(l) for l in open(sys.argv[3])]
@@ -34,8 +34,8 @@ speed aloe-full "$data/middlebury2006_full_Aloe_opencv/aloeL.jpg" "$data/middleb
 accuracy() { # name left right max gt scale
   local name=$1 l=$2 r=$3 hi=$4 gt=$5 scale=$6
   target/release/phyllo disparity "$l" "$r" --disparities "0:$hi" --rectified -o "$out/d.pfm" > /dev/null
-  "$py" scripts/peers/stereo_score.py ../shared/bench "$out/d.pfm" "$gt" "$scale" > "$out/s.json"
-  "$py" ../shared/bench/stereo_peers.py "$l" "$r" --num-disp $((hi + 1)) --gt "$gt" --gt-scale "$scale" --runs 1 > "$out/o.json"
+  "$py" scripts/peers/stereo_score.py scripts/peers "$out/d.pfm" "$gt" "$scale" > "$out/s.json"
+  "$py" scripts/peers/stereo_peers.py "$l" "$r" --num-disp $((hi + 1)) --gt "$gt" --gt-scale "$scale" --runs 1 > "$out/o.json"
   "$py" - "$name" "$out/s.json" "$out/o.json" <<'PY'
 import json, sys
 name, s, o = sys.argv[1], json.load(open(sys.argv[2])), [json.loads(l) for l in open(sys.argv[3])]

@@ -10,7 +10,7 @@
 # The pair defaults to Jadeplant-Q; set LEFT and RIGHT for another one.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/../.." && pwd)
-data=${PHYLLO_DATA_DIR:-$root/../shared/data}
+data=${PHYLLO_DATA_DIR:-$root/data}
 a=$1
 b=$2
 rounds=${3:-10}

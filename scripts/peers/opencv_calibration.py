@@ -4,7 +4,7 @@
 Usage: opencv_calibration.py COLSxROWS GLOB OUT.json
 Writes {"corners": {file name: [[x, y], ...]}, "K": 3x3, "dist": [k1 k2 p1 p2 k3], "rms": px}
 with OpenCV's findChessboardCorners + cornerSubPix (11x11) + calibrateCamera, the settings
-of ../shared/bench/calib_peers.py.
+of scripts/peers/calib_peers.py.
 """
 import glob
 import json

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Scores a disparity map (PFM, NaN = invalid) with score() of ../shared/bench/stereo_peers.py.
+"""Scores a disparity map (PFM, NaN = invalid) with score() of scripts/peers/stereo_peers.py.
 
 Usage: stereo_score.py STEREO_PEERS_DIR DISPARITY.pfm GROUND_TRUTH [GT_SCALE]
 Prints one JSON object: bad1, bad2, density, bad2_valid, mae_valid.

@@ -1,4 +1,6 @@
-//! Leaf-angle distributions (the seed's §5.1 and §5.3).
+//! Leaf-angle distributions (Biskup 2009, §5.1 and §5.3), and [`AngleSummary`]: the one
+//! area-weighted summary of a set of leaf patches that every report gives (per stereo pair,
+//! per treatment group, per rendered canopy).
 
 /// An area-weighted histogram: bin edges (degrees) and the share of the total weight per bin.
 #[derive(Clone, Debug, PartialEq)]
@@ -108,6 +110,54 @@ pub fn circular_mean_deg(angles_deg: &[f64], weights: &[f64]) -> Option<(f64, f6
     Some((s.atan2(c).to_degrees().rem_euclid(360.0), c.hypot(s) / w))
 }
 
+/// One leaf patch as [`AngleSummary`] sees it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PatchAngle {
+    /// Zenith φ (degrees).
+    pub zenith_deg: f64,
+    /// 3D area (mm²): the patch's weight.
+    pub area_mm2: f64,
+    /// Azimuth ψ (degrees from north), where defined.
+    pub azimuth_deg: Option<f64>,
+}
+
+/// The area-weighted summary of a set of leaf patches: mean tilt angle, FWHM and 10° histogram
+/// of the zenith, circular mean and mean resultant length of the azimuth.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct AngleSummary {
+    /// [`mean_tilt_deg`].
+    pub mta_deg: Option<f64>,
+    /// [`fwhm_deg`] of the 10° zenith histogram.
+    pub fwhm_deg: Option<f64>,
+    /// Share of the area per 10° zenith bin, 0°–90° (9 bins).
+    pub zenith_share_10deg: Vec<f64>,
+    /// [`circular_mean_deg`] of the azimuths, weighted by area.
+    pub azimuth_circular_mean_deg: Option<f64>,
+    /// Its mean resultant length.
+    pub azimuth_resultant_length: Option<f64>,
+}
+
+impl AngleSummary {
+    /// The summary of `patches`.
+    pub fn of(patches: &[PatchAngle]) -> Self {
+        let (zen, area): (Vec<f64>, Vec<f64>) =
+            patches.iter().map(|p| (p.zenith_deg, p.area_mm2)).unzip();
+        let h = histogram(&zen, &area, 0.0, 90.0, 10.0);
+        let (az, aw): (Vec<f64>, Vec<f64>) = patches
+            .iter()
+            .filter_map(|p| p.azimuth_deg.map(|v| (v, p.area_mm2)))
+            .unzip();
+        let circ = circular_mean_deg(&az, &aw);
+        Self {
+            mta_deg: mean_tilt_deg(&zen, &area),
+            fwhm_deg: fwhm_deg(&h),
+            zenith_share_10deg: h.share,
+            azimuth_circular_mean_deg: circ.map(|c| c.0),
+            azimuth_resultant_length: circ.map(|c| c.1),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -133,5 +183,26 @@ mod tests {
         assert!(mean.abs() < 1e-9 || (mean - 360.0).abs() < 1e-9);
         assert!((r - 10f64.to_radians().cos()).abs() < 1e-12);
         assert!(circular_mean_deg(&[0.0, 180.0], &[1.0, 1.0]).is_none());
+        let patches: Vec<PatchAngle> = z
+            .iter()
+            .zip(&a)
+            .map(|(&zenith_deg, &area_mm2)| PatchAngle {
+                zenith_deg,
+                area_mm2,
+                azimuth_deg: (zenith_deg < 20.0).then_some(if zenith_deg < 10.0 {
+                    350.0
+                } else {
+                    10.0
+                }),
+            })
+            .collect();
+        let s = AngleSummary::of(&patches);
+        assert_eq!(s.zenith_share_10deg, h.share);
+        assert_eq!(s.mta_deg, mean_tilt_deg(&z, &a));
+        assert_eq!(s.fwhm_deg, fwhm_deg(&h));
+        // Azimuths 350° (weight 1) and 10° (weights 1 and 2): the weighted circular mean.
+        let want = circular_mean_deg(&[350.0, 10.0, 10.0], &[1.0, 1.0, 2.0]);
+        assert_eq!(s.azimuth_circular_mean_deg, want.map(|c| c.0));
+        assert_eq!(s.azimuth_resultant_length, want.map(|c| c.1));
     }
 }

@@ -7,7 +7,13 @@
 //! - [`zhang`]: homographies and Zhang's closed-form intrinsics and poses (calibration start).
 //! - [`StereoRig`]: two cameras and the pose `right_from_left` (rotation, translation in mm).
 //! - [`rigfile`]: phyllo's TOML rig format, OpenCV's FileStorage YAML/XML (M1 D1 M2 D2 R T,
-//!   or `camera_matrix`/`distortion_coefficients`), Middlebury `calib.txt` ([`middlebury`]).
+//!   or `camera_matrix`/`distortion_coefficients`), Middlebury `calib.txt` ([`middlebury`]);
+//!   [`opencv_storage`] reads and writes the FileStorage syntax.
+//! - [`board`]: chessboards and their detection; [`calibrate`]: single-camera and stereo
+//!   calibration with parameter standard deviations; [`rectify`]: Bouguet rectification, remap
+//!   tables, undistortion, the stage rig and its scan-line angle.
+//! - Internal: `model` ([`Camera`], [`Intrinsics`], [`Distortion`]), `stereo` ([`StereoRig`]),
+//!   `lm` (block-structured Levenberg–Marquardt), `error` ([`CameraError`]).
 //!
 //! Frames follow OpenCV: x right, y down, z forward (optical axis), lengths in mm. Pixel
 //! `(u, v)` has its centre at image coordinates `(u, v)`.

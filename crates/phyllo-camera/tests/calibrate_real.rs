@@ -1,6 +1,6 @@
-//! Calibration on the real image sets of `../shared/data`, against OpenCV on the same images.
+//! Calibration on the real image sets of `data/`, against OpenCV on the same images.
 //!
-//! Figures of OpenCV 4.14 (`../shared/bench/calib_peers.py`): left RMS 0.409 px, right
+//! Figures of OpenCV 4.14 (`scripts/peers/calib_peers.py`): left RMS 0.409 px, right
 //! 0.459 px, stereo 0.448 px; left fx 536.07, fy 536.02, cx 342.37, cy 235.54; right fx
 //! 542.35, fy 541.62, cx 328.32, cy 246.95.
 //!

@@ -8,7 +8,7 @@ use phyllo_camera::rigfile::{self, Rig};
 fn data(rel: &str) -> PathBuf {
     let dir = std::env::var_os("PHYLLO_DATA_DIR")
         .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data"));
     let p = dir.join(rel);
     assert!(p.is_file(), "test fixture {} is missing", p.display());
     p

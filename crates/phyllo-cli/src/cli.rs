@@ -3,6 +3,8 @@
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use phyllo::stereo::DisparityRange;
+use phyllo::stereo_match::matcher::{Criterion, Window};
 
 /// phyllo: leaf angles, depth and leaf-disc growth from images of plants.
 #[derive(Debug, Parser)]
@@ -37,19 +39,19 @@ pub enum Command {
     /// images and the rectified rig.
     Rectify(RectifyArgs),
     /// Measure the angle between scan lines and the stage motion from a chessboard imaged
-    /// at two stage positions (the seed's single-camera stage set-up).
+    /// at two stage positions (the dissertation's single-camera stage set-up).
     StageAngle(StageAngleArgs),
-    /// Match a stereo pair (the seed's C2 correlation, 17×7 window, parabola sub-pixel,
+    /// Match a stereo pair (the dissertation's C2 correlation, 17×7 window, parabola sub-pixel,
     /// left-right check) into a disparity map (d = x_left − x_right, NaN where invalid).
     Disparity(DisparityArgs),
     /// Match a stereo pair and triangulate it into a point cloud (PLY, mm, left camera frame).
     Reconstruct(ReconstructArgs),
-    /// Depth from 3 or 5 frames of one camera shifted along its x axis by a stage (the seed's
+    /// Depth from 3 or 5 frames of one camera shifted along its x axis by a stage (the dissertation's
     /// small-baseline structure-tensor flow): depth PFM, confidence, classes, point cloud.
     FlowDepth(FlowDepthArgs),
     /// Fuse views of a pan/tilt head (a views file: head geometry, camera, per view its angles
     /// and flow-depth points or depth map) into one world-frame point cloud; optionally the
-    /// seed's block-mean mesh over the pan/tilt grid and a height map of the outer canopy.
+    /// dissertation's block-mean mesh over the pan/tilt grid and a height map of the outer canopy.
     Mosaic(MosaicArgs),
     /// Leaf-disc growth (GROWSCREEN 3D): per stereo pair of a captures list, each disc's A2D
     /// and 3D area A3D; growth rates per plant; group statistics per capture time; plots.
@@ -66,6 +68,206 @@ pub enum Command {
     /// Benchmarks with the images already loaded; one JSON line per run set.
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// The screening platform (GROWSCREEN 3D): campaign database, jobs, workers, watchdog.
+    #[command(subcommand)]
+    Screen(ScreenCommand),
+}
+
+/// `phyllo screen …`: the database URL is `sqlite://PATH` (one machine) or
+/// `postgres://USER@HOST/DATABASE` (several).
+#[derive(Debug, Subcommand)]
+pub enum ScreenCommand {
+    /// Create (or migrate) the database, write the parameter specification, and record the
+    /// data root where images and crops are stored by content.
+    Init(ScreenInitArgs),
+    /// Campaigns.
+    #[command(subcommand)]
+    Campaign(CampaignCommand),
+    /// Submit a captures table (the format `phyllo discs` reads): each row becomes an
+    /// observation and its first job. Rows submitted before are skipped.
+    Submit(SubmitArgs),
+    /// Run jobs: claims, heartbeats, completes; stops cleanly on SIGTERM/SIGINT.
+    Worker(WorkerArgs),
+    /// Re-queue jobs whose worker vanished, retire hopeless ones, warn about backlog, silent
+    /// nodes and a full data root.
+    Watchdog(WatchdogArgs),
+    /// Jobs per type and state, nodes, backlog, run times, recent errors.
+    Status(StatusArgs),
+    /// Write a campaign's observations, growth, statistics and plots (the files of
+    /// `phyllo discs`).
+    Export(ExportArgs),
+    /// Put failed, dead or cancelled jobs back into the queue.
+    Retry(JobsArgs),
+    /// Cancel jobs that have not finished.
+    Cancel(JobsArgs),
+}
+
+/// The database a `phyllo screen` command works on.
+#[derive(Debug, Args)]
+pub struct DbArg {
+    /// Database URL: sqlite://PATH or postgres://USER@HOST/DATABASE.
+    #[arg(long)]
+    pub db: String,
+}
+
+/// `phyllo screen init`.
+#[derive(Debug, Args)]
+pub struct ScreenInitArgs {
+    /// The database.
+    #[command(flatten)]
+    pub db: DbArg,
+    /// Where images and crops are stored by content, shared by the nodes: a folder (the data
+    /// root), or an S3-compatible bucket as s3://BUCKET/PREFIX (endpoint and credentials from
+    /// AWS_ENDPOINT_URL, AWS_REGION, AWS_ACCESS_KEY_ID, AWS_SECRET_ACCESS_KEY; AWS_ALLOW_HTTP=true
+    /// for a plain-HTTP endpoint).
+    #[arg(long)]
+    pub data: String,
+    /// Platform settings (TOML: lease_s, max_attempts, max_rescues, backoff_s, backlog_warn,
+    /// heartbeat_warn_s, min_free_mb, notify_webhook, notify_smtp, notify_from, notify_to).
+    #[arg(long)]
+    pub settings: Option<PathBuf>,
+}
+
+/// `phyllo screen campaign …`.
+#[derive(Debug, Subcommand)]
+pub enum CampaignCommand {
+    /// Create a campaign from a plate layout, a leaf-disc profile and rules.
+    Create(CampaignCreateArgs),
+}
+
+/// `phyllo screen campaign create`.
+#[derive(Debug, Args)]
+pub struct CampaignCreateArgs {
+    /// The database.
+    #[command(flatten)]
+    pub db: DbArg,
+    /// Its unique name.
+    #[arg(long)]
+    pub name: String,
+    /// Plate layout CSV: plate,well,treatment,genotype,leaf,position.
+    #[arg(long)]
+    pub layout: PathBuf,
+    /// Leaf-disc profile (TOML, as `phyllo discs --config`). Default: the dissertation's.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Workflow rules (TOML). Default: register → segment → reconstruct → cycle statistics
+    /// and RGR.
+    #[arg(long)]
+    pub rules: Option<PathBuf>,
+}
+
+/// `phyllo screen submit`.
+#[derive(Debug, Args)]
+pub struct SubmitArgs {
+    /// The database.
+    #[command(flatten)]
+    pub db: DbArg,
+    /// The campaign.
+    #[arg(long)]
+    pub campaign: String,
+    /// Captures CSV: capture,time_h,plate,well,first,second[,first_reference,second_reference].
+    pub captures: PathBuf,
+}
+
+/// `phyllo screen worker`.
+#[derive(Debug, Args)]
+pub struct WorkerArgs {
+    /// The database.
+    #[command(flatten)]
+    pub db: DbArg,
+    /// This node's name. Default: HOST-PID.
+    #[arg(long)]
+    pub node: Option<String>,
+    /// Jobs run in parallel. Default 1.
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
+    /// Job types to take, comma-separated. Default: all.
+    #[arg(long, value_delimiter = ',')]
+    pub types: Vec<String>,
+    /// Exit once no job of these types waits or runs anywhere.
+    #[arg(long)]
+    pub exit_when_idle: bool,
+    /// The data location as this node sees it (a folder or s3://BUCKET/PREFIX). Default: the
+    /// one `init` recorded.
+    #[arg(long)]
+    pub data: Option<String>,
+}
+
+/// `phyllo screen watchdog`.
+#[derive(Debug, Args)]
+pub struct WatchdogArgs {
+    /// The database.
+    #[command(flatten)]
+    pub db: DbArg,
+    /// Seconds between rounds. Default 5.
+    #[arg(long, default_value_t = 5.0)]
+    pub interval_s: f64,
+    /// One round, then exit.
+    #[arg(long)]
+    pub once: bool,
+}
+
+/// `phyllo screen status`.
+#[derive(Debug, Args)]
+pub struct StatusArgs {
+    /// The database.
+    #[command(flatten)]
+    pub db: DbArg,
+    /// Only this campaign's jobs.
+    #[arg(long)]
+    pub campaign: Option<String>,
+}
+
+/// `phyllo screen export`.
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    /// The database.
+    #[command(flatten)]
+    pub db: DbArg,
+    /// The campaign.
+    #[arg(long)]
+    pub campaign: String,
+    /// Output folder: observations.csv, growth.csv, statistics.json, statistics.md, plots.
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+/// `phyllo screen retry|cancel`.
+#[derive(Debug, Args)]
+pub struct JobsArgs {
+    /// The database.
+    #[command(flatten)]
+    pub db: DbArg,
+    /// Job ids.
+    #[arg(required = true)]
+    pub jobs: Vec<i64>,
+}
+
+/// `phyllo bench screen`.
+#[derive(Debug, Args)]
+pub struct BenchScreenArgs {
+    /// The database (initialised with `phyllo screen init`).
+    #[command(flatten)]
+    pub db: DbArg,
+    /// Artificial job type (Table S3): empty, cpubound, mixed, iobound.
+    #[arg(long = "type", default_value = "empty")]
+    pub job_type: String,
+    /// Jobs per run. Default 200.
+    #[arg(long, default_value_t = 200)]
+    pub jobs: usize,
+    /// Worker processes per run, comma-separated. Default 1,2.
+    #[arg(long, value_delimiter = ',', default_values_t = [1, 2])]
+    pub workers: Vec<usize>,
+    /// cpubound/mixed: SHA-256 rounds over 64 KiB per job. Default 2000.
+    #[arg(long, default_value_t = 2000)]
+    pub rounds: usize,
+    /// mixed/iobound: MiB written per job. Default 10.
+    #[arg(long, default_value_t = 10.0)]
+    pub mb: f64,
+    /// Run each worker as a node of its own: in a Linux network namespace that reaches the
+    /// PostgreSQL server over a veth link (needs root and iproute2).
+    #[arg(long)]
+    pub netns: bool,
 }
 
 /// `phyllo leaf-angles`.
@@ -79,36 +281,38 @@ pub struct LeafAnglesArgs {
     /// "left" are paired with the same names with "right" (sorted by name).
     #[arg(required = true, num_args = 1..)]
     pub pairs: Vec<PathBuf>,
-    /// Settings file (TOML) with optional `[ransac]`, `[segmentation]` and `[filters]` tables (the
-    /// seed's values by default); see docs/leaf-angles.md. Recorded in summary.json.
+    /// Settings file (TOML) with optional `reference`, `north` and `[matching]`, `[foliage]`,
+    /// `[segmentation]`, `[ransac]`, `[filters]` tables (the dissertation's values by default);
+    /// see docs/leaf-angles.md. Flags override it. Recorded in summary.json.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Disparity range MIN:MAX (px, rectified).
+    /// Disparity range MIN:MAX (px, rectified), `auto` (a coarse search; the default), or
+    /// depth:NEAR:FAR (mm, from the rig).
     #[arg(long, allow_hyphen_values = true)]
-    pub disparities: String,
-    /// Correlation window WxH. Default 17x7 (the seed's).
-    #[arg(long, default_value = "17x7")]
-    pub window: String,
+    pub disparities: Option<DisparityRange>,
+    /// Correlation window WxH. Default 17x7 (the dissertation's).
+    #[arg(long)]
+    pub window: Option<Window>,
     /// Manual regions: JSON list of {"id": "...", "polygon": [[x, y], ...]} in left-image
     /// pixels; one patch per region (instead of the automatic segmentation).
     #[arg(long)]
     pub rois: Option<PathBuf>,
     /// Reference plane: the plane through the 3D points of this left-image rectangle
-    /// X0,Y0,X1,Y1 (the seed's horizontal board).
-    #[arg(long, conflicts_with = "reference_normal", allow_hyphen_values = true)]
-    pub reference_roi: Option<String>,
+    /// X0,Y0,X1,Y1 (the dissertation's horizontal board).
+    #[arg(long, conflicts_with = "reference_normal", allow_hyphen_values = true, value_parser = four)]
+    pub reference_roi: Option<[f64; 4]>,
     /// Reference plane normal NX,NY,NZ (up) in the left camera's frame (x right, y down,
     /// z forward).
-    #[arg(long, allow_hyphen_values = true)]
-    pub reference_normal: Option<String>,
+    #[arg(long, allow_hyphen_values = true, value_parser = three)]
+    pub reference_normal: Option<[f64; 3]>,
     /// North as a vector NX,NY,NZ in the left camera's frame.
-    #[arg(long, conflicts_with = "north_points", allow_hyphen_values = true)]
-    pub north: Option<String>,
+    #[arg(long, conflicts_with = "north_points", allow_hyphen_values = true, value_parser = three)]
+    pub north: Option<[f64; 3]>,
     /// North from the first to the second of two left-image points X0,Y0,X1,Y1 on the
     /// reference plane.
-    #[arg(long, allow_hyphen_values = true)]
-    pub north_points: Option<String>,
-    /// RANSAC inliers within this distance (mm) instead of the seed's ±1 SD rule.
+    #[arg(long, allow_hyphen_values = true, value_parser = four)]
+    pub north_points: Option<[f64; 4]>,
+    /// RANSAC inliers within this distance (mm) instead of the dissertation's ±1 SD rule.
     #[arg(long)]
     pub inlier_mm: Option<f64>,
     /// Print the time of every stage.
@@ -135,23 +339,23 @@ pub struct AnalyzeArgs {
     /// CSV `left,hours`: the capture time of each pair (hours). Enables the time series.
     #[arg(long)]
     pub times: Option<PathBuf>,
-    /// Running-mean window of the MTA series (hours). Default 1 (the seed's).
+    /// Running-mean window of the MTA series (hours). Default 1 (the dissertation's).
     #[arg(long, default_value_t = 1.0)]
     pub window_h: f64,
     /// Split time (hours) for the oscillation periods of tracked regions (e.g. sunrise):
     /// one period before, one after.
     #[arg(long)]
     pub split_h: Option<f64>,
-    /// Ground area seen in each capture (mm²). Enables the seed's Monte-Carlo resampling
+    /// Ground area seen in each capture (mm²). Enables the dissertation's Monte-Carlo resampling
     /// (§5.3): patches drawn at random up to `--resample-share` × this area of leaf per
     /// capture, `--resample-runs` times, so that captures with more reconstructed patches do
     /// not weigh more.
     #[arg(long)]
     pub ground_mm2: Option<f64>,
-    /// Leaf area drawn per capture as a share of the ground area. Default 0.15 (the seed's).
+    /// Leaf area drawn per capture as a share of the ground area. Default 0.15 (the dissertation's).
     #[arg(long, default_value_t = 0.15)]
     pub resample_share: f64,
-    /// Repetitions of the draw. Default 10 (the seed's).
+    /// Repetitions of the draw. Default 10 (the dissertation's).
     #[arg(long, default_value_t = 10)]
     pub resample_runs: usize,
     /// Seed of the draws.
@@ -180,13 +384,14 @@ pub struct StereoArgs {
     pub left: PathBuf,
     /// Right image.
     pub right: PathBuf,
-    /// Disparity range MIN:MAX in pixels (d = x_left − x_right; may be negative).
-    #[arg(long, allow_hyphen_values = true)]
-    pub disparities: String,
-    /// Correlation window WxH in pixels (odd). Default 17x7, the seed's canopy window
+    /// Disparity range MIN:MAX in pixels (d = x_left − x_right; may be negative), `auto` (a
+    /// coarse search; the default), or depth:NEAR:FAR (mm, from the rig).
+    #[arg(long, allow_hyphen_values = true, default_value = "auto")]
+    pub disparities: DisparityRange,
+    /// Correlation window WxH in pixels (odd). Default 17x7, the dissertation's canopy window
     /// (35x15 for leaf discs).
     #[arg(long, default_value = "17x7")]
-    pub window: String,
+    pub window: Window,
     /// Rig file (phyllo TOML, OpenCV YAML/XML or Middlebury calib.txt). Without
     /// --rectified the pair is rectified with it first.
     #[arg(long)]
@@ -195,13 +400,13 @@ pub struct StereoArgs {
     /// Middlebury's calib.txt).
     #[arg(long)]
     pub rectified: bool,
-    /// Matching criterion: c2 (the seed's), zncc or sad. Default c2.
+    /// Matching criterion: c2 (the dissertation's), zncc or sad. Default c2.
     #[arg(long, default_value = "c2")]
-    pub criterion: String,
+    pub criterion: Criterion,
     /// Left-right check tolerance (px, applied to integer disparities); 'off' disables it.
     /// Default 1.
-    #[arg(long, default_value = "1")]
-    pub lr_tolerance: String,
+    #[arg(long, default_value = "1", value_parser = parse_tolerance)]
+    pub lr_tolerance: Tolerance,
     /// Reject pixels whose peak ratio is below this (C2/ZNCC: (1 − second)/(1 − best)).
     #[arg(long)]
     pub min_peak_ratio: Option<f32>,
@@ -251,7 +456,7 @@ pub struct ReconstructArgs {
 #[derive(Debug, Subcommand)]
 pub enum BenchCommand {
     /// Median matching time over --runs runs (images loaded first), as one JSON line, to set
-    /// beside ../shared/bench/stereo_peers.py.
+    /// beside scripts/peers/stereo_peers.py.
     Stereo(BenchStereoArgs),
     /// Median time of the small-baseline flow over --runs runs (frames loaded first), as one
     /// JSON line with pixel-frames per second, to set beside scripts/peers/farneback_flow.py.
@@ -263,8 +468,11 @@ pub enum BenchCommand {
     /// one JSON line, to set beside scikit-image's felzenszwalb.
     Segment(BenchSegmentArgs),
     /// Median time of the automatic leaf-angle pipeline (rectify, match, segment, planes) on
-    /// the built-in canopy rendered at the seed's 691 × 461 px, per stage, as one JSON line.
+    /// the built-in canopy rendered at the dissertation's 691 × 461 px, per stage, as one JSON line.
     LeafAngles(BenchLeafArgs),
+    /// The dissertation's scalability test (Table S3): artificial jobs drained by 1, 2, …
+    /// worker processes; jobs per second, overhead per job, speed-up; one JSON line per run.
+    Screen(BenchScreenArgs),
 }
 
 /// Flow settings shared by `phyllo flow-depth` and `phyllo bench flow`.
@@ -314,7 +522,7 @@ pub struct FlowDepthArgs {
     /// Lower bound on the SD of u_x per pixel (PFM, px/frame).
     #[arg(long)]
     pub confidence: Option<PathBuf>,
-    /// Classes as a gray PNG (the seed's Fig. 4): grey 128 valid, black variance too high,
+    /// Classes as a gray PNG (the dissertation's Fig. 4): grey 128 valid, black variance too high,
     /// white model error too high, dark grey 64 image border.
     #[arg(long)]
     pub classes: Option<PathBuf>,
@@ -338,7 +546,7 @@ pub struct DiscsArgs {
     /// Plate layout CSV: plate,well,treatment,genotype,leaf,position.
     #[arg(long)]
     pub layout: PathBuf,
-    /// Set-up profile (TOML; every key optional, the seed's values by default).
+    /// Set-up profile (TOML; every key optional, the dissertation's values by default).
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Output folder: observations.csv, growth.csv, statistics.json, statistics.md,
@@ -377,7 +585,7 @@ pub struct MosaicArgs {
     /// Mesh of the block means to write (binary PLY with faces).
     #[arg(long)]
     pub mesh: Option<PathBuf>,
-    /// Blocks per view side for the mesh (the seed's quadrants: 2). Default 2.
+    /// Blocks per view side for the mesh (the dissertation's quadrants: 2). Default 2.
     #[arg(long, default_value_t = 2)]
     pub blocks: usize,
     /// Height map to write (PFM, highest world z per cell, mm; NaN where empty), with a JSON
@@ -406,7 +614,7 @@ pub struct BenchFlowArgs {
 /// `phyllo bench leaf-angles`.
 #[derive(Debug, Args)]
 pub struct BenchLeafArgs {
-    /// Image width (px). Default 691 (the seed's pairs, downsampled 5× from 3456 × 2304).
+    /// Image width (px). Default 691 (the dissertation's pairs, downsampled 5× from 3456 × 2304).
     #[arg(long, default_value_t = 691)]
     pub width: usize,
     /// Image height (px). Default 461.
@@ -425,13 +633,13 @@ pub struct BenchLeafArgs {
 pub struct BenchSegmentArgs {
     /// The image (RGB or gray).
     pub image: PathBuf,
-    /// Gaussian smoothing (px). Default 0.5 (the seed's).
+    /// Gaussian smoothing (px). Default 0.5 (the dissertation's).
     #[arg(long, default_value_t = 0.5)]
     pub sigma: f32,
-    /// Scale k (gray levels). Default 100 (the seed's).
+    /// Scale k (gray levels). Default 100 (the dissertation's).
     #[arg(long, default_value_t = 100.0)]
     pub k: f32,
-    /// Smallest segment (px). Default 100 (the seed's).
+    /// Smallest segment (px). Default 100 (the dissertation's).
     #[arg(long, default_value_t = 100)]
     pub min_size: usize,
     /// Timed runs after one warm-up run. Default 5.
@@ -448,13 +656,13 @@ pub struct BenchStereoArgs {
     pub right: PathBuf,
     /// Disparity range MIN:MAX (px).
     #[arg(long, allow_hyphen_values = true)]
-    pub disparities: String,
+    pub disparities: phyllo::stereo_match::matcher::DisparitySpan,
     /// Window WxH (px). Default 17x7.
     #[arg(long, default_value = "17x7")]
-    pub window: String,
+    pub window: Window,
     /// Criterion: c2, zncc or sad. Default c2.
     #[arg(long, default_value = "c2")]
-    pub criterion: String,
+    pub criterion: Criterion,
     /// Timed runs after one warm-up run. Default 5.
     #[arg(long, default_value_t = 5)]
     pub runs: usize,
@@ -639,6 +847,45 @@ pub struct InfoArgs {
     pub files: Vec<PathBuf>,
 }
 
+/// A left-right tolerance (px), `None` when off.
+pub type Tolerance = Option<f32>;
+
+/// Parses a left-right tolerance: a number of pixels, or `off`.
+pub fn parse_tolerance(s: &str) -> Result<Tolerance, String> {
+    match s {
+        "off" | "none" => Ok(None),
+        v => v
+            .parse::<f32>()
+            .map(Some)
+            .map_err(|_| format!("'{v}': a number of pixels or 'off'")),
+    }
+}
+
+/// Parses `N` comma-separated finite numbers.
+pub fn numbers<const N: usize>(spec: &str) -> Result<[f64; N], String> {
+    let bad = || format!("'{spec}': expected {N} comma-separated finite numbers");
+    let v: Vec<f64> = spec
+        .split(',')
+        .map(|t| t.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| bad())?;
+    let arr: [f64; N] = v.try_into().map_err(|_| bad())?;
+    if arr.iter().any(|x| !x.is_finite()) {
+        return Err(bad());
+    }
+    Ok(arr)
+}
+
+/// Parses `X0,Y0,X1,Y1`.
+pub fn four(s: &str) -> Result<[f64; 4], String> {
+    numbers::<4>(s)
+}
+
+/// Parses `X,Y,Z`.
+pub fn three(s: &str) -> Result<[f64; 3], String> {
+    numbers::<3>(s)
+}
+
 /// Parses `MIN:MAX` with MIN < MAX, both finite.
 pub fn parse_range(s: &str) -> Result<(f32, f32), String> {
     let (a, b) = s
@@ -661,6 +908,15 @@ pub fn parse_range(s: &str) -> Result<(f32, f32), String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn tolerances_and_numbers() {
+        assert_eq!(parse_tolerance("off"), Ok(None));
+        assert_eq!(parse_tolerance("1.5"), Ok(Some(1.5)));
+        assert!(parse_tolerance("wide").is_err());
+        assert_eq!(three("0, -1,0"), Ok([0.0, -1.0, 0.0]));
+        assert!(four("1,2,3").is_err() && three("1,2,nan").is_err());
+    }
 
     #[test]
     fn ranges() {

@@ -1,28 +1,10 @@
-//! `phyllo info`, and the one place that prints summaries (text or JSON).
+//! `phyllo info`: what is in image files.
 
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use phyllo::inspect::{self, ImageSummary};
 
 use crate::cli::InfoArgs;
-
-/// Prints `value` as one JSON line, or the text from `text`.
-#[expect(clippy::print_stdout, reason = "stdout is the command's output")]
-pub fn emit<T: serde::Serialize>(
-    value: &T,
-    json: bool,
-    text: impl FnOnce() -> String,
-) -> Result<()> {
-    if json {
-        println!(
-            "{}",
-            serde_json::to_string(value).context("cannot encode the summary as JSON")?
-        );
-    } else {
-        println!("{}", text());
-    }
-    Ok(())
-}
 
 fn describe(s: &ImageSummary) -> String {
     let range = match (s.min, s.max, s.mean) {
@@ -63,7 +45,7 @@ pub fn run(args: &InfoArgs, json: bool) -> Result<()> {
     bar.finish_and_clear();
     // One line per file: JSON Lines with --json.
     for s in &summaries {
-        emit(s, json, || describe(s))?;
+        crate::emit(&serde_json::to_value(s)?, json, || describe(s))?;
     }
     Ok(())
 }

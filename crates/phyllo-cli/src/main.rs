@@ -1,51 +1,26 @@
 //! The `phyllo` command: measure the 3D structure of plants from images.
 //!
-//! Raw flags are parsed by clap in [`cli`] and turned into validated settings there; each
-//! subcommand lives in its own module and calls the `phyllo` facade.
+//! Raw flags are parsed by clap in [`cli`]; [`commands`] turns them into a workflow's config,
+//! input and outputs, runs the workflow of the `phyllo` facade and prints its summary. No
+//! workflow logic lives here.
 
-mod analyze;
-mod calibrate;
 mod cli;
+mod commands;
 mod convert;
-mod demo;
-mod discs;
-mod flow;
 mod info;
-mod leaf;
-mod plot;
-mod rectify;
-mod stereo;
-mod synth;
+mod screen;
 
 use std::process::ExitCode;
 
 use clap::Parser;
+use indicatif::{ProgressBar, ProgressStyle};
+use phyllo::progress::Progress;
+use phyllo::workflow::{Report, Workflow};
 
 fn main() -> ExitCode {
     let args = cli::Cli::parse();
     init_logging(args.verbose);
-    let result = match &args.command {
-        cli::Command::Convert(a) => convert::run(a, args.json),
-        cli::Command::Info(a) => info::run(a, args.json),
-        cli::Command::Synth(a) => synth::run(a, args.json),
-        cli::Command::Calibrate(a) => calibrate::run(a, args.json),
-        cli::Command::Rectify(a) => rectify::run(a, args.json),
-        cli::Command::StageAngle(a) => rectify::stage_angle(a, args.json),
-        cli::Command::Analyze(a) => analyze::run(a, args.json),
-        cli::Command::Demo(a) => demo::run(a, args.json),
-        cli::Command::LeafAngles(a) => leaf::run(a, args.json),
-        cli::Command::Disparity(a) => stereo::disparity(a, args.json),
-        cli::Command::Reconstruct(a) => stereo::reconstruct(a, args.json),
-        cli::Command::Bench(cli::BenchCommand::Stereo(a)) => stereo::bench(a),
-        cli::Command::Bench(cli::BenchCommand::Segment(a)) => stereo::bench_segment(a),
-        cli::Command::Bench(cli::BenchCommand::Flow(a)) => flow::bench(a),
-        cli::Command::FlowDepth(a) => flow::run(a, args.json),
-        cli::Command::Mosaic(a) => flow::mosaic(a, args.json),
-        cli::Command::Discs(a) => discs::run(a, args.json),
-        cli::Command::Bench(cli::BenchCommand::Discs(a)) => discs::bench(a),
-        cli::Command::Bench(cli::BenchCommand::LeafAngles(a)) => demo::bench(a),
-    };
-    match result {
+    match commands::dispatch(&args.command, args.json) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
             report(&err);
@@ -81,4 +56,66 @@ fn report(err: &anyhow::Error) {
     for cause in err.chain().skip(1) {
         eprintln!("  caused by: {cause}");
     }
+}
+
+/// A progress bar on stderr (hidden when stderr is not a terminal) driven by a workflow's
+/// [`Progress`] reports.
+struct Bar(ProgressBar);
+
+impl Bar {
+    fn new() -> Self {
+        let bar = ProgressBar::new(0);
+        bar.set_style(
+            ProgressStyle::with_template("{msg:>10} {bar:40} {pos}/{len} {elapsed}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        );
+        Self(bar)
+    }
+}
+
+impl Progress for Bar {
+    fn stage(&self, name: &str, total: u64) {
+        self.0.set_message(name.to_string());
+        self.0.set_length(total);
+        self.0.set_position(0);
+    }
+
+    fn advance(&self, steps: u64) {
+        self.0.inc(steps);
+    }
+}
+
+/// Prints `value` as one JSON line, or the text.
+#[expect(clippy::print_stdout, reason = "stdout is the command's output")]
+fn emit(
+    value: &serde_json::Value,
+    json: bool,
+    text: impl FnOnce() -> String,
+) -> anyhow::Result<()> {
+    if json {
+        println!("{}", serde_json::to_string(value)?);
+    } else {
+        println!("{}", text());
+    }
+    Ok(())
+}
+
+/// Runs workflow `W` with a progress bar, writes its report and prints its summary.
+fn execute<W: Workflow>(
+    input: &W::Input,
+    config: &W::Config,
+    outputs: &<W::Report as Report>::Outputs,
+    json: bool,
+) -> anyhow::Result<()> {
+    use anyhow::Context as _;
+    let bar = Bar::new();
+    let report = W::run(input, config, &bar);
+    bar.0.finish_and_clear();
+    let report = report.with_context(|| format!("{} failed", W::NAME))?;
+    let written = report
+        .write(outputs)
+        .with_context(|| format!("cannot write the {} report", W::NAME))?;
+    emit(&report.summary(outputs, &written), json, || {
+        report.text(outputs, &written)
+    })
 }

@@ -1,5 +1,5 @@
 //! `phyllo calibrate`, `phyllo rectify` and `phyllo stage-angle`, run as a user would, on the
-//! OpenCV 9×6 stereo set of `../shared/data`.
+//! OpenCV 9×6 stereo set of `data/`.
 
 #![allow(
     clippy::unwrap_used,
@@ -168,61 +168,32 @@ fn calibration_errors_name_the_problem() {
         stderr(&out)
     };
     let rig = s(&dir.join("rig.toml"));
-    // Wrong board size: every image says why.
-    let e = run(&[
-        "calibrate",
-        "--board",
-        "8x5",
-        "--square-mm",
-        "1",
-        "--left",
-        &left,
-        "-o",
-        &rig,
-    ]);
-    assert!(
-        e.contains("found in 0 of 13 images") && e.contains("left01.jpg"),
-        "{e}"
-    );
-    // No files.
-    let e = run(&[
-        "calibrate",
-        "--board",
-        "9x6",
-        "--square-mm",
-        "1",
-        "--left",
-        &s(&dir.join("none*.jpg")),
-        "-o",
-        &rig,
-    ]);
-    assert!(e.contains("no files match"), "{e}");
-    // Bad board spec and square size.
-    let e = run(&[
-        "calibrate",
-        "--board",
-        "9by6",
-        "--square-mm",
-        "1",
-        "--left",
-        &left,
-        "-o",
-        &rig,
-    ]);
-    assert!(e.contains("COLSxROWS"), "{e}");
-    // Fewer than 3 usable views.
-    let e = run(&[
-        "calibrate",
-        "--board",
-        "9x6",
-        "--square-mm",
-        "1",
-        "--left",
-        &s(&set_dir().join("left0[12].jpg")),
-        "-o",
-        &rig,
-    ]);
-    assert!(e.contains("at least 3"), "{e}");
+    let none = s(&dir.join("none*.jpg"));
+    let two = s(&set_dir().join("left0[12].jpg"));
+    // (board, --left pattern, what the error must name): a wrong board size (every image
+    // says why), no files, a bad board spec, fewer than 3 usable views.
+    let cases: [(&str, &str, &[&str]); 4] = [
+        ("8x5", &left, &["found in 0 of 13 images", "left01.jpg"]),
+        ("9x6", &none, &["no files match"]),
+        ("9by6", &left, &["COLSxROWS"]),
+        ("9x6", &two, &["at least 3"]),
+    ];
+    for (board, pattern, want) in cases {
+        let e = run(&[
+            "calibrate",
+            "--board",
+            board,
+            "--square-mm",
+            "1",
+            "--left",
+            pattern,
+            "-o",
+            &rig,
+        ]);
+        for w in want {
+            assert!(e.contains(w), "{board} {pattern}: no {w:?} in {e}");
+        }
+    }
     // Images of different sizes.
     let small = dir.join("left99.png");
     let img = io::read(set_dir().join("left01.jpg")).unwrap();

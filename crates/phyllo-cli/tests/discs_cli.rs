@@ -7,69 +7,15 @@
     reason = "test code: a failed unwrap is a failed test"
 )]
 
-use std::path::Path;
-
-use nalgebra::{Isometry3, Point3, Vector3};
-use phyllo::camera::{Camera, Distortion, Intrinsics};
-use phyllo::image::io::{self, DynImage};
-use phyllo::synth::presets::{disc_texture, well_scene, well_water};
-use phyllo::synth::render::{RenderSettings, View, render};
-use phyllo::synth::scene::{Kind, Object};
-use phyllo::synth::shape::Shape;
-
 mod common;
+use common::wells::FULL;
 use common::{phyllo, s, scratch};
-
-const PROFILE: &str = "focal_px = 1750\nprincipal_point_px = [319.5, 239.5]\nscan_line_angle_deg = 0\n\
-disparities = [260, 340]\nrgr_running_mean_h = 0\n[segmentation]\nmin_area_px = 500\n";
-
-/// Renders the pair of one disc of `radius_mm` (or of the empty well) into `dir/name_{1,2}.png`.
-fn pair(dir: &Path, name: &str, radius_mm: Option<f64>, seed: u64) -> (String, String) {
-    let mut objects = vec![well_water(-5.0, 3)];
-    if let Some(r) = radius_mm {
-        objects.push(Object {
-            id: 2,
-            name: "disc".into(),
-            kind: Kind::Disc,
-            shape: Shape::Disc { radius_mm: r },
-            texture: disc_texture(seed),
-            world_from_object: Isometry3::identity(),
-        });
-    }
-    let scene = well_scene(objects);
-    let cam = Camera::new(
-        640,
-        480,
-        Intrinsics::new(1750.0, 1750.0, 319.5, 239.5),
-        Distortion::NONE,
-    )
-    .unwrap();
-    let x_eye = -150.0 * 115.0 / 1750.0;
-    let first = View::look_at(
-        cam,
-        Point3::new(x_eye, 0.0, 115.0),
-        Point3::new(x_eye, 0.0, 0.0),
-        Vector3::y(),
-    );
-    let second = first.moved_along_x(20.0);
-    let settings = RenderSettings {
-        samples_per_axis: 2,
-        ..RenderSettings::default()
-    };
-    let mut out = Vec::new();
-    for (k, v) in [first, second].iter().enumerate() {
-        let r = render(&scene, v, &settings);
-        let p = dir.join(format!("{name}_{}.png", k + 1));
-        io::write(&p, &DynImage::GrayU8(r.gray)).unwrap();
-        out.push(p.file_name().unwrap().to_string_lossy().into_owned());
-    }
-    (out[0].clone(), out[1].clone())
-}
+use phyllo::image::io;
 
 #[test]
 fn a_rendered_campaign_gives_growth_and_statistics() {
     let dir = scratch("discs_cli");
-    std::fs::write(dir.join("discs.toml"), PROFILE).unwrap();
+    std::fs::write(dir.join("discs.toml"), FULL.profile()).unwrap();
     let mut layout = String::from("plate,well,treatment,genotype,leaf,position\n");
     let mut captures = String::from("capture,time_h,plate,well,first,second\n");
     for w in 0..6 {
@@ -79,13 +25,13 @@ fn a_rendered_campaign_gives_growth_and_statistics() {
             let r0 = 3.6 + 0.2 * f64::from(w);
             let rate = if w < 3 { 0.02 } else { 0.0 };
             let r = r0 * (rate * t / 2.0).exp();
-            let (a, b) = pair(&dir, &format!("w{w}_t{k}"), Some(r), 10 + w as u64);
+            let (a, b) = FULL.pair(&dir, &format!("w{w}_t{k}"), Some(r), 10 + w as u64);
             captures += &format!("c{k},{t},P1,A{w},{a},{b}\n");
         }
     }
     // One empty well: an INVALID pair.
     layout += "P1,B0,control,Col-0,3,tip\n";
-    let (a, b) = pair(&dir, "empty", None, 1);
+    let (a, b) = FULL.pair(&dir, "empty", None, 1);
     captures += &format!("c0,0,P1,B0,{a},{b}\n");
     std::fs::write(dir.join("layout.csv"), layout).unwrap();
     std::fs::write(dir.join("captures.csv"), captures).unwrap();
@@ -146,13 +92,13 @@ fn a_rendered_campaign_gives_growth_and_statistics() {
 #[test]
 fn campaign_errors_name_the_file_and_line() {
     let dir = scratch("discs_cli_bad");
-    std::fs::write(dir.join("discs.toml"), PROFILE).unwrap();
+    std::fs::write(dir.join("discs.toml"), FULL.profile()).unwrap();
     std::fs::write(
         dir.join("layout.csv"),
         "plate,well,treatment,genotype,leaf,position\nP1,A0,control,Col-0,3,middle\nP1,A1,control,Col-0,3,petiole\n",
     )
     .unwrap();
-    let (a, b) = pair(&dir, "w", Some(4.0), 2);
+    let (a, b) = FULL.pair(&dir, "w", Some(4.0), 2);
     std::fs::write(
         dir.join("captures.csv"),
         format!("capture,time_h,plate,well,first,second,first_reference,second_reference\nc0,0,P1,A0,{a},{b},ref1.png,ref2.png\n"),

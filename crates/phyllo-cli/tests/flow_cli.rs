@@ -146,48 +146,6 @@ fn bad_flow_input_is_a_clear_error() {
         assert!(!o.status.success(), "{args:?} succeeded");
         String::from_utf8_lossy(&o.stderr).into_owned()
     };
-    // Too few frames: clap wants 3.
-    let e = err(&[
-        "flow-depth",
-        &f[0],
-        &f[1],
-        "--step-mm",
-        "0.2",
-        "--focal-px",
-        "900",
-        "-o",
-        &out,
-    ]);
-    assert!(e.contains("3"), "{e}");
-    // Four frames: no filters for four.
-    let e = err(&[
-        "flow-depth",
-        &f[0],
-        &f[1],
-        &f[2],
-        &f[3],
-        "--step-mm",
-        "0.2",
-        "--focal-px",
-        "900",
-        "-o",
-        &out,
-    ]);
-    assert!(e.contains("3 and 5"), "{e}");
-    // Zero step.
-    let e = err(&[
-        "flow-depth",
-        &f[0],
-        &f[1],
-        &f[2],
-        "--step-mm",
-        "0",
-        "--focal-px",
-        "900",
-        "-o",
-        &out,
-    ]);
-    assert!(e.contains("non-zero"), "{e}");
     // Frames of different sizes: the file is named.
     let small = dir.join("small.png");
     let img = io::read(&f[2]).unwrap();
@@ -196,33 +154,29 @@ fn bad_flow_input_is_a_clear_error() {
     };
     let crop = phyllo::image::Image::from_fn(320, 240, |x, y| rgb[(x, y)]);
     io::write(&small, &io::DynImage::RgbU8(crop)).unwrap();
-    let e = err(&[
-        "flow-depth",
-        &f[0],
-        &f[1],
-        &s(&small),
-        "--step-mm",
-        "0.2",
-        "--focal-px",
-        "900",
-        "-o",
-        &out,
-    ]);
-    assert!(e.contains("small.png") && e.contains("one size"), "{e}");
-    // A missing file is named.
-    let e = err(&[
-        "flow-depth",
-        &f[0],
-        &f[1],
-        "nope.png",
-        "--step-mm",
-        "0.2",
-        "--focal-px",
-        "900",
-        "-o",
-        &out,
-    ]);
-    assert!(e.contains("nope.png"), "{e}");
+    let small = s(&small);
+    // (frames, stage step, what the error must name): too few frames (clap wants 3), four
+    // (no filters for four), a zero step, frames of different sizes, a missing file.
+    let cases: [(Vec<&str>, &str, &[&str]); 5] = [
+        (vec![&f[0], &f[1]], "0.2", &["3"]),
+        (vec![&f[0], &f[1], &f[2], &f[3]], "0.2", &["3 and 5"]),
+        (vec![&f[0], &f[1], &f[2]], "0", &["non-zero"]),
+        (
+            vec![&f[0], &f[1], &small],
+            "0.2",
+            &["small.png", "one size"],
+        ),
+        (vec![&f[0], &f[1], "nope.png"], "0.2", &["nope.png"]),
+    ];
+    for (frames, step, want) in cases {
+        let mut args = vec!["flow-depth"];
+        args.extend(frames);
+        args.extend(["--step-mm", step, "--focal-px", "900", "-o", &out]);
+        let e = err(&args);
+        for w in want {
+            assert!(e.contains(w), "{args:?}: no {w:?} in {e}");
+        }
+    }
 }
 
 /// Depth of the ground plane z = 0 seen from a head 3 m up, for a pan and tilt (analytic).
@@ -257,7 +211,7 @@ fn mosaic_of_views_from_a_views_file() {
         if i == 3 {
             // The last view as a point cloud in its camera frame.
             let k = phyllo::camera::Intrinsics::new(f, f, 39.5, 29.5);
-            let pm = phyllo::stereo_match::flow::point_map(&depth, &k);
+            let pm = phyllo::flow::point_map(&depth, &k);
             let cloud = ply::PointCloud::from_point_map(&pm, None, None);
             ply::write(&dir.join("view_3.ply"), &cloud).unwrap();
             entries += &format!(

@@ -168,95 +168,74 @@ fn stereo_errors_are_clear() {
         data("middlebury2014_Q_Jadeplant/im1.png"),
     );
     let out = s(&dir.join("d.pfm"));
-    let fail = |args: &[&str]| {
-        let o = phyllo(args);
-        assert!(!o.status.success(), "{args:?} should fail");
-        String::from_utf8_lossy(&o.stderr).into_owned()
-    };
-    let e = fail(&["disparity", &l, &r, "--disparities", "0:159", "-o", &out]);
-    assert!(e.contains("--rig") && e.contains("--rectified"), "{e}");
     let other = data("middlebury2006_third_Aloe_Flowerpots/Aloe/view5.png");
-    let e = fail(&[
-        "disparity",
-        &l,
-        &other,
-        "--disparities",
-        "0:159",
-        "--rectified",
-        "-o",
-        &out,
-    ]);
-    assert!(e.contains("one size") && e.contains("view5.png"), "{e}");
-    let e = fail(&[
-        "disparity",
-        &l,
-        &r,
-        "--disparities",
-        "0:900",
-        "--rectified",
-        "-o",
-        &out,
-    ]);
-    assert!(e.contains("disparity range"), "{e}");
-    let e = fail(&[
-        "disparity",
-        &l,
-        &r,
-        "--disparities",
-        "0:15",
-        "--window",
-        "701x7",
-        "--rectified",
-        "-o",
-        &out,
-    ]);
-    assert!(e.contains("window"), "{e}");
-    let e = fail(&[
-        "disparity",
-        &l,
-        &r,
-        "--disparities",
-        "0-15",
-        "--rectified",
-        "-o",
-        &out,
-    ]);
-    assert!(e.contains("MIN:MAX"), "{e}");
-    let e = fail(&[
-        "disparity",
-        &l,
-        &r,
-        "--disparities",
-        "0:15",
-        "--criterion",
-        "ncc",
-        "--rectified",
-        "-o",
-        &out,
-    ]);
-    assert!(e.contains("c2, zncc or sad"), "{e}");
-    let e = fail(&[
-        "reconstruct",
-        &l,
-        &r,
-        "--disparities",
-        "0:15",
-        "--rectified",
-        "-o",
-        &out,
-    ]);
-    assert!(e.contains("--rig"), "{e}");
-    let e = fail(&[
-        "disparity",
-        &l,
-        &s(&dir.join("missing.png")),
-        "--disparities",
-        "0:15",
-        "--rectified",
-        "-o",
-        &out,
-    ]);
-    assert!(e.contains("missing.png"), "{e}");
+    let missing = s(&dir.join("missing.png"));
+    // (command, right image, extra flags, what the error must name)
+    let cases: [(&str, &str, &[&str], &[&str]); 8] = [
+        (
+            "disparity",
+            &r,
+            &["--disparities", "0:159"],
+            &["rig", "rectified"],
+        ),
+        (
+            "disparity",
+            &other,
+            &["--disparities", "0:159", "--rectified"],
+            &["one size", "view5.png"],
+        ),
+        (
+            "disparity",
+            &r,
+            &["--disparities", "0:900", "--rectified"],
+            &["disparity range"],
+        ),
+        (
+            "disparity",
+            &r,
+            &["--disparities", "0:15", "--window", "701x7", "--rectified"],
+            &["window"],
+        ),
+        (
+            "disparity",
+            &r,
+            &["--disparities", "0-15", "--rectified"],
+            &["MIN:MAX"],
+        ),
+        (
+            "disparity",
+            &r,
+            &["--disparities", "0:15", "--criterion", "ncc", "--rectified"],
+            &["c2, zncc or sad"],
+        ),
+        (
+            "reconstruct",
+            &r,
+            &["--disparities", "0:15", "--rectified"],
+            &["rig"],
+        ),
+        (
+            "disparity",
+            &missing,
+            &["--disparities", "0:15", "--rectified"],
+            &["missing.png"],
+        ),
+    ];
+    for (command, right, extra, want) in cases {
+        let mut args = vec![command, &l, right];
+        args.extend_from_slice(extra);
+        args.extend(["-o", &out]);
+        let o = phyllo(&args);
+        assert!(!o.status.success(), "{args:?} should fail");
+        let e = String::from_utf8_lossy(&o.stderr);
+        for w in want {
+            assert!(e.contains(w), "{args:?}: no {w:?} in {e}");
+        }
+        assert!(
+            !e.contains("panicked"),
+            "{args:?}: a panic instead of an error: {e}"
+        );
+    }
 }
 
 #[test]
@@ -381,6 +360,57 @@ fn leaf_angles_of_a_manual_region_against_a_reference_board() {
         (zenith - 60.0).abs() < 1.0,
         "zenith {zenith} (true 60°): {csv}"
     );
+    // Without --disparities the range comes from a coarse search (or from a depth range and
+    // the rig), and the angles are those of the right range.
+    for (range, out) in [(None, "out_auto"), (Some("depth:800:1400"), "out_depth")] {
+        let mut args = vec![
+            "leaf-angles".to_string(),
+            "--rig".into(),
+            s(&sd.join("rig.toml")),
+            s(&sd.join("left.png")),
+            s(&sd.join("right.png")),
+            "--rois".into(),
+            s(&dir.join("rois.json")),
+            "--reference-roi".into(),
+            roi.clone(),
+            "--north".into(),
+            "0,-1,0".into(),
+            "-o".into(),
+            s(&dir.join(out)),
+        ];
+        if let Some(r) = range {
+            args.extend(["--disparities".to_string(), r.to_string()]);
+        }
+        ok(&phyllo(
+            &args.iter().map(String::as_str).collect::<Vec<_>>(),
+        ));
+        let csv_auto = std::fs::read_to_string(dir.join(out).join("patches.csv")).unwrap();
+        let auto: Vec<&str> = csv_auto.lines().nth(1).unwrap().split(',').collect();
+        let num = |r: &[&str], k: usize| r[k].parse::<f64>().unwrap();
+        // The same zenith and azimuth (to the table's 0.01°), the area within 0.2 %.
+        assert!(
+            auto[7] == row[7]
+                && auto[8] == row[8]
+                && (num(&auto, 6) / num(&row, 6) - 1.0).abs() < 0.002,
+            "{out}: {csv_auto}\nwith 150:450: {csv}"
+        );
+        let summary: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.join(out).join("summary.json")).unwrap(),
+        )
+        .unwrap();
+        let d = summary["pairs"][0]["disparities"]
+            .as_str()
+            .unwrap()
+            .to_string();
+        let (lo, hi) = d.split_once(':').unwrap();
+        let (lo, hi): (i32, i32) = (lo.parse().unwrap(), hi.parse().unwrap());
+        // A range that holds the scene (the leaflet and the board near 1 m, about 240 px)
+        // and is not the whole image.
+        assert!(
+            (100..230).contains(&lo) && (250..500).contains(&hi),
+            "{out}: searched {d}"
+        );
+    }
     // A folder of left/right images and a settings file: a zenith limit of 50° rejects the
     // 60° leaflet; an unknown key names the file.
     let folder = dir.join("pairs");
@@ -421,27 +451,41 @@ fn leaf_angles_of_a_manual_region_against_a_reference_board() {
         row3[0].ends_with("t0_left.png") && row3[12] == "false" && row3[13] == "zenith",
         "{csv3}"
     );
-    // The settings are recorded: the surface split is off (0).
-    let summary = std::fs::read_to_string(dir.join("out3/summary.json")).unwrap();
-    assert!(summary.contains("surface_step_px: None"), "{summary}");
-    std::fs::write(
-        dir.join("nan.toml"),
-        "[segmentation]\nsurface_step_px = nan\n",
-    )
-    .unwrap();
-    let o = phyllo(
-        &args("nan.toml", "out5")
-            .iter()
-            .map(String::as_str)
-            .collect::<Vec<_>>(),
-    );
-    assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("nan.toml"));
-    std::fs::write(dir.join("bad.toml"), "[filters]\nmax_zenit_deg = 50\n").unwrap();
-    let a2 = args("bad.toml", "out4");
-    let o = phyllo(&a2.iter().map(String::as_str).collect::<Vec<_>>());
-    assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("bad.toml"));
+    // The settings are recorded: the surface split is off (0), the zenith limit 50°.
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("out3/summary.json")).unwrap())
+            .unwrap();
+    let params = &summary["parameters"];
+    assert_eq!(params["segmentation"]["surface_step_px"], 0.0, "{summary}");
+    assert_eq!(params["filters"]["max_zenith_deg"], 50.0, "{summary}");
+    assert_eq!(summary["pairs"][0]["disparities"], "150:450", "{summary}");
+    // Bad settings files: the error names the file, and the key.
+    let bad: [(&str, &str, &str); 4] = [
+        (
+            "nan.toml",
+            "[segmentation]\nsurface_step_px = nan\n",
+            "surface_step_px",
+        ),
+        (
+            "bad.toml",
+            "[filters]\nmax_zenit_deg = 50\n",
+            "max_zenit_deg",
+        ),
+        ("window.toml", "[matching]\nwindow = \"16x7\"\n", "odd"),
+        ("north.toml", "north = { up = [0, 1, 0] }\n", "north"),
+    ];
+    for (name, text, key) in bad {
+        std::fs::write(dir.join(name), text).unwrap();
+        let o = phyllo(
+            &args(name, "out_bad")
+                .iter()
+                .map(String::as_str)
+                .collect::<Vec<_>>(),
+        );
+        assert!(!o.status.success(), "{name} accepted");
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(e.contains(name) && e.contains(key), "{name}: {e}");
+    }
     // A reference region without 3D points is a clear error.
     let o = phyllo(&[
         "leaf-angles",
@@ -645,7 +689,11 @@ fn analyze_resamples_to_a_leaf_area_budget() {
         &s(&dir.join("report_bad")),
     ]);
     assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--ground-mm2"));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("resampling.ground_mm2") && e.contains("positive"),
+        "{e}"
+    );
 }
 
 /// `phyllo bench leaf-angles`: one JSON line whose stage times add up to the total and

@@ -14,7 +14,7 @@ use std::path::PathBuf;
 fn input() -> (GrayF32, Mask) {
     let path = std::env::var_os("PHYLLO_DATA_DIR")
         .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"))
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data"))
         .join("middlebury2006_full_Aloe_opencv/aloeL.jpg");
     let gray = io::read_gray_f32(&path).unwrap_or_else(|e| panic!("benchmark input: {e}"));
     let crop = gray

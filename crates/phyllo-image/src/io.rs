@@ -773,6 +773,44 @@ fn finish(path: &Path, mut w: BufWriter<File>) -> Result<()> {
         .map_err(io_err(path))
 }
 
+/// An 8-bit gray or RGB image encoded as PNG in memory (the bytes [`write`] writes to a
+/// `.png` file); `name` names the image in errors.
+pub fn encode_png(image: &DynImage, name: &Path) -> Result<Vec<u8>> {
+    let (w, h) = image.size();
+    let (bytes, color): (Vec<u8>, image::ExtendedColorType) = match image {
+        DynImage::GrayU8(i) => (i.as_slice().to_vec(), image::ExtendedColorType::L8),
+        DynImage::RgbU8(i) => (
+            i.as_slice().iter().flatten().copied().collect(),
+            image::ExtendedColorType::Rgb8,
+        ),
+        other => {
+            return Err(encode_err(
+                name,
+                Format::Png,
+                format!(
+                    "{} images are encoded in memory only as 8-bit",
+                    other.pixel_type()
+                ),
+            ));
+        }
+    };
+    let cannot = || encode_err(name, Format::Png, "the image is too large");
+    let (w, h) = (
+        u32::try_from(w).map_err(|_| cannot())?,
+        u32::try_from(h).map_err(|_| cannot())?,
+    );
+    let mut out = Vec::new();
+    image::ImageEncoder::write_image(
+        image::codecs::png::PngEncoder::new(&mut out),
+        &bytes,
+        w,
+        h,
+        color,
+    )
+    .map_err(|e| encode_err(name, Format::Png, e))?;
+    Ok(out)
+}
+
 /// Writes an image in the format named by the extension of `path`.
 ///
 /// Fails with [`ImageError::Encode`] when the format cannot hold the pixel type (f32 as PNG:

@@ -11,6 +11,8 @@
 //!   normalized convolution.
 //! - [`label`]: connected components; [`resample`]: bilinear sampling, remap, rotation.
 //! - [`rng`]: the one seeded generator (SplitMix64) of every random algorithm in phyllo.
+//! - Internal: `image` (the [`Image`] type), `error` ([`ImageError`]), `rows` (the row kernels
+//!   the filters share), `testutil` (seeded random images for the unit tests).
 //!
 //! Conventions: pixel `(x, y)` is column `x`, row `y` from the top-left; its centre is at
 //! coordinates `(x, y)`. Unknown values in float maps are NaN. Each filter documents its
@@ -19,7 +21,7 @@
 //! ```
 //! use phyllo_image::{GrayF32, filter::{median::median_disc, mean::mean_disc}};
 //!
-//! // A disparity map with a hole and an outlier, cleaned the way the seed does (§5.4).
+//! // A disparity map with a hole and an outlier, cleaned the way the dissertation does (§5.4).
 //! let mut disparity = GrayF32::new(64, 48, 650.0);
 //! disparity[(10, 10)] = f32::NAN;
 //! disparity[(30, 20)] = 900.0;

@@ -306,3 +306,27 @@ fn writing_refuses_what_a_format_cannot_hold() {
     let e = io::write(dir.join("no/such/folder/x.pfm"), &f).expect_err("missing folder");
     assert!(matches!(e, ImageError::Io { .. }));
 }
+
+/// PNG bytes encoded in memory are the bytes `write` puts in a `.png` file, and decode back.
+#[test]
+fn png_in_memory_is_the_file() {
+    let dir = scratch("png_in_memory");
+    for img in [
+        DynImage::GrayU8(sample_u8(31, 17)),
+        DynImage::RgbU8(sample_u8(31, 17).map(|v| [v, 255 - v, v / 2])),
+    ] {
+        let p = dir.join("a.png");
+        io::write(&p, &img).expect("png round trip");
+        let bytes = io::encode_png(&img, &p).expect("png round trip");
+        assert_eq!(bytes, std::fs::read(&p).expect("png round trip"));
+        let back = io::decode_bytes(&bytes, &p, &ReadLimits::default()).expect("png round trip");
+        assert_eq!(back, img);
+    }
+    assert!(
+        io::encode_png(
+            &DynImage::GrayF32(GrayF32::new(2, 2, 0.5)),
+            &dir.join("f.png")
+        )
+        .is_err()
+    );
+}

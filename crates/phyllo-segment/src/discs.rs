@@ -23,7 +23,8 @@ use phyllo_image::label::{Connectivity, label_components};
 use phyllo_image::{GrayF32, Image, Mask, Rect};
 
 /// Settings of the segmentation (the seed's values by default).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct DiscParams {
     /// Smallest gray value (after flat-field correction) of disc pixels.
     pub min_gray: f32,
@@ -37,7 +38,8 @@ pub struct DiscParams {
     /// Smallest disc (px of A2D); smaller candidates are debris.
     pub min_area_px: usize,
     /// Expected centroid disparity x_first − x_second between the images of a pair (px).
-    /// The seed: 650.
+    /// The seed: 650. Not a settings key: the disc pipeline takes it from its disparity range.
+    #[serde(skip)]
     pub expected_disparity_px: f64,
     /// Accepted deviation from it (px). The seed: 100.
     pub disparity_tolerance_px: f64,

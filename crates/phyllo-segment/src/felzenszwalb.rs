@@ -17,7 +17,8 @@ use phyllo_image::filter::gaussian::gaussian_blur;
 use phyllo_image::{GrayF32, Image, RgbU8};
 
 /// Parameters (defaults: the seed's σ = 0.5, k = 100, min size = 100).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct FhParams {
     /// Gaussian smoothing before segmentation (px); 0 for none.
     pub sigma: f32,

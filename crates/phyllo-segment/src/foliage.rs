@@ -4,7 +4,8 @@ use phyllo_image::filter::morphology::{Element, close_mask, open_mask};
 use phyllo_image::{Mask, RgbU8};
 
 /// HSV bounds (H in degrees, S and V in [0, 1]) and the morphological clean-up.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct FoliageParams {
     /// Hue range (degrees, inclusive).
     pub hue_deg: (f32, f32),

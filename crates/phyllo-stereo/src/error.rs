@@ -46,34 +46,6 @@ pub enum StereoError {
         /// "left" or "right".
         image: &'static str,
     },
-    /// Flow needs at least 3 frames.
-    #[error("{got} frame(s) given: small-baseline flow needs 3 or 5 frames")]
-    TooFewFrames {
-        /// Frames given.
-        got: usize,
-    },
-    /// No optimized filters for this number of frames.
-    #[error("{got} frames given: phyllo has optimized derivative filters for 3 and 5 frames only")]
-    FrameCount {
-        /// Frames given.
-        got: usize,
-    },
-    /// A frame differs in size from the first.
-    #[error("frame {index} is {}×{} px but frame 0 is {}×{} px: all frames must have one size", size.0, size.1, first.0, first.1)]
-    FrameSize {
-        /// Index of the frame.
-        index: usize,
-        /// Its size.
-        size: (usize, usize),
-        /// The first frame's size.
-        first: (usize, usize),
-    },
-    /// A frame holds NaN or infinite values.
-    #[error("frame {index} holds NaN or infinite values")]
-    NonFiniteFrame {
-        /// Index of the frame.
-        index: usize,
-    },
     /// An image filter refused its input (after the checks above, an internal error).
     #[error(transparent)]
     Image(#[from] phyllo_image::ImageError),

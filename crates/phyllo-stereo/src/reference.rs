@@ -10,7 +10,7 @@ use crate::error::Result;
 use crate::matcher::{Criterion, Disparity, MatchParams};
 
 fn window_score(l: &GrayF32, r: &GrayF32, x: usize, y: usize, d: i64, p: &MatchParams) -> f64 {
-    let (n, m) = ((p.window_width / 2) as i64, (p.window_height / 2) as i64);
+    let (n, m) = (p.window.half_width() as i64, p.window.half_height() as i64);
     let (mut slr, mut sl, mut sr, mut sll, mut srr, mut sad) = (0.0f64, 0.0, 0.0, 0.0, 0.0, 0.0);
     for j in -m..=m {
         for i in -n..=n {
@@ -24,7 +24,7 @@ fn window_score(l: &GrayF32, r: &GrayF32, x: usize, y: usize, d: i64, p: &MatchP
             sad += (a - b).abs();
         }
     }
-    let area = (p.window_width * p.window_height) as f64;
+    let area = p.window.area() as f64;
     let inv = |v: f64| if v > 1e-6 * area { 1.0 / v.sqrt() } else { 0.0 };
     match p.criterion {
         Criterion::C2 => slr * inv(sll) * inv(srr),
@@ -40,7 +40,7 @@ pub fn match_pair(left: &GrayF32, right: &GrayF32, p: &MatchParams) -> Result<Di
     let (w, h) = left.size();
     p.validate(w, h)?;
     if p.truncate_border_windows && p.criterion == Criterion::C2 {
-        let (px, py) = (0, p.window_height / 2);
+        let (px, py) = (0, p.window.half_height());
         let inner = MatchParams {
             truncate_border_windows: false,
             ..*p
@@ -57,8 +57,11 @@ pub fn match_pair(left: &GrayF32, right: &GrayF32, p: &MatchParams) -> Result<Di
 
 fn interior(left: &GrayF32, right: &GrayF32, p: &MatchParams) -> Result<Disparity> {
     let (w, h) = left.size();
-    let (n, m) = (p.window_width / 2, p.window_height / 2);
-    let (dmin, dmax) = (i64::from(p.min_disparity), i64::from(p.max_disparity));
+    let (n, m) = (p.window.half_width(), p.window.half_height());
+    let (dmin, dmax) = (
+        i64::from(p.disparities.min_px),
+        i64::from(p.disparities.max_px),
+    );
     let range = |x: usize| {
         let hi = (x as i64 - n as i64).min(dmax);
         let lo = (x as i64 - (w - 1 - n) as i64).max(dmin);
@@ -144,7 +147,7 @@ fn interior(left: &GrayF32, right: &GrayF32, p: &MatchParams) -> Result<Disparit
                         s2 += v * v;
                     }
                 }
-                let area = (p.window_width * p.window_height) as f64;
+                let area = p.window.area() as f64;
                 let mean = s / area;
                 if ((s2 / area - mean * mean).max(0.0).sqrt() as f32) < t {
                     continue;

@@ -1,4 +1,4 @@
-//! Middlebury scenes scored with `score()` of `../shared/bench/stereo_peers.py` (bad-2 over
+//! Middlebury scenes scored with `score()` of `scripts/peers/stereo_peers.py` (bad-2 over
 //! all ground-truth pixels, an invalid output counting as bad; bad-2 over valid outputs).
 //! The seed's settings: C2, 17 × 7, parabola, left-right check (1 px).
 //!
@@ -14,7 +14,7 @@ use std::path::PathBuf;
 use std::process::Command;
 
 use phyllo_image::io::{self, DynImage};
-use phyllo_stereo::matcher::{MatchParams, match_pair};
+use phyllo_stereo::matcher::{DisparitySpan, MatchParams, match_pair};
 use phyllo_testutil::{data, peer_python, peer_script};
 
 /// (bad2, bad2_valid, density) of the seed's matcher on a pair.
@@ -22,7 +22,7 @@ fn score(left: &str, right: &str, max_d: i32, gt: &str, gt_scale: f64) -> (f64, 
     let l = io::read_gray_f32(data(left)).unwrap();
     let r = io::read_gray_f32(data(right)).unwrap();
     let p = MatchParams {
-        max_disparity: max_d,
+        disparities: DisparitySpan::new(0, max_d),
         ..MatchParams::default()
     };
     let d = match_pair(&l, &r, &p).unwrap();

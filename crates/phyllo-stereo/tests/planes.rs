@@ -14,7 +14,7 @@
 use nalgebra::Point3;
 use phyllo_camera::{Camera, Distortion, Intrinsics, StereoRig};
 use phyllo_image::GrayF32;
-use phyllo_stereo::matcher::{Criterion, MatchParams, match_pair};
+use phyllo_stereo::matcher::{Criterion, DisparitySpan, MatchParams, Window, match_pair};
 use phyllo_stereo::triangulate::{Rectified, triangulate_rays};
 
 fn texture(x: f64, y: f64) -> f64 {
@@ -46,7 +46,7 @@ fn errors(d0: f64, g: f64, criterion: Criterion) -> (f64, usize) {
     let (w, h) = (240, 80);
     let (l, r) = plane_pair(w, h, d0, g);
     let p = MatchParams {
-        max_disparity: 40,
+        disparities: DisparitySpan::new(0, 40),
         criterion,
         ..MatchParams::default()
     };
@@ -99,7 +99,7 @@ fn depth_within_two_tenths_of_a_percent() {
         // Fronto-parallel plane at Z = f·b/d0.
         let (l, r) = plane_pair(240, 80, d0, 0.0);
         let p = MatchParams {
-            max_disparity: 40,
+            disparities: DisparitySpan::new(0, 40),
             ..MatchParams::default()
         };
         let d = match_pair(&l, &r, &p).unwrap();
@@ -134,10 +134,7 @@ fn middlebury_doffs_and_general_rays() {
     let calib = phyllo_camera::middlebury::read(
         &std::env::var_os("PHYLLO_DATA_DIR")
             .map_or_else(
-                || {
-                    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-                        .join("../../../shared/data")
-                },
+                || std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data"),
                 std::path::PathBuf::from,
             )
             .join("middlebury2014_Q_Jadeplant/calib.txt"),
@@ -202,7 +199,7 @@ fn bad_input_is_a_clear_error() {
     let img = GrayF32::from_fn(64, 32, |x, y| texture(x as f64, y as f64) as f32);
     let small = GrayF32::new(60, 32, 1.0);
     let p = MatchParams {
-        max_disparity: 20,
+        disparities: DisparitySpan::new(0, 20),
         ..MatchParams::default()
     };
     let e = match_pair(&img, &small, &p).unwrap_err().to_string();
@@ -211,7 +208,7 @@ fn bad_input_is_a_clear_error() {
         &img,
         &img,
         &MatchParams {
-            max_disparity: 63,
+            disparities: DisparitySpan::new(0, 63),
             ..p
         },
     )
@@ -222,7 +219,7 @@ fn bad_input_is_a_clear_error() {
         &img,
         &img,
         &MatchParams {
-            window_width: 71,
+            window: Window::new(71, 7),
             ..p
         },
     )
@@ -233,7 +230,7 @@ fn bad_input_is_a_clear_error() {
         &img,
         &img,
         &MatchParams {
-            window_height: 4,
+            window: Window::new(17, 4),
             ..p
         },
     )
@@ -244,8 +241,7 @@ fn bad_input_is_a_clear_error() {
         &img,
         &img,
         &MatchParams {
-            min_disparity: 5,
-            max_disparity: 2,
+            disparities: DisparitySpan::new(5, 2),
             ..p
         },
     )

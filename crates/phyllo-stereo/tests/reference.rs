@@ -1,5 +1,6 @@
 //! The fast matcher against the direct reference on random textured pairs with random
-//! parameters (every criterion, odd windows, negative and positive ranges, checks on and off).
+//! parameters (every criterion, odd windows, negative and positive ranges, checks on and off),
+//! with the sweep the CPU picks and with the portable sweep forced (the two bit for bit).
 
 #![allow(
     clippy::unwrap_used,
@@ -7,7 +8,7 @@
 )]
 
 use phyllo_image::GrayF32;
-use phyllo_stereo::matcher::{self, Criterion, MatchParams};
+use phyllo_stereo::matcher::{self, Criterion, DisparitySpan, Kernel, MatchParams, Window};
 use phyllo_stereo::reference;
 use proptest::prelude::*;
 
@@ -71,10 +72,8 @@ proptest! {
     ) {
         let (l, r) = pair(seed, w, h, shift);
         let p = MatchParams {
-            window_width: 2 * n + 1,
-            window_height: 2 * m + 1,
-            min_disparity: d_min,
-            max_disparity: d_min + span,
+            window: Window::new(2 * n + 1, 2 * m + 1),
+            disparities: DisparitySpan::new(d_min, d_min + span),
             criterion: [Criterion::C2, Criterion::Zncc, Criterion::Sad][crit],
             lr_tolerance_px: lr,
             subpixel,
@@ -83,9 +82,16 @@ proptest! {
         };
         // Windows of a few pixels give near-ties everywhere (C2 of one pixel is always 1),
         // where rounding alone decides.
-        prop_assume!(p.window_width * p.window_height >= 9);
+        prop_assume!(p.window.area() >= 9);
         prop_assume!(p.validate(w, h).is_ok());
         let fast = matcher::match_pair(&l, &r, &p).unwrap();
+        // The portable sweep, forced: on an AVX2 machine `fast` ran the AVX2 sweep, so this
+        // is the end-to-end comparison of the portable path with the reference.
+        let portable = matcher::match_pair_with(&l, &r, &p, Kernel::Portable).unwrap();
+        let bits = |m: &GrayF32| m.as_slice().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        prop_assert!(bits(&portable.disparity) == bits(&fast.disparity), "portable and dispatched disparities differ");
+        prop_assert!(bits(&portable.peak) == bits(&fast.peak), "portable and dispatched peaks differ");
+        prop_assert!(bits(&portable.peak_ratio) == bits(&fast.peak_ratio), "portable and dispatched peak ratios differ");
         let slow = reference::match_pair(&l, &r, &p).unwrap();
         let (mut differ, mut total) = (0usize, 0usize);
         for (a, b) in fast.disparity.as_slice().iter().zip(slow.disparity.as_slice()) {
@@ -108,8 +114,7 @@ proptest! {
 fn same_bits_for_any_thread_count() {
     let (l, r) = pair(7, 320, 300, 9.4);
     let p = MatchParams {
-        min_disparity: 0,
-        max_disparity: 31,
+        disparities: DisparitySpan::new(0, 31),
         ..MatchParams::default()
     };
     let run = |threads: usize| {

@@ -11,6 +11,8 @@
 //!   bounding-volume hierarchy.
 //! - [`render`]: supersampled Lambertian rendering and per-pixel ground truth.
 //! - [`presets`] and [`output`]: ready-made scenes and the files written for them.
+//! - [`scenefile`]: scenes from TOML files; [`rng`]: the seeded draws (normal, von Mises).
+//! - Internal: `error` ([`SynthError`]).
 //!
 //! ```
 //! use phyllo_synth::presets::small_baseline;

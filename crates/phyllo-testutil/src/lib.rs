@@ -1,6 +1,6 @@
 //! Helpers of the workspace's integration tests (a dev-dependency only).
 //!
-//! - [`data_dir`], [`data`]: `../shared/data` beside the repository, or `$PHYLLO_DATA_DIR`.
+//! - [`data_dir`], [`data`]: the repository's `data/` folder, or `$PHYLLO_DATA_DIR`.
 //! - [`peer_python`]: the Python of the peers' virtual environment (`scripts/peers/setup.sh`
 //!   creates `target/peers-venv`), or `$PHYLLO_PEER_PYTHON`.
 
@@ -11,10 +11,10 @@ fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
-/// The shared test data folder; panics if it is missing.
+/// The test data folder (`data/`, or `$PHYLLO_DATA_DIR`); panics if it is missing.
 pub fn data_dir() -> PathBuf {
-    let dir = std::env::var_os("PHYLLO_DATA_DIR")
-        .map_or_else(|| root().join("../shared/data"), PathBuf::from);
+    let dir =
+        std::env::var_os("PHYLLO_DATA_DIR").map_or_else(|| root().join("data"), PathBuf::from);
     assert!(
         dir.is_dir(),
         "test data folder {} is missing (set PHYLLO_DATA_DIR)",
@@ -23,7 +23,7 @@ pub fn data_dir() -> PathBuf {
     dir
 }
 
-/// A file or folder of the shared test data (no existence check: globs and outputs too).
+/// A file or folder of the test data (no existence check: globs and outputs too).
 pub fn data(rel: &str) -> PathBuf {
     data_dir().join(rel)
 }

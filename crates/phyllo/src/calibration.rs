@@ -7,75 +7,17 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
+use phyllo_camera::Camera;
 use phyllo_camera::board::{self, Board, BoardCorners, DetectOptions};
 use phyllo_camera::calibrate::{self, CalibrateOptions, CameraSd};
-use phyllo_camera::rigfile::Rig;
-use phyllo_camera::{Camera, CameraError};
-use phyllo_image::{GrayU8, ImageError, RgbU8};
-use serde::Serialize;
+use phyllo_camera::rigfile::{self, Rig};
+use phyllo_image::{GrayU8, RgbU8};
+use serde::{Deserialize, Serialize};
 
-/// What can go wrong in a pipeline of the `phyllo` facade.
-#[derive(Debug, thiserror::Error)]
-#[non_exhaustive]
-pub enum Error {
-    /// An input image could not be read.
-    #[error("{}: {source}", path.display())]
-    Image {
-        /// The file.
-        path: PathBuf,
-        /// Why.
-        #[source]
-        source: ImageError,
-    },
-    /// Camera model, rig file or calibration error.
-    #[error(transparent)]
-    Camera(#[from] CameraError),
-    /// The inputs do not fit together (sizes, counts, names).
-    #[error("{0}")]
-    Input(String),
-}
-
-/// Reads an image as 8-bit gray (RGB is converted with BT.601 weights; 16-bit and float
-/// images are scaled to their range).
-pub fn read_gray_u8(path: &Path) -> Result<GrayU8, Error> {
-    read_dyn(path).map(|img| gray_u8_of(&img))
-}
-
-/// An image as 8-bit RGB (gray replicated into the three channels, converted as in
-/// [`read_gray_u8`]).
-pub fn read_rgb_u8(path: &Path) -> Result<RgbU8, Error> {
-    read_dyn(path).map(|img| rgb_u8_of(&img))
-}
-
-fn read_dyn(path: &Path) -> Result<phyllo_image::io::DynImage, Error> {
-    phyllo_image::io::read(path).map_err(|source| Error::Image {
-        path: path.to_path_buf(),
-        source,
-    })
-}
-
-/// An image as 8-bit gray: RGB by BT.601 weights, 16-bit and float scaled to their range.
-pub fn gray_u8_of(img: &phyllo_image::io::DynImage) -> GrayU8 {
-    use phyllo_image::io::DynImage;
-    match img {
-        DynImage::GrayU8(g) => g.clone(),
-        DynImage::RgbU8(c) => phyllo_image::color::rgb_to_gray(c),
-        other => {
-            let f = other.to_gray_f32();
-            let (lo, hi) = f.finite_range().unwrap_or((0.0, 1.0));
-            let scale = if hi > lo { 255.0 / (hi - lo) } else { 1.0 };
-            f.to_u8_scaled(scale, -lo * scale)
-        }
-    }
-}
-
-/// An image as 8-bit RGB: RGB as it is, anything else through [`gray_u8_of`].
-pub fn rgb_u8_of(img: &phyllo_image::io::DynImage) -> RgbU8 {
-    match img {
-        phyllo_image::io::DynImage::RgbU8(c) => c.clone(),
-        other => gray_u8_of(other).map(|v| [v, v, v]),
-    }
-}
+use crate::error::{Error, Result};
+use crate::files::{file_hash, read_gray_u8};
+use crate::progress::{Progress, checkpoint};
+use crate::workflow::{Report, Settings, Workflow, json};
 
 /// What to calibrate.
 #[derive(Clone, Debug)]
@@ -195,16 +137,7 @@ struct Detected {
     corners: Result<BoardCorners, String>,
 }
 
-/// The SHA-256 of a file (hex), its errors as [`Error::Image`] naming the file: the input
-/// hash every pipeline records.
-pub(crate) fn file_hash(path: &Path) -> Result<String, Error> {
-    crate::inspect::file_sha256(path).map_err(|source| Error::Image {
-        path: path.to_path_buf(),
-        source,
-    })
-}
-
-fn detect_one(p: &Path, board: &Board, options: &DetectOptions) -> Result<Detected, Error> {
+fn detect_one(p: &Path, board: &Board, options: &DetectOptions) -> Result<Detected> {
     let sha256 = file_hash(p)?;
     let img = read_gray_u8(p)?;
     let size = (img.width() as u32, img.height() as u32);
@@ -218,17 +151,13 @@ fn detect_one(p: &Path, board: &Board, options: &DetectOptions) -> Result<Detect
 
 /// Detects boards in all images, a few at a time on plain threads: the detector itself
 /// runs on rayon's pool, whose workers must not be the ones waiting for it.
-fn detect_all(
-    paths: &[PathBuf],
-    board: &Board,
-    options: &DetectOptions,
-) -> Result<Vec<Detected>, Error> {
+fn detect_all(paths: &[PathBuf], board: &Board, options: &DetectOptions) -> Result<Vec<Detected>> {
     let workers = std::thread::available_parallelism()
         .map_or(2, usize::from)
         .min(paths.len())
         .max(1);
     let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<Result<Detected, Error>>>> =
+    let results: Mutex<Vec<Option<Result<Detected>>>> =
         Mutex::new((0..paths.len()).map(|_| None).collect());
     std::thread::scope(|scope| {
         for _ in 0..workers {
@@ -246,9 +175,17 @@ fn detect_all(
     });
     results
         .into_inner()
-        .map_err(|_| Error::Input("a detection thread failed".into()))?
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
         .into_iter()
-        .map(|r| r.unwrap_or_else(|| Err(Error::Input("an image was not processed".into()))))
+        .zip(paths)
+        .map(|(r, p)| {
+            r.unwrap_or_else(|| {
+                Err(Error::Input(format!(
+                    "{}: the board detection did not finish",
+                    p.display()
+                )))
+            })
+        })
         .collect()
 }
 
@@ -264,16 +201,14 @@ fn pair_key(path: &Path) -> String {
 }
 
 /// Runs detection and calibration; returns the rig, the report and the detections.
-pub fn calibrate_images(
-    input: &CalibrationInput,
-) -> Result<(Rig, CalibrationReport, Detections), Error> {
+pub fn calibrate_images(input: &CalibrationInput) -> Result<(Rig, CalibrationReport, Detections)> {
     if input.left.is_empty() {
-        return Err(Error::Input("no (left) images given".into()));
+        return Err(Error::config("left", "no (left) images given"));
     }
     let t0 = Instant::now();
     let left = detect_all(&input.left, &input.board, &input.detect)?;
     let right = match &input.right {
-        Some(r) if r.is_empty() => return Err(Error::Input("no right images given".into())),
+        Some(r) if r.is_empty() => return Err(Error::config("right", "no right images given")),
         Some(r) => detect_all(r, &input.board, &input.detect)?,
         None => Vec::new(),
     };
@@ -281,21 +216,17 @@ pub fn calibrate_images(
     let size = left[0].size;
     for d in left.iter().chain(&right) {
         if d.size != size {
-            return Err(Error::Input(format!(
-                "{} is {}×{} px, but {} is {}×{} px: all images of a calibration must have one size",
-                d.path.display(),
-                d.size.0,
-                d.size.1,
-                left[0].path.display(),
-                size.0,
-                size.1
-            )));
+            return Err(Error::SizeMismatch {
+                a: d.path.display().to_string(),
+                a_size: (d.size.0 as usize, d.size.1 as usize),
+                b: left[0].path.display().to_string(),
+                b_size: (size.0 as usize, size.1 as usize),
+                rule: "all images of a calibration must have one size",
+            });
         }
     }
     let t1 = Instant::now();
-    let mono = |set: &[Detected],
-                what: &str|
-     -> Result<(calibrate::Calibration, Vec<usize>), Error> {
+    let mono = |set: &[Detected], what: &str| -> Result<(calibrate::Calibration, Vec<usize>)> {
         let used: Vec<usize> = (0..set.len()).filter(|&k| set[k].corners.is_ok()).collect();
         let views: Vec<BoardCorners> = used
             .iter()
@@ -312,17 +243,20 @@ pub fn calibrate_images(
                 })
                 .take(5)
                 .collect();
-            return Err(Error::Input(format!(
-                "{what}: the board was found in {} of {} images; calibration needs at least 3{}{}",
-                views.len(),
-                set.len(),
-                if reasons.is_empty() {
-                    ""
-                } else {
-                    ". Not found: "
-                },
-                reasons.join("; ")
-            )));
+            return Err(Error::config(
+                what,
+                format!(
+                    "the board was found in {} of {} images; calibration needs at least 3{}{}",
+                    views.len(),
+                    set.len(),
+                    if reasons.is_empty() {
+                        ""
+                    } else {
+                        ". Not found: "
+                    },
+                    reasons.join("; ")
+                ),
+            ));
         }
         let c =
             calibrate::calibrate_camera(&input.board, &views, size.0, size.1, &input.calibrate)?;
@@ -415,11 +349,14 @@ pub fn calibrate_images(
     } else if left.len() == right.len() {
         (0..left.len()).map(|i| (i, i)).collect()
     } else {
-        return Err(Error::Input(format!(
-            "{} left and {} right images whose names do not pair up (leftNN ↔ rightNN)",
-            left.len(),
-            right.len()
-        )));
+        return Err(Error::config(
+            "right",
+            format!(
+                "{} left and {} right images whose names do not pair up (leftNN ↔ rightNN)",
+                left.len(),
+                right.len()
+            ),
+        ));
     };
     let pairs: Vec<(BoardCorners, BoardCorners)> = pairing
         .iter()
@@ -429,10 +366,13 @@ pub fn calibrate_images(
         })
         .collect();
     if pairs.len() < 3 {
-        return Err(Error::Input(format!(
-            "the board was found in both images of {} pairs; stereo calibration needs at least 3",
-            pairs.len()
-        )));
+        return Err(Error::config(
+            "right",
+            format!(
+                "the board was found in both images of {} pairs; stereo calibration needs at least 3",
+                pairs.len()
+            ),
+        ));
     }
     let st = calibrate::calibrate_stereo(
         &input.board,
@@ -514,5 +454,304 @@ pub fn draw_corners(image: &GrayU8, detected: &[[f64; 2]], reprojected: &[(f64, 
             put(cx, cy + d, [255, 0, 0]);
         }
     }
+    out
+}
+
+/// The settings of a chessboard calibration.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CalibrationConfig {
+    /// Inner corners of the chessboard, `COLSxROWS` (e.g. `9x6`); required.
+    pub board: String,
+    /// Side of one square (mm); sets the unit of the rig's translation; required.
+    pub square_mm: f64,
+    /// Longest board detection per image (s). Default 10.
+    pub timeout_s: f64,
+    /// Förstner re-refinement radius of each corner (px); 0 keeps the detector's positions.
+    /// Default 5 (an 11 × 11 window, as OpenCV's cornerSubPix in its samples).
+    pub refine_radius_px: usize,
+    /// Keep k3 at 0. Default false.
+    pub fix_k3: bool,
+    /// Keep the tangential coefficients p1, p2 at 0. Default false.
+    pub fix_tangential: bool,
+    /// Refine both cameras' intrinsics in the stereo step (default: fixed from the
+    /// single-camera calibrations, as OpenCV's `CALIB_FIX_INTRINSIC`).
+    pub refine_intrinsics: bool,
+}
+
+impl Default for CalibrationConfig {
+    fn default() -> Self {
+        Self {
+            board: String::new(),
+            square_mm: f64::NAN,
+            timeout_s: 10.0,
+            refine_radius_px: 5,
+            fix_k3: false,
+            fix_tangential: false,
+            refine_intrinsics: false,
+        }
+    }
+}
+
+impl Settings for CalibrationConfig {
+    const WHAT: &'static str = "calibration settings file";
+
+    fn validate(&self) -> Result<()> {
+        self.board_spec().map(|_| ())?;
+        if !(self.timeout_s.is_finite() && self.timeout_s > 0.0) {
+            return Err(Error::config(
+                "timeout_s",
+                format!("{}: must be a positive number of seconds", self.timeout_s),
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl CalibrationConfig {
+    /// The board.
+    pub fn board_spec(&self) -> Result<Board> {
+        Board::parse(&self.board, self.square_mm)
+            .map_err(|e| Error::from(e).during("the board (board, square_mm)"))
+    }
+}
+
+/// The calibration workflow (`phyllo calibrate`).
+pub struct Calibrate;
+
+/// The images to calibrate from.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct CalibrationImages {
+    /// Images of the (left) camera.
+    pub left: Vec<PathBuf>,
+    /// Images of the right camera, for a stereo rig; paired with the left ones by name
+    /// (`left07.jpg` ↔ `right07.jpg`) or, failing that, by sorted order.
+    pub right: Option<Vec<PathBuf>>,
+}
+
+/// What a calibration gives.
+#[derive(Clone, Debug)]
+pub struct CalibrationRun {
+    /// The calibrated camera or rig.
+    pub rig: Rig,
+    /// Everything it did.
+    pub report: CalibrationReport,
+    /// The corners found, for drawing.
+    pub detections: Detections,
+    /// The board.
+    pub board: Board,
+    /// The images.
+    pub images: CalibrationImages,
+}
+
+/// Where a calibration writes.
+#[derive(Clone, Debug, Default)]
+pub struct CalibrationOutputs {
+    /// The rig file; the extension picks the format: .toml (phyllo), .yml/.yaml/.xml
+    /// (OpenCV FileStorage).
+    pub rig: PathBuf,
+    /// A folder for one image per view with the detected corners (green) and their
+    /// reprojections (red).
+    pub draw: Option<PathBuf>,
+}
+
+/// Refuses a rig file name whose format phyllo cannot write (before any work is done).
+pub fn check_rig_path(path: &Path) -> Result<()> {
+    match path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase)
+        .as_deref()
+    {
+        Some("toml" | "yml" | "yaml" | "xml") => Ok(()),
+        _ => Err(Error::config(
+            path.display().to_string(),
+            "the rig file must end in .toml, .yml, .yaml or .xml",
+        )),
+    }
+}
+
+impl Workflow for Calibrate {
+    const NAME: &'static str = "calibrate";
+    type Input = CalibrationImages;
+    type Config = CalibrationConfig;
+    type Report = CalibrationRun;
+
+    fn run(
+        images: &CalibrationImages,
+        config: &CalibrationConfig,
+        progress: &dyn Progress,
+    ) -> Result<CalibrationRun> {
+        config.validate()?;
+        let board = config.board_spec()?;
+        let input = CalibrationInput {
+            board,
+            left: images.left.clone(),
+            right: images.right.clone(),
+            detect: DetectOptions {
+                timeout: std::time::Duration::from_secs_f64(config.timeout_s),
+                refine_radius_px: (config.refine_radius_px > 0).then_some(config.refine_radius_px),
+            },
+            calibrate: CalibrateOptions {
+                fix_k3: config.fix_k3,
+                fix_tangential: config.fix_tangential,
+                refine_intrinsics: config.refine_intrinsics,
+                ..CalibrateOptions::default()
+            },
+        };
+        progress.stage("calibrate", 1);
+        checkpoint(progress)?;
+        let (rig, report, detections) = calibrate_images(&input)?;
+        progress.advance(1);
+        Ok(CalibrationRun {
+            rig,
+            report,
+            detections,
+            board,
+            images: images.clone(),
+        })
+    }
+}
+
+impl Report for CalibrationRun {
+    type Outputs = CalibrationOutputs;
+
+    fn write(&self, o: &CalibrationOutputs) -> Result<Vec<PathBuf>> {
+        check_rig_path(&o.rig)?;
+        crate::error::create_parent(&o.rig)?;
+        rigfile::write(&o.rig, &self.rig)?;
+        let mut written = vec![o.rig.clone()];
+        let Some(dir) = &o.draw else {
+            return Ok(written);
+        };
+        crate::error::create_dir(dir)?;
+        let (left_cam, right_cam) = match &self.rig {
+            Rig::Mono(c) => (*c, None),
+            Rig::Stereo(s) => (s.left, Some(s.right)),
+        };
+        let sets = [
+            (&self.images.left, &self.detections.left, Some(left_cam)),
+            (
+                self.images.right.as_ref().unwrap_or(&self.images.left),
+                &self.detections.right,
+                right_cam,
+            ),
+        ];
+        for (paths, found, cam) in sets {
+            let Some(cam) = cam else { continue };
+            for (path, corners) in paths.iter().zip(found) {
+                let Some(corners) = corners else { continue };
+                let img = read_gray_u8(path)?;
+                let reproj: Vec<(f64, f64)> = calibrate::board_pose(&cam, &self.board, corners)
+                    .map(|pose| {
+                        calibrate::project_board(&cam, &self.board, &pose)
+                            .into_iter()
+                            .flatten()
+                            .collect()
+                    })
+                    .unwrap_or_default();
+                let drawn = draw_corners(&img, &corners.image_px, &reproj);
+                let name = path
+                    .file_stem()
+                    .map_or_else(|| "view".into(), |s| s.to_string_lossy().into_owned());
+                let out = dir.join(format!("{name}_corners.png"));
+                crate::files::write_rgb(&out, &drawn)?;
+                written.push(out);
+            }
+        }
+        Ok(written)
+    }
+
+    fn summary(&self, _: &CalibrationOutputs, _: &[PathBuf]) -> serde_json::Value {
+        json(&self.report)
+    }
+
+    fn text(&self, o: &CalibrationOutputs, _: &[PathBuf]) -> String {
+        report_text(&self.report, &o.rig)
+    }
+}
+
+fn camera_text(out: &mut String, name: &str, c: &CameraReport, images: &[ImageRecord]) {
+    use std::fmt::Write as _;
+    let (i, d, sd) = (&c.camera.intrinsics, &c.camera.distortion, &c.sd);
+    let _ = writeln!(
+        out,
+        "{name}: {} of {} views, RMS {:.3} px ({} iterations)",
+        c.views,
+        images.len(),
+        c.rms_px,
+        c.iterations
+    );
+    let _ = writeln!(
+        out,
+        "  fx {:.3} ± {:.3}  fy {:.3} ± {:.3}  cx {:.3} ± {:.3}  cy {:.3} ± {:.3} px",
+        i.fx_px, sd.fx_px, i.fy_px, sd.fy_px, i.cx_px, sd.cx_px, i.cy_px, sd.cy_px
+    );
+    let _ = writeln!(
+        out,
+        "  k1 {:.5} ± {:.5}  k2 {:.5} ± {:.5}  p1 {:.6} ± {:.6}  p2 {:.6} ± {:.6}  k3 {:.5} ± {:.5}",
+        d.k1, sd.k1, d.k2, sd.k2, d.p1, sd.p1, d.p2, sd.p2, d.k3, sd.k3
+    );
+    for im in images {
+        match (&im.not_found, im.rms_px) {
+            (Some(why), _) => {
+                let _ = writeln!(out, "  {}  not found: {why}", im.path);
+            }
+            (None, Some(rms)) => {
+                let flag = if im.outlier { "  OUTLIER" } else { "" };
+                let _ = writeln!(out, "  {}  RMS {rms:.3} px{flag}", im.path);
+            }
+            (None, None) => {}
+        }
+    }
+}
+
+/// The report as text: board and images, each camera's parameters ± SD and views, the rig.
+pub fn report_text(r: &CalibrationReport, output: &Path) -> String {
+    use std::fmt::Write as _;
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "board {}x{} inner corners, {} mm squares; images {}×{} px; detection {:.2} s, calibration {:.2} s",
+        r.board_cols,
+        r.board_rows,
+        r.square_mm,
+        r.image_size_px.0,
+        r.image_size_px.1,
+        r.detect_s,
+        r.calibrate_s
+    );
+    let name = if r.right.is_some() {
+        "left camera"
+    } else {
+        "camera"
+    };
+    camera_text(&mut out, name, &r.left, &r.left_images);
+    if let Some(rc) = &r.right {
+        camera_text(&mut out, "right camera", rc, &r.right_images);
+    }
+    if let Some(s) = &r.stereo {
+        let _ = writeln!(
+            out,
+            "stereo: {} pairs, RMS {:.3} px, epipolar RMS {:.3} px",
+            s.pairs, s.rms_px, s.epipolar_rms_px
+        );
+        let (t, st) = (s.translation_mm, s.sd_translation_mm);
+        let _ = writeln!(
+            out,
+            "  T = ({:.4} ± {:.4}, {:.4} ± {:.4}, {:.4} ± {:.4}) mm, baseline {:.4} mm",
+            t[0], st[0], t[1], st[1], t[2], st[2], s.baseline_mm
+        );
+        let (a, sa) = (s.rotation_deg, s.sd_rotation_deg);
+        let _ = writeln!(
+            out,
+            "  R = rotation vector ({:.4} ± {:.4}, {:.4} ± {:.4}, {:.4} ± {:.4})°, convergence {:.3}°",
+            a[0], sa[0], a[1], sa[1], a[2], sa[2], s.convergence_deg
+        );
+    }
+    for w in &r.warnings {
+        let _ = writeln!(out, "warning: {w}");
+    }
+    let _ = write!(out, "wrote {}", output.display());
     out
 }

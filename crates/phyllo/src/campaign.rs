@@ -1,222 +1,65 @@
-//! A leaf-disc growth campaign from files: the plate layout, the capture list, the set-up
-//! profile → observations per disc and capture, growth rates per plant, and group statistics
-//! per capture time. One call for `phyllo discs` and, later, the screening platform
-//! (phyllo-screen).
+//! A leaf-disc growth campaign (`phyllo discs`, GROWSCREEN 3D: Biskup 2009, §5.4): the plate
+//! layout, the capture list and a set-up profile → observations per disc and capture,
+//! growth rates per plant, and group statistics per capture time. The screening platform's
+//! workers run the same workflow per capture.
 //!
-//! - **Layout** CSV (header required): `plate,well,treatment,genotype,leaf,position` with
-//!   `position` one of `base`, `middle`, `tip` (empty allowed for genotype, leaf, position).
-//! - **Captures** CSV: `capture,time_h,plate,well,first,second[,first_reference,
-//!   second_reference]`; image paths relative to the CSV. Each row is one stereo pair; its
-//!   discs take the treatment of its plate and well.
+//! Inputs: a layout ([`crate::formats::layout`]) and a captures table
+//! ([`crate::formats::captures`]); each capture is one stereo pair, whose discs take the
+//! treatment of its plate and well. Outputs: `observations.csv`, `growth.csv`
+//! ([`crate::formats::observations`], [`crate::formats::growth`]), `statistics.json`,
+//! `statistics.md`, and the plots `a2d.svg`, `a3d.svg`, `rgr.svg` (mean ± SE per treatment
+//! over time, nights shaded).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use phyllo_analysis::groups::{anova, cv_percent, levene, mean, outliers, pairwise_t};
 use phyllo_analysis::growth::rgr_series;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
-use crate::calibration::{Error, file_hash};
 use crate::discs::{DiscConfig, DiscStatus, measure_pair};
+use crate::error::{Error, Result};
+use crate::files::{file_hash, read_gray_f32, write_json, write_text};
+pub use crate::formats::captures::Capture;
+pub use crate::formats::growth::Growth;
+pub use crate::formats::layout::{Layout, Well};
+pub use crate::formats::observations::Observation;
+use crate::formats::{captures, growth, layout, observations};
+use crate::plot::{Series, time_plot};
+use crate::progress::{Progress, checkpoint};
+use crate::workflow::{Report, Settings, Workflow, display_paths};
 
-/// One well of the layout.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct Well {
-    /// Treatment.
-    pub treatment: String,
-    /// Genotype.
-    pub genotype: String,
-    /// Leaf number.
-    pub leaf: Option<u32>,
-    /// Position on the lamina: base, middle or tip.
-    pub position: String,
-}
+/// Known discs of one well: (index, latest centroid in px), in the order first seen.
+pub type KnownDiscs = Vec<(u64, (f64, f64))>;
 
-/// (plate, well) → its description.
-pub type Layout = BTreeMap<(String, String), Well>;
-
-/// A CSV's header and its rows with their 1-based line numbers (every row at least as long as
-/// the header).
-type CsvRows = (Vec<String>, Vec<(usize, Vec<String>)>);
-
-/// Known discs of one well: (index, centroid in px).
-type KnownDiscs = Vec<(u64, (f64, f64))>;
-
-fn csv_rows(path: &Path) -> Result<CsvRows, Error> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| Error::Input(format!("{}: {e}", path.display())))?;
-    let mut lines = text
-        .lines()
-        .enumerate()
-        .filter(|(_, l)| !l.trim().is_empty() && !l.trim_start().starts_with('#'));
-    let Some((_, header)) = lines.next() else {
-        return Err(Error::Input(format!("{}: empty file", path.display())));
-    };
-    let header: Vec<String> = header.split(',').map(|s| s.trim().to_lowercase()).collect();
-    let mut rows = Vec::new();
-    for (i, l) in lines {
-        let f: Vec<String> = l.split(',').map(|s| s.trim().to_string()).collect();
-        if f.len() < header.len() {
-            return Err(Error::Input(format!(
-                "{}: line {}: {} fields, the header has {}",
-                path.display(),
-                i + 1,
-                f.len(),
-                header.len()
-            )));
-        }
-        rows.push((i + 1, f));
-    }
-    Ok((header, rows))
-}
-
-fn column(path: &Path, header: &[String], name: &str) -> Result<usize, Error> {
-    header.iter().position(|h| h == name).ok_or_else(|| {
-        Error::Input(format!(
-            "{}: line 1: no column '{name}' in the header",
-            path.display()
-        ))
-    })
-}
-
-/// Reads a layout CSV; errors name the file and line.
-pub fn read_layout(path: &Path) -> Result<Layout, Error> {
-    let (header, rows) = csv_rows(path)?;
-    let c: Vec<usize> = ["plate", "well", "treatment", "genotype", "leaf", "position"]
-        .iter()
-        .map(|n| column(path, &header, n))
-        .collect::<Result<_, _>>()?;
-    let mut layout = Layout::new();
-    for (line, f) in rows {
-        let at = |msg: String| Error::Input(format!("{}: line {line}: {msg}", path.display()));
-        let (plate, well) = (f[c[0]].clone(), f[c[1]].clone());
-        if plate.is_empty() || well.is_empty() || f[c[2]].is_empty() {
-            return Err(at("plate, well and treatment must not be empty".into()));
-        }
-        let leaf = if f[c[4]].is_empty() {
-            None
-        } else {
-            Some(
-                f[c[4]]
-                    .parse::<u32>()
-                    .map_err(|_| at(format!("leaf '{}' is not a number", f[c[4]])))?,
-            )
-        };
-        let position = f[c[5]].to_lowercase();
-        if !["", "base", "middle", "tip"].contains(&position.as_str()) {
-            return Err(at(format!("position '{}': base, middle or tip", f[c[5]])));
-        }
-        let w = Well {
-            treatment: f[c[2]].clone(),
-            genotype: f[c[3]].clone(),
-            leaf,
-            position,
-        };
-        if layout.insert((plate.clone(), well.clone()), w).is_some() {
-            return Err(at(format!("plate {plate} well {well} appears twice")));
-        }
-    }
-    Ok(layout)
-}
-
-/// One row of the captures CSV.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Capture {
-    /// Capture name.
-    pub capture: String,
-    /// Time (h since the start).
-    pub time_h: f64,
-    /// Plate.
-    pub plate: String,
-    /// Well.
-    pub well: String,
-    /// First image of the pair.
-    pub first: PathBuf,
-    /// Second image.
-    pub second: PathBuf,
-    /// Flat-field references of the two positions.
-    pub references: Option<(PathBuf, PathBuf)>,
-}
-
-/// Reads a captures CSV; errors name the file and line; paths are relative to the CSV.
-pub fn read_captures(path: &Path) -> Result<Vec<Capture>, Error> {
-    let (header, rows) = csv_rows(path)?;
-    let c: Vec<usize> = ["capture", "time_h", "plate", "well", "first", "second"]
-        .iter()
-        .map(|n| column(path, &header, n))
-        .collect::<Result<_, _>>()?;
-    let refs = (
-        header.iter().position(|h| h == "first_reference"),
-        header.iter().position(|h| h == "second_reference"),
-    );
-    let base = path.parent().unwrap_or_else(|| Path::new("."));
-    let mut out = Vec::with_capacity(rows.len());
-    for (line, f) in rows {
-        let at = |msg: String| Error::Input(format!("{}: line {line}: {msg}", path.display()));
-        let time_h: f64 = f[c[1]]
-            .parse()
-            .ok()
-            .filter(|t: &f64| t.is_finite())
-            .ok_or_else(|| at(format!("time_h '{}' is not a number", f[c[1]])))?;
-        let references = match refs {
-            (Some(a), Some(b)) if !f[a].is_empty() && !f[b].is_empty() => {
-                Some((base.join(&f[a]), base.join(&f[b])))
+/// The plant indices of the discs of one capture of a well (Biskup 2009, §5.4, step 6): a
+/// disc takes the index of the nearest known disc within `radius_px` that no earlier disc of
+/// this capture took, else a new one (the count of known discs plus one); the known list
+/// keeps each disc's latest centroid.
+pub fn assign_plants(known: &mut KnownDiscs, centroids: &[(f64, f64)], radius_px: f64) -> Vec<u64> {
+    let mut used: Vec<u64> = Vec::new();
+    for &c in centroids {
+        let free: KnownDiscs = known
+            .iter()
+            .filter(|e| !used.contains(&e.0))
+            .copied()
+            .collect();
+        let id = match phyllo_segment::discs::track(&free, c, radius_px) {
+            Some(id) => {
+                if let Some(e) = known.iter_mut().find(|e| e.0 == id) {
+                    e.1 = c;
+                }
+                id
             }
-            _ => None,
+            None => {
+                let id = known.len() as u64 + 1;
+                known.push((id, c));
+                id
+            }
         };
-        out.push(Capture {
-            capture: f[c[0]].clone(),
-            time_h,
-            plate: f[c[2]].clone(),
-            well: f[c[3]].clone(),
-            first: base.join(&f[c[4]]),
-            second: base.join(&f[c[5]]),
-            references,
-        });
+        used.push(id);
     }
-    Ok(out)
-}
-
-/// One disc in one capture.
-#[derive(Clone, Debug, Serialize)]
-pub struct Observation {
-    /// Capture name.
-    pub capture: String,
-    /// Time (h).
-    pub time_h: f64,
-    /// Plate.
-    pub plate: String,
-    /// Well.
-    pub well: String,
-    /// Plant id (`plate:well:n`, kept across captures by tracking).
-    pub plant_id: String,
-    /// Treatment from the layout.
-    pub treatment: String,
-    /// A2D (px).
-    pub a2d_px: usize,
-    /// A2D (mm²) at the disc's distance.
-    pub a2d_mm2: Option<f64>,
-    /// A3D (mm²).
-    pub a3d_mm2: Option<f64>,
-    /// VALID or INVALID: reason.
-    pub status: String,
-    /// SHA-256 of the first and second image.
-    pub input_sha256: (String, String),
-}
-
-/// RGR of one plant between two captures.
-#[derive(Clone, Debug, Serialize)]
-pub struct Growth {
-    /// Plant id.
-    pub plant_id: String,
-    /// Treatment.
-    pub treatment: String,
-    /// Midpoint time (h).
-    pub time_h: f64,
-    /// RGR of A2D (%/h).
-    pub rgr_a2d_percent_per_h: f64,
-    /// RGR of A3D (%/h), running mean applied when configured.
-    pub rgr_a3d_percent_per_h: f64,
+    used
 }
 
 /// Group statistics of A3D at one capture time.
@@ -253,13 +96,6 @@ pub struct Campaign {
     pub statistics: Vec<TimeStats>,
 }
 
-fn gray(path: &Path) -> Result<phyllo_image::GrayF32, Error> {
-    phyllo_image::io::read_gray_f32(path).map_err(|source| Error::Image {
-        path: path.to_path_buf(),
-        source,
-    })
-}
-
 /// Runs a campaign. With `crops`, each measured disc's ROI of the first image and its mask
 /// are written there as `CAPTURE_PLANT.png` and `CAPTURE_PLANT_mask.png` (8-bit; ':' in the
 /// plant id becomes '-'), for storage beside the table. The ROI is found after the scan-line
@@ -270,28 +106,31 @@ pub fn run(
     captures: &[Capture],
     config: &DiscConfig,
     crops: Option<&Path>,
-) -> Result<Campaign, Error> {
-    let setup = config.setup()?;
+    progress: &dyn Progress,
+) -> Result<Campaign> {
+    config.validate()?;
+    progress.stage("captures", captures.len() as u64);
     let mut observations = Vec::new();
     // Known discs per (plate, well): (index, centroid).
     let mut known: BTreeMap<(String, String), KnownDiscs> = BTreeMap::new();
     let mut order: Vec<&Capture> = captures.iter().collect();
     order.sort_by(|a, b| a.time_h.total_cmp(&b.time_h));
     for cap in order {
+        checkpoint(progress)?;
         let key = (cap.plate.clone(), cap.well.clone());
         let Some(well) = layout.get(&key) else {
-            return Err(Error::Input(format!(
-                "capture {}: plate {} well {} is not in the layout",
-                cap.capture, cap.plate, cap.well
-            )));
+            return Err(Error::config(
+                format!("capture {}", cap.capture),
+                format!("plate {} well {} is not in the layout", cap.plate, cap.well),
+            ));
         };
-        let (a, b) = (gray(&cap.first)?, gray(&cap.second)?);
+        let (a, b) = (read_gray_f32(&cap.first)?, read_gray_f32(&cap.second)?);
         let refs = match &cap.references {
-            Some((ra, rb)) => Some((gray(ra)?, gray(rb)?)),
+            Some((ra, rb)) => Some((read_gray_f32(ra)?, read_gray_f32(rb)?)),
             None => None,
         };
-        let m = measure_pair(&a, &b, refs.as_ref().map(|(x, y)| (x, y)), &setup)
-            .map_err(|e| Error::Input(format!("capture {}: {e}", cap.capture)))?;
+        let m = measure_pair(&a, &b, refs.as_ref().map(|(x, y)| (x, y)), config)
+            .map_err(|e| e.during(format!("capture {}", cap.capture)))?;
         let hashes = (file_hash(&cap.first)?, file_hash(&cap.second)?);
         let base = |plant_id: String, status: String| Observation {
             capture: cap.capture.clone(),
@@ -314,30 +153,9 @@ pub fn run(
             continue;
         }
         let list = known.entry(key).or_default();
-        // Each known disc is claimed by at most one disc of this capture.
-        let mut used: Vec<u64> = Vec::new();
-        for d in m.discs {
-            let c = d.disc.centroid_px;
-            let free: KnownDiscs = list
-                .iter()
-                .filter(|e| !used.contains(&e.0))
-                .copied()
-                .collect();
-            let radius = setup.segmentation.track_radius_px;
-            let id = match phyllo_segment::discs::track(&free, c, radius) {
-                Some(id) => {
-                    if let Some(e) = list.iter_mut().find(|e| e.0 == id) {
-                        e.1 = c;
-                    }
-                    id
-                }
-                None => {
-                    let id = list.len() as u64 + 1;
-                    list.push((id, c));
-                    id
-                }
-            };
-            used.push(id);
+        let centroids: Vec<(f64, f64)> = m.discs.iter().map(|d| d.disc.centroid_px).collect();
+        let ids = assign_plants(list, &centroids, config.segmentation.track_radius_px);
+        for (d, id) in m.discs.into_iter().zip(ids) {
             let status = match &d.status {
                 DiscStatus::Valid => "VALID".to_string(),
                 DiscStatus::Invalid(r) => format!("INVALID: {r}"),
@@ -356,6 +174,7 @@ pub fn run(
             o.a3d_mm2 = d.a3d_mm2;
             observations.push(o);
         }
+        progress.advance(1);
     }
     let growth = growth_rates(&observations, config.running_mean_h());
     let statistics = statistics(&observations);
@@ -366,14 +185,16 @@ pub fn run(
     })
 }
 
-fn write_crops(
+/// Writes a disc's ROI crop of `image` and its mask as `STEM.png` and `STEM_mask.png` into
+/// `dir` (8-bit).
+pub fn write_crops(
     dir: &Path,
     stem: &str,
     image: &phyllo_image::GrayF32,
     disc: &phyllo_segment::discs::Disc,
-) -> Result<(), Error> {
-    use phyllo_image::io::{DynImage, write};
-    std::fs::create_dir_all(dir).map_err(|e| Error::Input(format!("{}: {e}", dir.display())))?;
+) -> Result<()> {
+    use phyllo_image::io::DynImage;
+    crate::error::create_dir(dir)?;
     let roi = disc.roi;
     let (w, h) = image.size();
     let crop = phyllo_image::Image::from_fn(roi.width, roi.height, |x, y| {
@@ -386,18 +207,16 @@ fn write_crops(
         (format!("{stem}.png"), crop),
         (format!("{stem}_mask.png"), mask),
     ] {
-        let p = dir.join(name);
-        write(&p, &DynImage::GrayU8(img)).map_err(|source| Error::Image {
-            path: p.clone(),
-            source,
-        })?;
+        crate::files::write_image(&dir.join(name), &DynImage::GrayU8(img))?;
     }
     Ok(())
 }
 
-fn growth_rates(obs: &[Observation], running_mean_h: Option<f64>) -> Vec<Growth> {
+/// RGR per plant between consecutive valid observations (A2D and A3D; the A3D series with the
+/// running mean when given), plants in id order.
+pub fn growth_rates(obs: &[Observation], running_mean_h: Option<f64>) -> Vec<Growth> {
     let mut by_plant: BTreeMap<&str, Vec<&Observation>> = BTreeMap::new();
-    for o in obs.iter().filter(|o| o.status == "VALID") {
+    for o in obs.iter().filter(|o| o.is_valid()) {
         by_plant.entry(o.plant_id.as_str()).or_default().push(o);
     }
     let mut out = Vec::new();
@@ -421,14 +240,15 @@ fn growth_rates(obs: &[Observation], running_mean_h: Option<f64>) -> Vec<Growth>
     out
 }
 
-fn statistics(obs: &[Observation]) -> Vec<TimeStats> {
+/// The group statistics of A3D per capture time of the valid observations.
+pub fn statistics(obs: &[Observation]) -> Vec<TimeStats> {
     let mut times: Vec<f64> = obs.iter().map(|o| o.time_h).collect();
     times.sort_by(f64::total_cmp);
     times.dedup();
     let mut out = Vec::new();
     for t in times {
         let mut groups: BTreeMap<&str, Vec<(&str, f64)>> = BTreeMap::new();
-        for o in obs.iter().filter(|o| o.time_h == t && o.status == "VALID") {
+        for o in obs.iter().filter(|o| o.time_h == t && o.is_valid()) {
             if let Some(a) = o.a3d_mm2 {
                 groups
                     .entry(o.treatment.as_str())
@@ -477,4 +297,234 @@ fn statistics(obs: &[Observation]) -> Vec<TimeStats> {
         });
     }
     out
+}
+
+/// The disc-campaign workflow (`phyllo discs`).
+pub struct DiscCampaign;
+
+/// Its input: the tables, and where to put each disc's crops.
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
+pub struct CampaignInput {
+    /// Captures CSV ([`crate::formats::captures`]).
+    pub captures: PathBuf,
+    /// Plate layout CSV ([`crate::formats::layout`]).
+    pub layout: PathBuf,
+    /// Write each measured disc's ROI crop and mask (PNG) into this folder.
+    pub crops: Option<PathBuf>,
+}
+
+/// What the workflow gives: the campaign and the profile it used.
+#[derive(Clone, Debug)]
+pub struct CampaignReport {
+    /// Observations, growth, statistics.
+    pub campaign: Campaign,
+    /// The profile.
+    pub config: DiscConfig,
+}
+
+impl Workflow for DiscCampaign {
+    const NAME: &'static str = "discs";
+    type Input = CampaignInput;
+    type Config = DiscConfig;
+    type Report = CampaignReport;
+
+    fn run(
+        input: &CampaignInput,
+        config: &DiscConfig,
+        progress: &dyn Progress,
+    ) -> Result<CampaignReport> {
+        let layout = layout::read(&input.layout)?;
+        let captures = captures::read(&input.captures)?;
+        if captures.is_empty() {
+            return Err(Error::table(&input.captures, 1, "no captures"));
+        }
+        let campaign = run(&layout, &captures, config, input.crops.as_deref(), progress)?;
+        Ok(CampaignReport {
+            campaign,
+            config: config.clone(),
+        })
+    }
+}
+
+/// Mean and standard error per (treatment, time).
+fn mean_se(values: &[(String, f64, f64)]) -> Vec<Series> {
+    let mut g: BTreeMap<&str, BTreeMap<i64, Vec<f64>>> = BTreeMap::new();
+    for (tr, t, v) in values {
+        if v.is_finite() {
+            g.entry(tr.as_str())
+                .or_default()
+                .entry((t * 1000.0).round() as i64)
+                .or_default()
+                .push(*v);
+        }
+    }
+    g.into_iter()
+        .map(|(name, by_t)| Series {
+            name: name.to_string(),
+            points: by_t
+                .into_iter()
+                .map(|(t, v)| {
+                    let n = v.len() as f64;
+                    let m = v.iter().sum::<f64>() / n;
+                    let se = if v.len() > 1 {
+                        (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+                            / n.sqrt()
+                    } else {
+                        0.0
+                    };
+                    (t as f64 / 1000.0, m, se)
+                })
+                .collect(),
+        })
+        .collect()
+}
+
+impl Campaign {
+    /// `statistics.md`: per capture time the treatments' n, mean A3D, CV and removed outliers,
+    /// ANOVA, Levene and the pairwise t tests with Holm's correction.
+    pub fn statistics_md(&self) -> String {
+        use std::fmt::Write as _;
+        let mut s = String::from(
+            "# Leaf-disc statistics (A3D)\n\nPer capture time: outliers beyond ±2 SD of the group median removed, \
+             one-way ANOVA, Levene's test (median-centred), pairwise t tests with Holm's correction, CV.\n\n",
+        );
+        for t in &self.statistics {
+            let _ = writeln!(s, "## t = {:.2} h\n", t.time_h);
+            let _ = writeln!(
+                s,
+                "| treatment | n | mean A3D (mm²) | CV (%) | outliers removed |\n|---|---|---|---|---|"
+            );
+            for i in 0..t.treatments.len() {
+                let _ = writeln!(
+                    s,
+                    "| {} | {} | {:.3} | {:.2} | {} |",
+                    t.treatments[i],
+                    t.n[i],
+                    t.mean_a3d_mm2[i],
+                    t.cv_percent[i],
+                    t.outliers[i].join(" ")
+                );
+            }
+            if let Some((f, p)) = t.anova {
+                let _ = writeln!(s, "\nANOVA F = {f:.4}, P = {p:.4e}");
+            }
+            if let Some((w, p)) = t.levene {
+                let _ = writeln!(s, "Levene W = {w:.4}, P = {p:.4e}");
+            }
+            for (a, b, tv, p, ph) in &t.pairwise {
+                let _ = writeln!(
+                    s,
+                    "- {a} vs {b}: t = {tv:.4}, P = {p:.4e}, Holm P = {ph:.4e}"
+                );
+            }
+            s.push('\n');
+        }
+        s
+    }
+
+    fn valid(&self) -> Vec<&Observation> {
+        self.observations.iter().filter(|o| o.is_valid()).collect()
+    }
+
+    fn plants(&self) -> usize {
+        let mut plants: Vec<&str> = self.valid().iter().map(|o| o.plant_id.as_str()).collect();
+        plants.sort_unstable();
+        plants.dedup();
+        plants.len()
+    }
+}
+
+impl Report for CampaignReport {
+    /// The output folder.
+    type Outputs = PathBuf;
+
+    fn write(&self, dir: &PathBuf) -> Result<Vec<PathBuf>> {
+        crate::error::create_dir(dir)?;
+        let c = &self.campaign;
+        let mut written = Vec::new();
+        let p = dir.join("observations.csv");
+        observations::write(&p, &c.observations)?;
+        written.push(p);
+        let p = dir.join("growth.csv");
+        growth::write(&p, &c.growth)?;
+        written.push(p);
+        let p = dir.join("statistics.md");
+        write_text(&p, &c.statistics_md())?;
+        written.push(p);
+        let p = dir.join("statistics.json");
+        write_json(
+            &p,
+            &serde_json::json!({
+                "config": crate::workflow::json(&self.config),
+                "statistics": crate::workflow::json(&c.statistics),
+            }),
+        )?;
+        written.push(p);
+        let valid = c.valid();
+        let (t0, t1) = valid.iter().fold((f64::MAX, f64::MIN), |(a, b), o| {
+            (a.min(o.time_h), b.max(o.time_h))
+        });
+        let nights = self.config.schedule().nights(t0.min(t1), t1.max(t0));
+        let series = |f: &dyn Fn(&Observation) -> Option<f64>| -> Vec<(String, f64, f64)> {
+            valid
+                .iter()
+                .map(|o| (o.treatment.clone(), o.time_h, f(o).unwrap_or(f64::NAN)))
+                .collect()
+        };
+        let rgr: Vec<(String, f64, f64)> = c
+            .growth
+            .iter()
+            .map(|g| (g.treatment.clone(), g.time_h, g.rgr_a3d_percent_per_h))
+            .collect();
+        for (name, title, label, values) in [
+            (
+                "a2d.svg",
+                "Projected area A2D (mean ± SE)",
+                "A2D (mm²)",
+                series(&|o| o.a2d_mm2),
+            ),
+            (
+                "a3d.svg",
+                "3D area A3D (mean ± SE)",
+                "A3D (mm²)",
+                series(&|o| o.a3d_mm2),
+            ),
+            (
+                "rgr.svg",
+                "Relative growth rate of A3D (mean ± SE)",
+                "RGR (%/h)",
+                rgr,
+            ),
+        ] {
+            let p = dir.join(name);
+            write_text(&p, &time_plot(title, label, &mean_se(&values), &nights))?;
+            written.push(p);
+        }
+        Ok(written)
+    }
+
+    fn summary(&self, _: &PathBuf, written: &[PathBuf]) -> serde_json::Value {
+        let c = &self.campaign;
+        let valid = c.valid().len();
+        serde_json::json!({
+            "observations": c.observations.len(),
+            "valid": valid,
+            "invalid": c.observations.len() - valid,
+            "plants": c.plants(),
+            "outputs": display_paths(written),
+        })
+    }
+
+    fn text(&self, _: &PathBuf, written: &[PathBuf]) -> String {
+        let c = &self.campaign;
+        let valid = c.valid().len();
+        format!(
+            "{} observations ({} valid, {} invalid) of {} plants; wrote {}",
+            c.observations.len(),
+            valid,
+            c.observations.len() - valid,
+            c.plants(),
+            display_paths(written).join(", ")
+        )
+    }
 }

@@ -19,59 +19,179 @@
 //! bias of this rule on rendered discs.
 
 use phyllo_camera::Intrinsics;
+use phyllo_geometry::area::{Boundary, surface_area_mm2};
 use phyllo_image::filter::mean::mean_disc;
 use phyllo_image::filter::median::median_disc;
 use phyllo_image::filter::normconv::fill_unknown;
-use phyllo_image::resample::rotate_about_centre;
 use phyllo_image::{GrayF32, Mask};
 use phyllo_segment::discs::{Disc, DiscParams, flat_field, match_discs, segment_discs};
-use phyllo_stereo::matcher::{MatchParams, match_pair};
+use phyllo_stereo::matcher::{DisparitySpan, MatchParams, Window, match_pair};
+use phyllo_stereo::triangulate::Rectified;
 
-use crate::calibration::Error;
+use crate::error::Error;
+use crate::stereo::StereoPair;
+use crate::workflow::Settings;
 
-/// A set-up profile: the seed's values by default (its 1280×960 NIR camera on a 20 mm stage).
-#[derive(Clone, Debug, PartialEq)]
-pub struct DiscSetup {
-    /// The camera (focal length and principal point, px).
-    pub intrinsics: Intrinsics,
-    /// Stage shift between the two images (mm). The seed: 20.
+/// A set-up profile (the settings of the disc pipeline and of a disc campaign): every key
+/// optional in its TOML file, Biskup (2009)'s values by default (§5.4 and Appendix S1: a
+/// 1280 × 960 NIR camera on a 20 mm stage).
+///
+/// ```toml
+/// focal_px = 3500
+/// principal_point_px = [639.5, 479.5]
+/// baseline_mm = 20
+/// scan_line_angle_deg = -0.09
+/// disparities = "620:680"              # or [620, 680]
+/// window = "35x15"                     # or [35, 15]
+/// median_radius_px = 25
+/// mean_radius_px = 15
+/// grid_step_px = 7
+/// fill_sigma_px = 7
+/// rgr_running_mean_h = 2.5              # 0 for none
+/// lights_on_h = 6                       # light schedule (clock hours)
+/// lights_off_h = 22
+///
+/// [segmentation]
+/// min_gray = 100
+/// max_gray = 255
+/// erosion_px = 10
+/// ring_fraction = 0.6
+/// min_area_px = 500
+/// disparity_tolerance_px = 100
+/// max_dy_px = 50
+/// track_radius_px = 360
+/// roi_margin_px = 20
+/// ```
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DiscConfig {
+    /// Focal length (px). Default 3500.
+    pub focal_px: f64,
+    /// Principal point (px). Default the centre of a 1280 × 960 image, [639.5, 479.5].
+    pub principal_point_px: [f64; 2],
+    /// Stage shift between the two images (mm). Default 20.
     pub baseline_mm: f64,
     /// Angle between the scan lines and the stage motion (°): both images are rotated by it.
-    /// The seed: −0.09.
+    /// Default −0.09.
     pub scan_line_angle_deg: f64,
-    /// Disparity range (px). The seed: 620..680.
-    pub min_disparity: i32,
-    /// Largest disparity (px).
-    pub max_disparity: i32,
-    /// C2 window (px). The seed: 35 × 15.
-    pub window: (usize, usize),
-    /// Disc median filter on disparity (px). The seed: 25.
+    /// Disparity range (px). Default 620:680.
+    pub disparities: DisparitySpan,
+    /// C2 window (px). Default 35 × 15.
+    pub window: Window,
+    /// Disc median filter on disparity (px). Default 25.
     pub median_radius_px: usize,
-    /// Disc mean filter on Z (px). The seed: 15.
+    /// Disc mean filter on Z (px). Default 15.
     pub mean_radius_px: usize,
-    /// Mesh grid step (px). The seed: 7.
+    /// Mesh grid step (px). Default 7.
     pub grid_step_px: usize,
-    /// σ of the normalized convolution that fills unmatched pixels (px).
+    /// σ of the normalized convolution that fills unmatched pixels (px). Default 7.
     pub fill_sigma_px: f64,
-    /// Segmentation.
+    /// Running mean of RGR (h); 0 for none. Default 2.5.
+    pub rgr_running_mean_h: f64,
+    /// Lights on (clock hour). Default 6.
+    pub lights_on_h: f64,
+    /// Lights off (clock hour). Default 22.
+    pub lights_off_h: f64,
+    /// Segmentation (its `expected_disparity_px` follows from `disparities`).
     pub segmentation: DiscParams,
 }
 
-impl Default for DiscSetup {
+impl Default for DiscConfig {
     fn default() -> Self {
         Self {
-            intrinsics: Intrinsics::new(3500.0, 3500.0, 639.5, 479.5),
+            focal_px: 3500.0,
+            principal_point_px: [639.5, 479.5],
             baseline_mm: 20.0,
             scan_line_angle_deg: -0.09,
-            min_disparity: 620,
-            max_disparity: 680,
-            window: (35, 15),
+            disparities: DisparitySpan::new(620, 680),
+            window: Window::new(35, 15),
             median_radius_px: 25,
             mean_radius_px: 15,
             grid_step_px: 7,
             fill_sigma_px: 7.0,
+            rgr_running_mean_h: 2.5,
+            lights_on_h: 6.0,
+            lights_off_h: 22.0,
             segmentation: DiscParams::default(),
         }
+    }
+}
+
+impl Settings for DiscConfig {
+    const WHAT: &'static str = "leaf-disc profile";
+
+    fn validate(&self) -> Result<(), Error> {
+        for (key, v) in [
+            ("focal_px", self.focal_px),
+            ("baseline_mm", self.baseline_mm),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::config(key, format!("{v}: must be finite and > 0")));
+            }
+        }
+        for (key, v) in [
+            ("principal_point_px", self.principal_point_px[0]),
+            ("principal_point_px", self.principal_point_px[1]),
+            ("scan_line_angle_deg", self.scan_line_angle_deg),
+            ("fill_sigma_px", self.fill_sigma_px),
+            ("rgr_running_mean_h", self.rgr_running_mean_h),
+            ("lights_on_h", self.lights_on_h),
+            ("lights_off_h", self.lights_off_h),
+        ] {
+            if !v.is_finite() {
+                return Err(Error::config(key, format!("{v}: must be finite")));
+            }
+        }
+        if self.disparities.min_px > self.disparities.max_px {
+            return Err(Error::config(
+                "disparities",
+                format!("{}: the minimum exceeds the maximum", self.disparities),
+            ));
+        }
+        if !self.window.is_odd() {
+            return Err(Error::config(
+                "window",
+                format!("{}: both sides must be odd", self.window),
+            ));
+        }
+        if self.grid_step_px == 0 {
+            return Err(Error::config("grid_step_px", "must be at least 1"));
+        }
+        Ok(())
+    }
+}
+
+impl DiscConfig {
+    /// The camera's intrinsics (square pixels).
+    pub fn intrinsics(&self) -> Intrinsics {
+        let [cx, cy] = self.principal_point_px;
+        Intrinsics::new(self.focal_px, self.focal_px, cx, cy)
+    }
+
+    /// The stage rig's triangulation constants (R = I, t = (b, 0, 0), Z = f·b/d).
+    pub fn geometry(&self) -> Rectified {
+        let [cx, cy] = self.principal_point_px;
+        Rectified {
+            f_px: self.focal_px,
+            cx_px: cx,
+            cy_px: cy,
+            baseline_mm: self.baseline_mm,
+            doffs_px: 0.0,
+        }
+    }
+
+    /// The light schedule.
+    pub fn schedule(&self) -> phyllo_analysis::growth::LightSchedule {
+        phyllo_analysis::growth::LightSchedule {
+            on_h: self.lights_on_h,
+            off_h: self.lights_off_h,
+        }
+    }
+
+    /// The RGR running-mean window (h), if any.
+    pub fn running_mean_h(&self) -> Option<f64> {
+        let w = self.rgr_running_mean_h;
+        (w > 0.0).then_some(w)
     }
 }
 
@@ -124,112 +244,163 @@ fn crop_padded(image: &GrayF32, x0: isize, y0: isize, w: usize, h: usize) -> Gra
     })
 }
 
+/// The first step of a pair (Biskup 2009, §5.4 "segmentation"): the stage pair made ready
+/// (flat-field corrected, rotated by the scan-line angle), the discs of its first image and
+/// which of them matched a disc of the second.
+#[derive(Clone, Debug)]
+pub struct SegmentedPair {
+    /// The pair, as [`measure_disc`] matches it.
+    pub pair: StereoPair,
+    /// The discs of the first image (in the rotated frame).
+    pub discs: Vec<Disc>,
+    /// Per disc, whether a disc of the second image matched it.
+    pub matched: Vec<bool>,
+}
+
+/// Makes the pair ready for matching: checks the sizes and the profile, flat-field corrects
+/// with the references (when given) and rotates both images by the scan-line angle.
+pub fn prepare_pair(
+    first: &GrayF32,
+    second: &GrayF32,
+    references: Option<(&GrayF32, &GrayF32)>,
+    config: &DiscConfig,
+) -> Result<StereoPair, Error> {
+    if first.size() != second.size() {
+        return Err(Error::SizeMismatch {
+            a: "the first image of a pair".into(),
+            a_size: first.size(),
+            b: "the second".into(),
+            b_size: second.size(),
+            rule: "the images of a pair must have one size",
+        });
+    }
+    config.validate()?;
+    let (a, b) = match references {
+        Some((ra, rb)) => (flat_field(first, ra)?, flat_field(second, rb)?),
+        None => (first.clone(), second.clone()),
+    };
+    Ok(StereoPair::stage(
+        a,
+        b,
+        config.geometry(),
+        config.scan_line_angle_deg,
+    ))
+}
+
+/// Segments the discs of a pair and matches them between its images (steps 1–5 and 7 of the
+/// dissertation's segmentation; the plant ids, step 6, are the caller's: they need the
+/// campaign's earlier captures).
+pub fn segment_pair(
+    first: &GrayF32,
+    second: &GrayF32,
+    references: Option<(&GrayF32, &GrayF32)>,
+    config: &DiscConfig,
+) -> Result<SegmentedPair, Error> {
+    let pair = prepare_pair(first, second, references, config)?;
+    let d = config.disparities;
+    let mut params = config.segmentation.clone();
+    params.expected_disparity_px = 0.5 * f64::from(d.min_px + d.max_px);
+    let discs = segment_discs(&pair.left_gray, &params)?;
+    if discs.is_empty() {
+        return Ok(SegmentedPair {
+            pair,
+            discs,
+            matched: Vec::new(),
+        });
+    }
+    let db = segment_discs(&pair.right_gray, &params)?;
+    let matched = match_discs(&discs, &db, &params)
+        .into_iter()
+        .map(|m| m.is_some())
+        .collect();
+    Ok(SegmentedPair {
+        pair,
+        discs,
+        matched,
+    })
+}
+
+/// The measurement of a disc that no disc of the second image matched.
+pub fn unmatched(disc: Disc, config: &DiscConfig) -> DiscMeasurement {
+    let d = config.disparities;
+    DiscMeasurement {
+        a2d_px: disc.a2d_px,
+        disc,
+        a2d_mm2: None,
+        a3d_mm2: None,
+        mean_z_mm: None,
+        matched_share: 0.0,
+        status: DiscStatus::Invalid(format!(
+            "no disc in the second image at disparity {}..{} px",
+            d.min_px, d.max_px
+        )),
+    }
+}
+
+/// Why a pair is INVALID as a whole, from its measured discs.
+pub fn pair_invalid(discs: &[DiscMeasurement]) -> Option<String> {
+    if discs.is_empty() {
+        return Some("no disc found in the first image".into());
+    }
+    discs
+        .iter()
+        .all(|d| d.status != DiscStatus::Valid)
+        .then(|| "no disc of the first image matched one of the second".to_string())
+}
+
 /// Measures the discs of one pair (`first`, `second`: gray images of one size, the stage
 /// moving the camera by +b along x between them; `references`: the flat-field images of the
-/// two positions).
+/// two positions): [`segment_pair`], then [`measure_disc`] for each matched disc.
 pub fn measure_pair(
     first: &GrayF32,
     second: &GrayF32,
     references: Option<(&GrayF32, &GrayF32)>,
-    setup: &DiscSetup,
+    config: &DiscConfig,
 ) -> Result<PairMeasurement, Error> {
-    if first.size() != second.size() {
-        return Err(Error::Input(format!(
-            "the images of a pair are {}×{} and {}×{} px: they must have one size",
-            first.width(),
-            first.height(),
-            second.width(),
-            second.height()
-        )));
-    }
-    if setup.min_disparity > setup.max_disparity || setup.grid_step_px == 0 {
-        return Err(Error::Input(
-            "the set-up's disparity range is empty or its grid step is 0".into(),
-        ));
-    }
-    let seg_err = |e: phyllo_segment::discs::DiscError| Error::Input(e.to_string());
-    let (a, b) = match references {
-        Some((ra, rb)) => (
-            flat_field(first, ra).map_err(seg_err)?,
-            flat_field(second, rb).map_err(seg_err)?,
-        ),
-        None => (first.clone(), second.clone()),
-    };
-    let (a, b) = if setup.scan_line_angle_deg == 0.0 {
-        (a, b)
-    } else {
-        (
-            rotate_about_centre(&a, setup.scan_line_angle_deg, 0.0),
-            rotate_about_centre(&b, setup.scan_line_angle_deg, 0.0),
-        )
-    };
-    let mut params = setup.segmentation.clone();
-    params.expected_disparity_px = 0.5 * f64::from(setup.min_disparity + setup.max_disparity);
-    let da = segment_discs(&a, &params).map_err(seg_err)?;
-    if da.is_empty() {
-        return Ok(PairMeasurement {
-            discs: Vec::new(),
-            invalid: Some("no disc found in the first image".into()),
+    let seg = segment_pair(first, second, references, config)?;
+    let mut out = Vec::with_capacity(seg.discs.len());
+    for (disc, matched) in seg.discs.into_iter().zip(seg.matched) {
+        out.push(if matched {
+            measure_disc(&seg.pair, disc, config)?
+        } else {
+            unmatched(disc, config)
         });
     }
-    let db = segment_discs(&b, &params).map_err(seg_err)?;
-    let matches = match_discs(&da, &db, &params);
-    let mut out = Vec::with_capacity(da.len());
-    for (disc, m) in da.into_iter().zip(matches) {
-        let a2d_px = disc.a2d_px;
-        if m.is_none() {
-            out.push(DiscMeasurement {
-                disc,
-                a2d_px,
-                a2d_mm2: None,
-                a3d_mm2: None,
-                mean_z_mm: None,
-                matched_share: 0.0,
-                status: DiscStatus::Invalid(format!(
-                    "no disc in the second image at disparity {}..{} px",
-                    setup.min_disparity, setup.max_disparity
-                )),
-            });
-            continue;
-        }
-        out.push(measure_disc(&a, &b, disc, setup)?);
-    }
-    let invalid = out
-        .iter()
-        .all(|d| d.status != DiscStatus::Valid)
-        .then(|| "no disc of the first image matched one of the second".to_string());
+    let invalid = pair_invalid(&out);
     Ok(PairMeasurement {
         discs: out,
         invalid,
     })
 }
 
-fn measure_disc(
-    a: &GrayF32,
-    b: &GrayF32,
+/// The 3D reconstruction of one matched disc (Biskup 2009, §5.4 "stereo matching and 3D
+/// reconstruction"): C2 matching in its ROI, disc median filter, normalized-convolution
+/// filling, triangulation, disc mean filter on Z, A3D on the grid, A2D in mm².
+pub fn measure_disc(
+    pair: &StereoPair,
     disc: Disc,
-    setup: &DiscSetup,
+    config: &DiscConfig,
 ) -> Result<DiscMeasurement, Error> {
-    let (wx, wy) = (setup.window.0 / 2, setup.window.1 / 2);
+    let (a, b) = (&pair.left_gray, &pair.right_gray);
+    let (wx, wy) = (config.window.half_width(), config.window.half_height());
     let roi = disc.roi;
-    let span = (setup.max_disparity - setup.min_disparity) as usize;
+    let (d_min, d_max) = (config.disparities.min_px, config.disparities.max_px);
+    let span = (d_max - d_min) as usize;
     // Crops of one size: the first from the ROI's left edge (less the window) over the ROI
     // plus the disparity span; the second shifted left by the largest disparity.
     let lx0 = roi.x as isize - wx as isize;
     let ly0 = roi.y as isize - wy as isize;
     let (cw, ch) = (roi.width + 2 * wx + span, roi.height + 2 * wy);
-    let rx0 = lx0 - setup.max_disparity as isize;
+    let rx0 = lx0 - d_max as isize;
     let left = crop_padded(a, lx0, ly0, cw, ch);
     let right = crop_padded(b, rx0, ly0, cw, ch);
-    let offset = setup.max_disparity; // d = d_crop + offset
+    let offset = d_max; // d = d_crop + offset
     let p = MatchParams {
-        window_width: setup.window.0,
-        window_height: setup.window.1,
-        min_disparity: setup.min_disparity - offset,
-        max_disparity: 0,
+        window: config.window,
+        disparities: DisparitySpan::new(d_min - offset, 0),
         ..MatchParams::default()
     };
-    let d = match_pair(&left, &right, &p).map_err(|e| Error::Input(e.to_string()))?;
+    let d = match_pair(&left, &right, &p)?;
     // Disparity over the ROI, NaN outside the disc.
     let mask = &disc.mask;
     let (w, h) = mask.size();
@@ -268,7 +439,7 @@ fn measure_disc(
             }
         })
     };
-    disp = median_disc(&extend(&disp), setup.median_radius_px);
+    disp = median_disc(&extend(&disp), config.median_radius_px);
     let certainty = GrayF32::from_fn(w, h, |x, y| {
         if mask[(x, y)] && disp[(x, y)].is_finite() {
             1.0
@@ -283,20 +454,10 @@ fn measure_disc(
     );
     // Unmatched pixels inside the mask filled by normalized convolution (the seed's step);
     // outside the mask the trend again, for the rim cells' outer vertices and the mean filter.
-    let filled = extend(
-        &fill_unknown(&masked, &certainty, setup.fill_sigma_px)
-            .map_err(|e| Error::Input(e.to_string()))?,
-    );
-    let k = &setup.intrinsics;
-    let fb = k.fx_px * setup.baseline_mm;
-    let z = filled.map(|d| {
-        if d > 0.0 {
-            (fb / f64::from(d)) as f32
-        } else {
-            f32::NAN
-        }
-    });
-    let z = mean_disc(&z, setup.mean_radius_px);
+    let filled = extend(&fill_unknown(&masked, &certainty, config.fill_sigma_px)?);
+    // Z = f·b/d of the stage rig (the pair's geometry), then the disc mean filter.
+    let k = pair.rectified.unwrap_or_else(|| config.geometry());
+    let z = mean_disc(&k.depth_map(&filled), config.mean_radius_px);
     let point = |x: usize, y: usize| -> Option<[f64; 3]> {
         let zz = f64::from(z[(x, y)]);
         if !zz.is_finite() {
@@ -304,19 +465,19 @@ fn measure_disc(
         }
         let (gx, gy) = ((roi.x + x) as f64, (roi.y + y) as f64);
         Some([
-            (gx - k.cx_px) * zz / k.fx_px,
-            (gy - k.cy_px) * zz / k.fy_px,
+            (gx - k.cx_px) * zz / k.f_px,
+            (gy - k.cy_px) * zz / k.f_px,
             zz,
         ])
     };
-    let a3d = mesh_area(mask, setup.grid_step_px, point);
+    let (a3d, _) = surface_area_mm2(mask, config.grid_step_px, Boundary::CoverageWeighted, point);
     let zs: Vec<f64> = (0..h)
         .flat_map(|y| (0..w).map(move |x| (x, y)))
         .filter(|&(x, y)| mask[(x, y)] && z[(x, y)].is_finite())
         .map(|(x, y)| f64::from(z[(x, y)]))
         .collect();
     let mean_z = zs.iter().sum::<f64>() / zs.len().max(1) as f64;
-    let a2d_mm2 = disc.a2d_px as f64 * (mean_z / k.fx_px) * (mean_z / k.fy_px);
+    let a2d_mm2 = disc.a2d_px as f64 * (mean_z / k.f_px) * (mean_z / k.f_px);
     Ok(DiscMeasurement {
         a2d_px: disc.a2d_px,
         disc,
@@ -397,227 +558,10 @@ fn quadratic_fit(img: &GrayF32) -> Option<Quadratic> {
     solve(&|x, y, v| (v - first.at(x, y)).abs() <= 3.0 * mad).or(Some(first))
 }
 
-/// A3D over the cells of the `s`-pixel grid, each counted with its share of mask pixels
-/// (module docs).
-fn mesh_area(mask: &Mask, s: usize, point: impl Fn(usize, usize) -> Option<[f64; 3]>) -> f64 {
-    let (w, h) = mask.size();
-    let tri = |p: [f64; 3], q: [f64; 3], r: [f64; 3]| {
-        let u = [q[0] - p[0], q[1] - p[1], q[2] - p[2]];
-        let v = [r[0] - p[0], r[1] - p[1], r[2] - p[2]];
-        let c = [
-            u[1] * v[2] - u[2] * v[1],
-            u[2] * v[0] - u[0] * v[2],
-            u[0] * v[1] - u[1] * v[0],
-        ];
-        0.5 * (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt()
-    };
-    let mut total = 0.0;
-    let mut y0 = 0;
-    while y0 + s < h {
-        let mut x0 = 0;
-        while x0 + s < w {
-            // The cell [x0, x0 + s) × [y0, y0 + s) and its vertices at the corners.
-            let covered = (y0..y0 + s)
-                .flat_map(|y| (x0..x0 + s).map(move |x| (x, y)))
-                .filter(|&(x, y)| mask[(x, y)])
-                .count();
-            if covered > 0 {
-                let corners = [
-                    point(x0, y0),
-                    point(x0 + s, y0),
-                    point(x0, y0 + s),
-                    point(x0 + s, y0 + s),
-                ];
-                if let [Some(p00), Some(p10), Some(p01), Some(p11)] = corners {
-                    let area = tri(p00, p10, p11) + tri(p00, p11, p01);
-                    total += area * covered as f64 / (s * s) as f64;
-                }
-            }
-            x0 += s;
-        }
-        y0 += s;
-    }
-    total
-}
-
 /// The ROI crops (image and mask) of a disc, for storage.
 pub fn roi_crops(image: &GrayF32, disc: &Disc) -> (GrayF32, Mask) {
     (
         phyllo_segment::discs::crop(image, disc.roi),
         disc.mask.clone(),
     )
-}
-
-/// A set-up profile file (TOML); every key is optional and defaults to the seed's value:
-///
-/// ```toml
-/// focal_px = 3500
-/// principal_point_px = [639.5, 479.5]   # default: the image centre of a 1280×960 camera
-/// baseline_mm = 20
-/// scan_line_angle_deg = -0.09
-/// disparities = [620, 680]
-/// window = [35, 15]
-/// median_radius_px = 25
-/// mean_radius_px = 15
-/// grid_step_px = 7
-/// fill_sigma_px = 7
-/// rgr_running_mean_h = 2.5              # 0 for none
-/// lights_on_h = 6                       # light schedule (clock hours)
-/// lights_off_h = 22
-///
-/// [segmentation]
-/// min_gray = 100
-/// max_gray = 255
-/// erosion_px = 10
-/// ring_fraction = 0.6
-/// min_area_px = 500
-/// disparity_tolerance_px = 100
-/// max_dy_px = 50
-/// track_radius_px = 360
-/// roi_margin_px = 20
-/// ```
-#[derive(Clone, Debug, Default, serde::Deserialize, serde::Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct DiscConfig {
-    /// Focal length (px).
-    pub focal_px: Option<f64>,
-    /// Principal point (px).
-    pub principal_point_px: Option<[f64; 2]>,
-    /// Stage shift (mm).
-    pub baseline_mm: Option<f64>,
-    /// Scan-line angle (°).
-    pub scan_line_angle_deg: Option<f64>,
-    /// Disparity range (px).
-    pub disparities: Option<[i32; 2]>,
-    /// C2 window (px).
-    pub window: Option<[usize; 2]>,
-    /// Disc median radius on disparity (px).
-    pub median_radius_px: Option<usize>,
-    /// Disc mean radius on Z (px).
-    pub mean_radius_px: Option<usize>,
-    /// Mesh grid step (px).
-    pub grid_step_px: Option<usize>,
-    /// Fill σ (px).
-    pub fill_sigma_px: Option<f64>,
-    /// Running mean of RGR (h); 0 for none. Default 2.5.
-    pub rgr_running_mean_h: Option<f64>,
-    /// Lights on (clock hour). Default 6.
-    pub lights_on_h: Option<f64>,
-    /// Lights off (clock hour). Default 22.
-    pub lights_off_h: Option<f64>,
-    /// Segmentation settings.
-    #[serde(default)]
-    pub segmentation: SegmentationConfig,
-}
-
-/// The `[segmentation]` table of [`DiscConfig`].
-#[derive(Clone, Debug, Default, serde::Deserialize, serde::Serialize)]
-#[serde(deny_unknown_fields)]
-pub struct SegmentationConfig {
-    /// Smallest disc gray value.
-    pub min_gray: Option<f32>,
-    /// Largest disc gray value.
-    pub max_gray: Option<f32>,
-    /// Erosion depth (px).
-    pub erosion_px: Option<f32>,
-    /// Ring fill fraction.
-    pub ring_fraction: Option<f64>,
-    /// Smallest disc (px).
-    pub min_area_px: Option<usize>,
-    /// Disparity tolerance of pair matching (px).
-    pub disparity_tolerance_px: Option<f64>,
-    /// Largest vertical offset of pair matching (px).
-    pub max_dy_px: Option<f64>,
-    /// Tracking radius (px).
-    pub track_radius_px: Option<f64>,
-    /// ROI margin (px).
-    pub roi_margin_px: Option<usize>,
-}
-
-impl DiscConfig {
-    /// Reads a profile file; errors name the file and, from the TOML parser, the line.
-    pub fn read(path: &std::path::Path) -> Result<Self, Error> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| Error::Input(format!("{}: {e}", path.display())))?;
-        toml::from_str(&text).map_err(|e| Error::Input(format!("{}: {e}", path.display())))
-    }
-
-    /// The set-up it describes, checked.
-    pub fn setup(&self) -> Result<DiscSetup, Error> {
-        let d = DiscSetup::default();
-        let s = &self.segmentation;
-        let ds = &d.segmentation;
-        let f = self.focal_px.unwrap_or(d.intrinsics.fx_px);
-        let [cx, cy] = self
-            .principal_point_px
-            .unwrap_or([d.intrinsics.cx_px, d.intrinsics.cy_px]);
-        let [dmin, dmax] = self
-            .disparities
-            .unwrap_or([d.min_disparity, d.max_disparity]);
-        let [ww, wh] = self.window.unwrap_or([d.window.0, d.window.1]);
-        let setup = DiscSetup {
-            intrinsics: Intrinsics::new(f, f, cx, cy),
-            baseline_mm: self.baseline_mm.unwrap_or(d.baseline_mm),
-            scan_line_angle_deg: self.scan_line_angle_deg.unwrap_or(d.scan_line_angle_deg),
-            min_disparity: dmin,
-            max_disparity: dmax,
-            window: (ww, wh),
-            median_radius_px: self.median_radius_px.unwrap_or(d.median_radius_px),
-            mean_radius_px: self.mean_radius_px.unwrap_or(d.mean_radius_px),
-            grid_step_px: self.grid_step_px.unwrap_or(d.grid_step_px),
-            fill_sigma_px: self.fill_sigma_px.unwrap_or(d.fill_sigma_px),
-            segmentation: DiscParams {
-                min_gray: s.min_gray.unwrap_or(ds.min_gray),
-                max_gray: s.max_gray.unwrap_or(ds.max_gray),
-                erosion_px: s.erosion_px.unwrap_or(ds.erosion_px),
-                ring_fraction: s.ring_fraction.unwrap_or(ds.ring_fraction),
-                min_area_px: s.min_area_px.unwrap_or(ds.min_area_px),
-                // measure_pair derives it from the disparity range.
-                expected_disparity_px: ds.expected_disparity_px,
-                disparity_tolerance_px: s
-                    .disparity_tolerance_px
-                    .unwrap_or(ds.disparity_tolerance_px),
-                max_dy_px: s.max_dy_px.unwrap_or(ds.max_dy_px),
-                track_radius_px: s.track_radius_px.unwrap_or(ds.track_radius_px),
-                roi_margin_px: s.roi_margin_px.unwrap_or(ds.roi_margin_px),
-            },
-        };
-        let finite = [
-            f,
-            cx,
-            cy,
-            setup.baseline_mm,
-            setup.scan_line_angle_deg,
-            setup.fill_sigma_px,
-        ]
-        .iter()
-        .all(|v| v.is_finite());
-        if !finite || f <= 0.0 || setup.baseline_mm <= 0.0 {
-            return Err(Error::Input(
-                "the profile's focal length and baseline must be finite and > 0, and no value NaN"
-                    .into(),
-            ));
-        }
-        if dmin > dmax || ww % 2 == 0 || wh % 2 == 0 || setup.grid_step_px == 0 {
-            return Err(Error::Input(
-                "the profile needs disparities [min, max] with min ≤ max, an odd window and a grid step ≥ 1"
-                    .into(),
-            ));
-        }
-        Ok(setup)
-    }
-
-    /// The light schedule.
-    pub fn schedule(&self) -> phyllo_analysis::growth::LightSchedule {
-        phyllo_analysis::growth::LightSchedule {
-            on_h: self.lights_on_h.unwrap_or(6.0),
-            off_h: self.lights_off_h.unwrap_or(22.0),
-        }
-    }
-
-    /// The RGR running-mean window (h), if any.
-    pub fn running_mean_h(&self) -> Option<f64> {
-        let w = self.rgr_running_mean_h.unwrap_or(2.5);
-        (w > 0.0).then_some(w)
-    }
 }

@@ -11,6 +11,8 @@ use nalgebra::Vector3;
 use phyllo_geometry::plane::{PlaneFit, RansacParams, fit_plane};
 use phyllo_image::Image;
 
+use crate::formats::rois::Region;
+
 /// One patch's geometry.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Patch {
@@ -36,38 +38,9 @@ pub struct Patch {
     pub normal_tip_px: Option<[f64; 2]>,
 }
 
-/// The area (mm²) the given pixels cover on the plane `n·P = n·c` of a pinhole camera with
-/// focal length `f_px` and principal point `(cx, cy)`: each pixel's footprint is the
-/// parallelogram spanned by the plane points of the rays through its corners.
-pub fn plane_area_mm2(
-    pixels: &[(usize, usize)],
-    normal: &Vector3<f64>,
-    centroid: &Vector3<f64>,
-    f_px: f64,
-    cx: f64,
-    cy: f64,
-) -> f64 {
-    let d = normal.dot(centroid);
-    let hit = |x: f64, y: f64| {
-        let r = Vector3::new((x - cx) / f_px, (y - cy) / f_px, 1.0);
-        let den = normal.dot(&r);
-        (den.abs() > 1e-9).then(|| r * (d / den))
-    };
-    let mut area = 0.0;
-    for &(x, y) in pixels {
-        let (xf, yf) = (x as f64, y as f64);
-        if let (Some(a), Some(b), Some(c)) = (
-            hit(xf - 0.5, yf - 0.5),
-            hit(xf + 0.5, yf - 0.5),
-            hit(xf - 0.5, yf + 0.5),
-        ) {
-            area += (b - a).cross(&(c - a)).norm();
-        }
-    }
-    area
-}
-
-/// Pinhole constants of the point map's camera for [`plane_area_mm2`]: (f, cx, cy) in px.
+/// Pinhole constants of the point map's camera for
+/// [`plane_footprint_area_mm2`](phyllo_geometry::area::plane_footprint_area_mm2): (f, cx, cy)
+/// in px.
 pub type PinholePx = (f64, f64, f64);
 
 /// One label's pixels and points, gathered in one pass over the image.
@@ -118,14 +91,19 @@ pub fn fit_patches(
             let (bw, bh) = (x1 - x0 + 1, y1 - y0 + 1);
             let mask = Image::from_fn(bw, bh, |x, y| labels[(x0 + x, y0 + y)] == id);
             let crop = Image::from_fn(bw, bh, |x, y| points[(x0 + x, y0 + y)]);
-            let (mesh_area_mm2, _) = phyllo_geometry::area::surface_area_mm2(&crop, &mask, 1);
+            let (mesh_area_mm2, _) = phyllo_geometry::area::point_map_area_mm2(
+                &crop,
+                &mask,
+                1,
+                phyllo_geometry::area::Boundary::InsideVertices,
+            );
             let params = RansacParams {
                 seed: ransac.seed ^ u64::from(id),
                 ..*ransac
             };
             let plane = fit_plane(&g.points, &params);
             let area_mm2 = plane.as_ref().map_or(f64::NAN, |f| {
-                plane_area_mm2(
+                phyllo_geometry::area::plane_footprint_area_mm2(
                     &g.pixels,
                     &f.normal,
                     &f.centroid_mm,
@@ -167,8 +145,10 @@ pub fn fit_patches(
         .collect()
 }
 
-/// The seed's automatic patch filters (Fig. 2 legend), all configurable.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+/// The dissertation's automatic patch filters (Biskup 2009, §5.1, Fig. 2 legend), all
+/// configurable (the `[filters]` table of the leaf-angle settings).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct PatchFilters {
     /// Largest plane-fit variance (mm²). Seed: 1.
     pub max_variance_mm2: f64,
@@ -333,24 +313,6 @@ pub fn automatic_labels(
 /// zenith error from −0.1° to −1.0° (median −0.2° to −0.5°).
 pub const DEFAULT_SURFACE_STEP_PX: f32 = 1.0;
 
-/// Settings of the automatic leaf-angle analysis of one stereo pair.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct LeafAngleConfig {
-    /// Matching (the disparity range must suit the scene).
-    pub matching: phyllo_stereo::matcher::MatchParams,
-    /// Foliage mask.
-    pub foliage: phyllo_segment::foliage::FoliageParams,
-    /// Segmentation.
-    pub segmentation: phyllo_segment::felzenszwalb::FhParams,
-    /// Largest disparity step between neighbours inside one patch (px); `None`: the seed's
-    /// colour segments as they are. See [`automatic_labels`].
-    pub surface_step_px: Option<f32>,
-    /// Plane fits.
-    pub ransac: RansacParams,
-    /// Patch filters.
-    pub filters: PatchFilters,
-}
-
 /// What the analysis of one pair produced (in the rectified left image).
 #[derive(Clone, Debug)]
 pub struct LeafAngles {
@@ -366,36 +328,8 @@ pub struct LeafAngles {
     pub rows: Vec<PatchRow>,
     /// Seconds per stage: rectify, match, segment, planes.
     pub timings_s: [f64; 4],
-}
-
-/// A manual region: a polygon in left-image pixels (the seed's manual ROIs), with an id that
-/// names the same leaf across a time series.
-#[derive(Clone, Debug, PartialEq, serde::Deserialize)]
-pub struct Region {
-    /// The region's id.
-    pub id: String,
-    /// Vertices `[x, y]` in left-image pixels.
-    pub polygon: Vec<[f64; 2]>,
-}
-
-/// Where "up" comes from.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Reference {
-    /// A unit-free normal in the left camera's frame (x right, y down, z forward).
-    Normal(Vector3<f64>),
-    /// The plane fitted to the 3D points in this rectangle `[x0, y0, x1, y1]` of the left
-    /// image (the seed's horizontal board); up is its normal towards the camera.
-    Roi([f64; 4]),
-}
-
-/// Where north comes from.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum North {
-    /// A direction in the left camera's frame.
-    Vector(Vector3<f64>),
-    /// From the first to the second of two points `[x0, y0, x1, y1]` of the left image on the
-    /// reference plane (e.g. marks on the board).
-    Points([f64; 4]),
+    /// The disparities searched (px).
+    pub disparities: phyllo_stereo::matcher::DisparitySpan,
 }
 
 /// Even-odd point-in-polygon test.
@@ -412,9 +346,9 @@ fn inside(poly: &[(f64, f64)], x: f64, y: f64) -> bool {
 }
 
 /// Labels (1 + index) of the regions, rasterised in the rectified left image.
-fn region_labels(
+pub(crate) fn region_labels(
     regions: &[Region],
-    rect: &phyllo_camera::rectify::Rectification,
+    pair: &crate::stereo::StereoPair,
     size: (usize, usize),
 ) -> Image<u32> {
     let mut labels = Image::new(size.0, size.1, 0u32);
@@ -422,7 +356,7 @@ fn region_labels(
         let poly: Vec<(f64, f64)> = r
             .polygon
             .iter()
-            .filter_map(|p| rect.left_point(p[0], p[1]))
+            .filter_map(|p| pair.to_rectified_px(p[0], p[1]))
             .collect();
         if poly.len() < 3 {
             continue;
@@ -449,7 +383,7 @@ fn region_labels(
 }
 
 /// The finite 3D point nearest to rectified pixel `(u, v)` within 5 px.
-fn point_near(points: &Image<[f32; 3]>, u: f64, v: f64) -> Option<Vector3<f64>> {
+pub(crate) fn point_near(points: &Image<[f32; 3]>, u: f64, v: f64) -> Option<Vector3<f64>> {
     let (w, h) = points.size();
     let mut best: Option<(f64, Vector3<f64>)> = None;
     for dy in -5i64..=5 {
@@ -469,127 +403,6 @@ fn point_near(points: &Image<[f32; 3]>, u: f64, v: f64) -> Option<Vector3<f64>> 
         }
     }
     best.map(|b| b.1)
-}
-
-/// Rectifies, matches, segments (automatically, or by the given regions) and measures one
-/// pair. The reference and north are turned into the rectified frame.
-#[allow(clippy::too_many_arguments, reason = "the pair, its rig and the frame")]
-pub fn analyze_pair(
-    left: &phyllo_image::RgbU8,
-    right: &phyllo_image::RgbU8,
-    rig: &phyllo_camera::StereoRig,
-    reference: Reference,
-    north: North,
-    regions: Option<&[Region]>,
-    config: &LeafAngleConfig,
-) -> Result<LeafAngles, crate::calibration::Error> {
-    use crate::calibration::Error;
-    let t0 = std::time::Instant::now();
-    let rect = phyllo_camera::rectify::rectify(rig, phyllo_camera::rectify::Keep::ValidOnly)?;
-    let gray = |c: &phyllo_image::RgbU8| phyllo_image::color::rgb_to_gray(c).to_f32();
-    let (lg, rg) = rect.apply(&gray(left), &gray(right), 0.0)?;
-    let (lrgb, _) = rect.apply(left, right, [0, 0, 0])?;
-    let t1 = std::time::Instant::now();
-    let d = phyllo_stereo::matcher::match_pair(&lg, &rg, &config.matching)
-        .map_err(|e| Error::Input(e.to_string()))?;
-    let rc = phyllo_stereo::triangulate::Rectified::from_rig(&rect.rig)
-        .map_err(|e| Error::Input(e.to_string()))?;
-    let points = rc.point_map(&d.disparity);
-    let t2 = std::time::Instant::now();
-    let labels = match regions {
-        Some(r) => region_labels(r, &rect, lg.size()),
-        None => automatic_labels(
-            &lrgb,
-            &d.disparity,
-            &config.foliage,
-            &config.segmentation,
-            config.surface_step_px,
-        ),
-    };
-    let t3 = std::time::Instant::now();
-    let patches = fit_patches(
-        &points,
-        &labels,
-        &config.ransac,
-        (rc.f_px, rc.cx_px, rc.cy_px),
-    );
-    let up = match reference {
-        Reference::Normal(n) => rect.rectified_from_left * n,
-        Reference::Roi([x0, y0, x1, y1]) => {
-            let (a, b) = (rect.left_point(x0, y0), rect.left_point(x1, y1));
-            let (Some(a), Some(b)) = (a, b) else {
-                return Err(Error::Input(
-                    "the reference region lies outside the rectified image".into(),
-                ));
-            };
-            let (w, h) = lg.size();
-            let mut pts = Vec::new();
-            for y in (a.1.min(b.1).max(0.0) as usize)..(a.1.max(b.1).min(h as f64) as usize) {
-                for x in (a.0.min(b.0).max(0.0) as usize)..(a.0.max(b.0).min(w as f64) as usize) {
-                    let p = points[(x, y)];
-                    if p.iter().all(|v| v.is_finite()) {
-                        pts.push(Vector3::new(
-                            f64::from(p[0]),
-                            f64::from(p[1]),
-                            f64::from(p[2]),
-                        ));
-                    }
-                }
-            }
-            if pts.len() < 10 {
-                return Err(Error::Input(format!(
-                    "the reference region [{x0}, {y0}, {x1}, {y1}] has {} valid 3D points; it needs at least 10 (is it on the textured board, inside the disparity range?)",
-                    pts.len()
-                )));
-            }
-            fit_plane(&pts, &config.ransac)
-                .ok_or_else(|| Error::Input("no plane fits the reference region".into()))?
-                .normal
-        }
-    };
-    let north_v = match north {
-        North::Vector(v) => rect.rectified_from_left * v,
-        North::Points([x0, y0, x1, y1]) => {
-            let p = |x: f64, y: f64| {
-                rect.left_point(x, y)
-                    .and_then(|(u, v)| point_near(&points, u, v))
-                    .ok_or_else(|| {
-                        Error::Input(format!(
-                            "the north point ({x}, {y}) has no valid 3D point within 5 px"
-                        ))
-                    })
-            };
-            p(x1, y1)? - p(x0, y0)?
-        }
-    };
-    let frame = phyllo_geometry::plane::ReferenceFrame::new(up, north_v).ok_or_else(|| {
-        Error::Input("the reference normal and north are parallel or zero".into())
-    })?;
-    let mut rows = patch_table(&patches, &frame, &config.filters, lg.size());
-    if let Some(r) = regions {
-        // Manual regions are the user's choice: keep them whatever their size.
-        for row in &mut rows {
-            row.name = r.get(row.id as usize - 1).map(|g| g.id.clone());
-            if matches!(row.rejected_by, Some("pixels" | "area")) {
-                row.rejected_by = None;
-                row.kept = true;
-            }
-        }
-    }
-    let t4 = std::time::Instant::now();
-    Ok(LeafAngles {
-        left_rgb: lrgb,
-        disparity: d.disparity,
-        labels,
-        points,
-        rows,
-        timings_s: [
-            (t1 - t0).as_secs_f64(),
-            (t2 - t1).as_secs_f64(),
-            (t3 - t2).as_secs_f64(),
-            (t4 - t3).as_secs_f64(),
-        ],
-    })
 }
 
 impl LeafAngles {
@@ -751,6 +564,7 @@ mod tests {
             points,
             rows,
             timings_s: [0.0; 4],
+            disparities: phyllo_stereo::matcher::DisparitySpan::new(0, 1),
         };
         let img = overlay(&result);
         assert_eq!(img[(50, 50)], [0, 0, 0]);

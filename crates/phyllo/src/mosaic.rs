@@ -39,7 +39,10 @@ use phyllo_geometry::mosaic::{self, HeightMap, Mesh, MosaicView, PanTiltHead};
 use phyllo_geometry::ply::PointCloud;
 use serde::{Deserialize, Serialize};
 
-use crate::calibration::{Error, file_hash};
+use crate::error::Error;
+use crate::files::{file_hash, write_map, write_sidecar};
+use crate::progress::Progress;
+use crate::workflow::{Report, Settings, Workflow, display_paths, json};
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -117,13 +120,17 @@ pub struct Views {
 }
 
 fn bad(path: &Path, what: impl std::fmt::Display) -> Error {
-    Error::Input(format!("{}: {what}", path.display()))
+    Error::config(path.display().to_string(), what.to_string())
 }
 
 /// Reads and checks a views file.
 pub fn read_views(path: &Path) -> Result<Views, Error> {
-    let text = std::fs::read_to_string(path).map_err(|e| bad(path, e))?;
-    let file: ViewsFile = toml::from_str(&text).map_err(|e| bad(path, e))?;
+    let text = crate::error::read_text(path)?;
+    let file: ViewsFile = toml::from_str(&text).map_err(|e| Error::Settings {
+        path: path.to_path_buf(),
+        what: "views file",
+        source: Box::new(e),
+    })?;
     let h = &file.head;
     let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
     if !finite(&h.origin_mm)
@@ -251,20 +258,16 @@ pub fn load_views(views: &Views) -> Result<Vec<(MosaicView, String)>, Error> {
         let path = source.path().to_path_buf();
         let view = match source {
             ViewSource::Depth(p) => {
-                let depth = phyllo_image::io::read_pfm(p).map_err(|source| Error::Image {
-                    path: p.clone(),
-                    source,
-                })?;
+                let depth = phyllo_image::io::read_pfm(p)?;
                 let (w, h) = depth.size();
                 let (cx, cy) = views
                     .principal_point_px
                     .unwrap_or(((w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0));
                 let k = Intrinsics::new(views.focal_px.0, views.focal_px.1, cx, cy);
-                MosaicView::from_point_map(*pan, *tilt, &phyllo_stereo::flow::point_map(&depth, &k))
+                MosaicView::from_point_map(*pan, *tilt, &phyllo_flow::point_map(&depth, &k))
             }
             ViewSource::Points(p) => {
-                let cloud = phyllo_geometry::ply::read(p)
-                    .map_err(|e| Error::Input(format!("{}: {e}", p.display())))?;
+                let cloud = phyllo_geometry::ply::read(p)?;
                 let (w, h) = views.size_px.unwrap_or((1, 1));
                 let pp = views
                     .principal_point_px
@@ -278,6 +281,59 @@ pub fn load_views(views: &Views) -> Result<Vec<(MosaicView, String)>, Error> {
     Ok(out)
 }
 
+/// The settings of the mosaic workflow.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MosaicConfig {
+    /// Build the block-mean mesh with this many blocks per view side (the dissertation's
+    /// quadrants: 2); none by default.
+    pub mesh_blocks: Option<usize>,
+    /// Build a height map of the outer canopy with cells of this size (mm); none by default.
+    pub height_map_cell_mm: Option<f64>,
+}
+
+impl Settings for MosaicConfig {
+    const WHAT: &'static str = "mosaic settings file";
+
+    fn validate(&self) -> Result<(), Error> {
+        if self.mesh_blocks == Some(0) {
+            return Err(Error::config("mesh_blocks", "must be at least 1"));
+        }
+        if let Some(c) = self.height_map_cell_mm
+            && !(c.is_finite() && c > 0.0)
+        {
+            return Err(Error::config(
+                "height_map_cell_mm",
+                format!("{c}: must be finite and > 0"),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The mosaic workflow (`phyllo mosaic`); its input is the views file.
+pub struct Mosaic;
+
+impl Workflow for Mosaic {
+    const NAME: &'static str = "mosaic";
+    type Input = PathBuf;
+    type Config = MosaicConfig;
+    type Report = MosaicRun;
+
+    fn run(
+        views: &PathBuf,
+        config: &MosaicConfig,
+        progress: &dyn Progress,
+    ) -> Result<MosaicRun, Error> {
+        config.validate()?;
+        progress.stage("views", 1);
+        let run = run(views, config.mesh_blocks, config.height_map_cell_mm)
+            .map_err(|e| e.during(format!("the mosaic of {}", views.display())))?;
+        progress.advance(1);
+        Ok(run)
+    }
+}
+
 /// Runs the pipeline on a views file.
 pub fn run(
     views_path: &Path,
@@ -285,25 +341,23 @@ pub fn run(
     cell_mm: Option<f64>,
 ) -> Result<MosaicRun, Error> {
     let views = read_views(views_path)?;
-    if blocks == Some(0) {
-        return Err(Error::Input("--blocks must be at least 1".into()));
+    MosaicConfig {
+        mesh_blocks: blocks,
+        height_map_cell_mm: cell_mm,
     }
-    if let Some(c) = cell_mm
-        && !(c.is_finite() && c > 0.0)
-    {
-        return Err(Error::Input(format!(
-            "--cell-mm {c}: must be finite and > 0"
-        )));
-    }
+    .validate()?;
     let loaded = load_views(&views)?;
     let list: Vec<MosaicView> = loaded.iter().map(|(v, _)| v.clone()).collect();
     let (points, _) = mosaic::merge(&views.head, &list);
     let mesh = blocks.map(|k| mosaic::grid_mesh(&views.head, &list, k));
     let height_map = match cell_mm {
         Some(c) => Some(mosaic::height_map(&points, c).ok_or_else(|| {
-            Error::Input(format!(
-                "no height map: no confident points, or {c} mm cells make more than 64 million"
-            ))
+            Error::config(
+                "height_map_cell_mm",
+                format!(
+                    "no height map: no confident points, or {c} mm cells make more than 64 million"
+                ),
+            )
         })?),
         None => None,
     };
@@ -339,4 +393,90 @@ pub fn run(
         height_map,
         record,
     })
+}
+
+/// Where a [`MosaicRun`] writes.
+#[derive(Clone, Debug, Default)]
+pub struct MosaicOutputs {
+    /// The merged point cloud (binary PLY, mm, world frame: x east, y north, z up), with a JSON
+    /// sidecar of the record.
+    pub cloud: PathBuf,
+    /// The block-mean mesh (binary PLY with faces), when the config builds one.
+    pub mesh: Option<PathBuf>,
+    /// The height map (PFM, highest world z per cell, mm; NaN where empty) and a JSON sidecar
+    /// of its grid, when the config builds one.
+    pub height_map: Option<PathBuf>,
+}
+
+/// The grid of a height map, for its sidecar.
+#[derive(Serialize)]
+struct HeightMapInfo {
+    x0_mm: f64,
+    y0_mm: f64,
+    cell_mm: f64,
+    width: usize,
+    height: usize,
+    note: &'static str,
+}
+
+impl MosaicRun {
+    fn height_map_info(&self) -> Option<HeightMapInfo> {
+        self.height_map.as_ref().map(|hm| HeightMapInfo {
+            x0_mm: hm.x0_mm,
+            y0_mm: hm.y0_mm,
+            cell_mm: hm.cell_mm,
+            width: hm.z_mm.width(),
+            height: hm.z_mm.height(),
+            note: "column i covers world x in [x0 + i·cell, x0 + (i+1)·cell); row j covers y in \
+                   (y0 − (j+1)·cell, y0 − j·cell]; value: highest z (mm)",
+        })
+    }
+}
+
+impl Report for MosaicRun {
+    type Outputs = MosaicOutputs;
+
+    fn write(&self, o: &MosaicOutputs) -> Result<Vec<PathBuf>, Error> {
+        crate::error::create_parent(&o.cloud)?;
+        phyllo_geometry::ply::write(&o.cloud, &self.cloud)?;
+        let mut written = vec![o.cloud.clone(), write_sidecar(&o.cloud, &self.record)?];
+        if let (Some(p), Some(mesh)) = (&o.mesh, &self.mesh) {
+            crate::error::create_parent(p)?;
+            let blocks = self.record.blocks.unwrap_or(0);
+            let comments = vec![
+                format!("phyllo mosaic: {blocks}x{blocks} block means per view"),
+                "frame: world (x east, y north, z up); unit: mm".to_string(),
+            ];
+            phyllo_geometry::ply::write_mesh(p, mesh, &comments)?;
+            written.push(p.clone());
+        }
+        if let (Some(p), Some(hm), Some(info)) =
+            (&o.height_map, &self.height_map, self.height_map_info())
+        {
+            write_map(p, &hm.z_mm)?;
+            written.push(p.clone());
+            written.push(write_sidecar(p, &info)?);
+        }
+        Ok(written)
+    }
+
+    fn summary(&self, o: &MosaicOutputs, written: &[PathBuf]) -> serde_json::Value {
+        let mesh = o.mesh.as_ref().and(self.mesh.as_ref());
+        serde_json::json!({
+            "record": json(&self.record),
+            "outputs": display_paths(written),
+            "mesh_vertices": mesh.map(|m| m.vertices.len()),
+            "mesh_faces": mesh.map(|m| m.faces.len()),
+            "height_map": o.height_map.as_ref().and(self.height_map_info()).map(|i| json(&i)),
+        })
+    }
+
+    fn text(&self, _: &MosaicOutputs, written: &[PathBuf]) -> String {
+        format!(
+            "{} views, {} points in the world frame; wrote {}",
+            self.record.views.len(),
+            self.record.points,
+            display_paths(written).join(", ")
+        )
+    }
 }

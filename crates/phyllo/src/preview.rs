@@ -201,3 +201,99 @@ mod tests {
         assert!(text.into_iter().any(|(x, y)| out[(x, y)] == [0, 0, 0]));
     }
 }
+
+/// How [`convert`] maps values that the output format cannot hold onto 8 bits.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Mapping {
+    /// Viridis colours; unknown (NaN, ±inf) pixels black.
+    #[default]
+    Viridis,
+    /// 8-bit gray.
+    Gray,
+}
+
+/// An image converted for an output format.
+#[derive(Clone, Debug)]
+pub struct Converted {
+    /// The image in a pixel type the format holds.
+    pub image: phyllo_image::io::DynImage,
+    /// The value range mapped onto 0..=255, when the values were rescaled.
+    pub mapped_range: Option<(f32, f32)>,
+    /// The colour map used ("viridis", "gray"), for float maps.
+    pub colormap: Option<&'static str>,
+}
+
+/// Turns `input` into a pixel type `format` holds, rescaling only when needed: float and
+/// 16-bit values that an 8-bit format cannot hold are mapped over `range` (default: their
+/// finite minimum and maximum), float maps into colour or gray previews.
+pub fn convert(
+    input: &phyllo_image::io::DynImage,
+    format: phyllo_image::io::Format,
+    range: Option<(f32, f32)>,
+    mapping: Mapping,
+) -> Result<Converted, crate::Error> {
+    use phyllo_image::color;
+    use phyllo_image::io::{DynImage, Format};
+    let plain = |image: DynImage| Converted {
+        image,
+        mapped_range: None,
+        colormap: None,
+    };
+    let float_preview = |map: &GrayF32| match mapping {
+        Mapping::Viridis => {
+            let (rgb, r) = preview(map, Colormap::Viridis, range);
+            Converted {
+                image: DynImage::RgbU8(rgb),
+                mapped_range: r,
+                colormap: Some("viridis"),
+            }
+        }
+        Mapping::Gray => {
+            let (g, r) = to_gray_u8(map, range);
+            Converted {
+                image: DynImage::GrayU8(g),
+                mapped_range: r,
+                colormap: Some("gray"),
+            }
+        }
+    };
+    let eight_bit_only = matches!(format, Format::Jpeg);
+    let holds_16 = matches!(format, Format::Png | Format::Tiff | Format::Pgm);
+    let gray_only = matches!(format, Format::Pgm);
+    Ok(match (input, format) {
+        // Float formats: keep values.
+        (DynImage::GrayF32(_) | DynImage::RgbF32(_), Format::Pfm | Format::Tiff) => {
+            plain(input.clone())
+        }
+        (DynImage::RgbU8(i), Format::Pfm) => plain(DynImage::RgbF32(i.map(|p| p.map(f32::from)))),
+        (DynImage::RgbU16(i), Format::Pfm) => plain(DynImage::RgbF32(i.map(|p| p.map(f32::from)))),
+        (_, Format::Pfm) => plain(DynImage::GrayF32(input.to_gray_f32())),
+        // Integer images into formats that hold them.
+        (DynImage::GrayU8(_), _) => plain(input.clone()),
+        (DynImage::RgbU8(i), _) if gray_only => plain(DynImage::GrayU8(color::rgb_to_gray(i))),
+        (DynImage::RgbU8(_), _) => plain(input.clone()),
+        (DynImage::GrayU16(_), _) if holds_16 => plain(input.clone()),
+        (DynImage::RgbU16(_), _) if holds_16 && !gray_only => plain(input.clone()),
+        (DynImage::RgbU16(i), Format::Pgm) => plain(DynImage::GrayU16(
+            color::rgb_to_gray_f32(&i.map(|p| p.map(f32::from))).to_u16_scaled(1.0, 0.0),
+        )),
+        // 16-bit into JPEG: rescale to 8 bits over the range.
+        (DynImage::GrayU16(_) | DynImage::RgbU16(_), _) if eight_bit_only => {
+            let (g, r) = to_gray_u8(&input.to_gray_f32(), range);
+            Converted {
+                image: DynImage::GrayU8(g),
+                mapped_range: r,
+                colormap: None,
+            }
+        }
+        // Float maps into 8-bit formats: a colour-mapped or gray preview.
+        (DynImage::GrayF32(i), _) => float_preview(i),
+        (DynImage::RgbF32(_), _) => float_preview(&input.to_gray_f32()),
+        (other, f) => {
+            return Err(crate::Error::Input(format!(
+                "cannot convert a {} image to {f}",
+                other.pixel_type()
+            )));
+        }
+    })
+}

@@ -50,7 +50,7 @@ use phyllo::image::GrayF32;
 use phyllo::leaf::{PatchFilters, automatic_labels, fit_patches, patch_table};
 use phyllo::segment::felzenszwalb::FhParams;
 use phyllo::segment::foliage::FoliageParams;
-use phyllo::stereo_match::matcher::{MatchParams, match_pair};
+use phyllo::stereo_match::matcher::{DisparitySpan, MatchParams, match_pair};
 use phyllo::stereo_match::triangulate::Rectified;
 use phyllo::synth::presets::{CanopyView, canopy_seen_from};
 use phyllo::synth::render::{RenderSettings, render};
@@ -94,8 +94,7 @@ fn measure(shot: &phyllo::synth::output::Shot, range: Option<(i32, i32)>) -> Vec
         )
     });
     let p = MatchParams {
-        min_disparity,
-        max_disparity,
+        disparities: DisparitySpan::new(min_disparity, max_disparity),
         ..MatchParams::default()
     };
     let d = match_pair(&lg, &rg, &p).unwrap();

@@ -12,7 +12,8 @@
 
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use phyllo::camera::{Camera, Distortion, Intrinsics};
-use phyllo::discs::{DiscSetup, DiscStatus, measure_pair};
+use phyllo::discs::{DiscConfig, DiscStatus, measure_pair};
+use phyllo::stereo_match::matcher::DisparitySpan;
 use phyllo::synth::presets::{disc_texture, well_scene, well_water};
 use phyllo::synth::render::{RenderSettings, View, render};
 use phyllo::synth::scene::{Kind, Object, Scene};
@@ -33,13 +34,13 @@ fn camera() -> Camera {
 }
 
 /// The seed's profile for this camera band, with a disparity range that covers 107–122 mm.
-fn setup() -> DiscSetup {
-    DiscSetup {
-        intrinsics: Intrinsics::new(F_PX, F_PX, 639.5, 239.5),
-        min_disparity: 540,
-        max_disparity: 680,
+fn setup() -> DiscConfig {
+    DiscConfig {
+        focal_px: F_PX,
+        principal_point_px: [639.5, 239.5],
+        disparities: DisparitySpan::new(540, 680),
         scan_line_angle_deg: 0.0,
-        ..DiscSetup::default()
+        ..DiscConfig::default()
     }
 }
 
@@ -172,11 +173,11 @@ fn a_pair_without_discs_is_invalid() {
     assert!(m.invalid.unwrap().contains("no disc"));
     // Mismatched sizes are an error.
     let small = phyllo::image::GrayF32::new(10, 10, 0.0);
-    assert!(measure_pair(&a, &small, None, &DiscSetup::default()).is_err());
+    assert!(measure_pair(&a, &small, None, &DiscConfig::default()).is_err());
 }
 
 /// Measures one flat disc of `diameter_mm` at `distance_mm` (A2D mm², A3D mm², A2D px).
-fn measure(diameter_mm: f64, distance_mm: f64, setup: &DiscSetup) -> (f64, f64, usize) {
+fn measure(diameter_mm: f64, distance_mm: f64, setup: &DiscConfig) -> (f64, f64, usize) {
     let scene = target(diameter_mm, false, 0.0, distance_mm);
     let (v1, v2) = views(distance_mm);
     let settings = RenderSettings {

@@ -10,9 +10,9 @@
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use phyllo::camera::{Camera, Distortion, Intrinsics};
+use phyllo::flow::{FlowParams, estimate_flow, support_point_map};
 use phyllo::geometry::mosaic::{MosaicView, PanTiltHead, grid_mesh, height_map, merge};
 use phyllo::image::GrayF32;
-use phyllo::stereo_match::flow::{FlowParams, estimate_flow, support_point_map};
 use phyllo::synth::render::{RenderSettings, View, render};
 use phyllo::synth::scene::{Kind, Light, Object, Scene};
 use phyllo::synth::shape::Shape;

@@ -37,7 +37,10 @@ pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
-/// A file of the shared data folder, as an argument (the test fails if it is missing).
+/// A file of the test data folder, as an argument (the test fails if it is missing).
 pub fn data(rel: &str) -> String {
     phyllo_testutil::data(rel).display().to_string()
 }
+
+pub mod screen;
+pub mod wells;

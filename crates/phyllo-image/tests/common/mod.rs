@@ -3,11 +3,11 @@
 
 use std::path::PathBuf;
 
-/// `../shared/data` beside the repository (or `$PHYLLO_DATA_DIR`); panics loudly if missing.
+/// `data/` beside the repository (or `$PHYLLO_DATA_DIR`); panics loudly if missing.
 pub fn data_dir() -> PathBuf {
     let dir = std::env::var_os("PHYLLO_DATA_DIR")
         .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"));
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../data"));
     assert!(
         dir.is_dir(),
         "test data folder {} is missing (set PHYLLO_DATA_DIR)",
@@ -16,7 +16,7 @@ pub fn data_dir() -> PathBuf {
     dir
 }
 
-/// A file of the shared test data; panics loudly if missing.
+/// A file of the test data; panics loudly if missing.
 pub fn data_file(rel: &str) -> PathBuf {
     let p = data_dir().join(rel);
     assert!(p.is_file(), "test fixture {} is missing", p.display());

@@ -6,7 +6,7 @@
 use phyllo::camera::rectify::{Keep, rectify};
 use phyllo::geometry::plane::{RansacParams, dihedral_deg};
 use phyllo::image::{GrayF32, Image};
-use phyllo::stereo_match::matcher::{MatchParams, match_pair};
+use phyllo::stereo_match::matcher::{DisparitySpan, MatchParams, match_pair};
 use phyllo::stereo_match::triangulate::Rectified;
 use phyllo::synth::output::Shot;
 use phyllo::synth::render::{RenderSettings, render};
@@ -44,8 +44,10 @@ pub fn plate_leaf_dihedral(shot: &Shot, settings: &RenderSettings) -> (f64, f64)
         .filter(|v| v.is_finite())
         .fold((f32::MAX, 0.0f32), |a, &v| (a.0.min(v), a.1.max(v)));
     let p = MatchParams {
-        min_disparity: ((rc.f_px * rc.baseline_mm / f64::from(z1) * 0.85) as i32 - 8).max(0),
-        max_disparity: (rc.f_px * rc.baseline_mm / f64::from(z0) * 1.15) as i32 + 8,
+        disparities: DisparitySpan::new(
+            ((rc.f_px * rc.baseline_mm / f64::from(z1) * 0.85) as i32 - 8).max(0),
+            (rc.f_px * rc.baseline_mm / f64::from(z0) * 1.15) as i32 + 8,
+        ),
         ..MatchParams::default()
     };
     let d = match_pair(&lr, &rr, &p).unwrap();

@@ -1,0 +1,88 @@
+//! Two-column tables keyed by a pair's left image: `left,group` (the treatment of each pair)
+//! and `left,hours` (its capture time), as `phyllo analyze` takes them. The first row is the
+//! header (any names); the key must match the `left` column of `patches.csv` as written.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use super::{Table, write_csv};
+use crate::error::Result;
+
+/// (line, key, value) per row.
+type Rows = Vec<(u64, String, String)>;
+
+fn pairs(path: &Path) -> Result<(Table, Rows)> {
+    let t = Table::read(path)?;
+    if t.header.len() < 2 {
+        return Err(t.error(1, "expected two columns: left and a value"));
+    }
+    let rows = t
+        .rows
+        .iter()
+        .map(|(line, f)| (*line, f[0].clone(), f[1].clone()))
+        .collect();
+    Ok((t, rows))
+}
+
+/// Reads a `left,group` table.
+pub fn read_groups(path: &Path) -> Result<BTreeMap<String, String>> {
+    Ok(pairs(path)?.1.into_iter().map(|(_, k, v)| (k, v)).collect())
+}
+
+/// Reads a `left,hours` table; an hour that is not a finite number is an error naming the
+/// line.
+pub fn read_times(path: &Path) -> Result<BTreeMap<String, f64>> {
+    let (t, rows) = pairs(path)?;
+    rows.into_iter()
+        .map(|(line, k, v)| {
+            let h = v
+                .parse::<f64>()
+                .ok()
+                .filter(|h| h.is_finite())
+                .ok_or_else(|| t.error(line, format!("'{v}' is not a number of hours")))?;
+            Ok((k, h))
+        })
+        .collect()
+}
+
+/// Writes a `left,group` table.
+pub fn write_groups(path: &Path, groups: &BTreeMap<String, String>) -> Result<()> {
+    write_csv(
+        path,
+        &["left", "group"],
+        groups.iter().map(|(k, v)| vec![k.clone(), v.clone()]),
+    )
+}
+
+/// Writes a `left,hours` table.
+pub fn write_times(path: &Path, times: &BTreeMap<String, f64>) -> Result<()> {
+    write_csv(
+        path,
+        &["left", "hours"],
+        times.iter().map(|(k, v)| vec![k.clone(), v.to_string()]),
+    )
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, reason = "test code")]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trip_and_bad_hours() {
+        let dir = std::env::temp_dir().join(format!("phyllo-keyed-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut g = BTreeMap::new();
+        g.insert("pairs/left, 01.png".to_string(), "drought".to_string());
+        let mut t = BTreeMap::new();
+        t.insert("pairs/left, 01.png".to_string(), 6.25);
+        write_groups(&dir.join("g.csv"), &g).unwrap();
+        write_times(&dir.join("t.csv"), &t).unwrap();
+        assert_eq!(read_groups(&dir.join("g.csv")).unwrap(), g);
+        assert_eq!(read_times(&dir.join("t.csv")).unwrap(), t);
+        std::fs::write(dir.join("t.csv"), "left,hours\na.png,soon\n").unwrap();
+        let e = read_times(&dir.join("t.csv")).unwrap_err().to_string();
+        assert!(e.contains("line 2") && e.contains("soon"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -1,0 +1,218 @@
+//! phyllo's file formats: one module per format, its reader beside its writer, so that what one
+//! workflow writes the next reads through the same type.
+//!
+//! | module | file | written by | read by |
+//! |---|---|---|---|
+//! | [`patches`] | `patches.csv`: one row per leaf patch | leaf angles, demo | analyze |
+//! | [`observations`] | `observations.csv`: one row per disc and capture | disc campaign | (tables, the platform) |
+//! | [`growth`] | `growth.csv`: RGR per plant between captures | disc campaign | (tables) |
+//! | [`layout`] | plate layout CSV: treatment, genotype, leaf per well | (the user, the platform) | disc campaign |
+//! | [`captures`] | captures CSV: one stereo pair per capture, plate and well | (the user, acquisition) | disc campaign |
+//! | [`keyed`] | `left,group` and `left,hours` tables | (the user) | analyze |
+//! | [`series`] | `series.csv`: MTA per group and time | analyze | (tables) |
+//! | [`rois`] | ROI JSON: manual leaf regions as polygons | (the user) | leaf angles |
+//!
+//! CSV is read and written with the `csv` crate: fields holding a comma, a quote or a line break
+//! are quoted (RFC 4180), headers are matched by name (trimmed, any case), blank lines and lines
+//! starting with `#` are skipped, and every error names the file and the line.
+
+pub mod captures;
+pub mod growth;
+pub mod keyed;
+pub mod layout;
+pub mod observations;
+pub mod patches;
+pub mod rois;
+pub mod series;
+
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+
+/// A CSV table read whole: its header (trimmed, lower-case) and its rows with their 1-based
+/// line numbers.
+#[derive(Clone, Debug)]
+pub struct Table {
+    /// The file.
+    pub path: PathBuf,
+    /// Column names, trimmed and lower-case.
+    pub header: Vec<String>,
+    /// (line, fields) per row, fields trimmed; every row has at least as many fields as the
+    /// header.
+    pub rows: Vec<(u64, Vec<String>)>,
+}
+
+impl Table {
+    /// Reads a table; errors name the file and line (a missing file, a row shorter than the
+    /// header, text that is not UTF-8, a quote left open).
+    pub fn read(path: &Path) -> Result<Self> {
+        let text = std::fs::read(path).map_err(|e| Error::io("read", path, e))?;
+        Self::parse(&text, path)
+    }
+
+    /// [`Table::read`] on bytes already read; `path` names them in errors.
+    pub fn parse(bytes: &[u8], path: &Path) -> Result<Self> {
+        // Comment lines (`#` after optional blanks) become empty lines, which the reader
+        // skips, so that byte offsets and line numbers stay those of the file.
+        let mut text = bytes.to_vec();
+        let mut start = 0;
+        while start < text.len() {
+            let end = text[start..]
+                .iter()
+                .position(|&b| b == b'\n')
+                .map_or(text.len(), |k| start + k);
+            let first = text[start..end]
+                .iter()
+                .position(|b| !b.is_ascii_whitespace());
+            if first.is_some_and(|k| text[start + k] == b'#') {
+                text[start..end].fill(b' ');
+            }
+            start = end + 1;
+        }
+        let bytes = text.as_slice();
+        let mut reader = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .flexible(true)
+            .trim(csv::Trim::All)
+            .from_reader(bytes);
+        let mut header: Option<Vec<String>> = None;
+        let mut rows = Vec::new();
+        // Line numbers counted from the byte offsets (the reader's own count skips comment
+        // lines).
+        let (mut seen, mut line) = (0usize, 1u64);
+        let mut line_at = |byte: usize| {
+            // A record's position may be that of the blank lines the reader skipped before it.
+            let mut byte = byte.min(bytes.len());
+            while byte < bytes.len() && matches!(bytes[byte], b'\n' | b'\r') {
+                byte += 1;
+            }
+            if byte > seen {
+                line += bytes[seen..byte].iter().filter(|&&b| b == b'\n').count() as u64;
+                seen = byte;
+            }
+            line
+        };
+        for record in reader.records() {
+            let record = record.map_err(|e| csv_error(path, &e, bytes))?;
+            let line = line_at(record.position().map_or(0, |p| p.byte() as usize));
+            let fields: Vec<String> = record.iter().map(str::to_string).collect();
+            if fields.iter().all(String::is_empty) {
+                continue;
+            }
+            match &header {
+                None => header = Some(fields.iter().map(|f| f.to_lowercase()).collect()),
+                Some(h) => {
+                    if fields.len() < h.len() {
+                        return Err(Error::table(
+                            path,
+                            line,
+                            format!("{} fields, the header has {}", fields.len(), h.len()),
+                        ));
+                    }
+                    rows.push((line, fields));
+                }
+            }
+        }
+        let header = header.ok_or_else(|| Error::table(path, 1, "empty file: no header"))?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            header,
+            rows,
+        })
+    }
+
+    /// The index of column `name`; an error names the file and the column.
+    pub fn column(&self, name: &str) -> Result<usize> {
+        self.optional_column(name)
+            .ok_or_else(|| Error::table(&self.path, 1, format!("no column '{name}' in the header")))
+    }
+
+    /// The index of column `name`, if the table has it.
+    pub fn optional_column(&self, name: &str) -> Option<usize> {
+        self.header.iter().position(|h| h == name)
+    }
+
+    /// An error at `line` of this table.
+    pub fn error(&self, line: u64, reason: impl Into<String>) -> Error {
+        Error::table(&self.path, line, reason)
+    }
+
+    /// Field `col` of a row parsed as a number; an error names the line, column and text.
+    pub fn number<T: std::str::FromStr>(
+        &self,
+        line: u64,
+        fields: &[String],
+        col: usize,
+    ) -> Result<T> {
+        let text = &fields[col];
+        text.parse::<T>().map_err(|_| {
+            self.error(
+                line,
+                format!("{} '{text}' is not a number", self.header[col]),
+            )
+        })
+    }
+}
+
+fn csv_error(path: &Path, e: &csv::Error, bytes: &[u8]) -> Error {
+    let line = e.position().map_or(0, |p| {
+        let byte = (p.byte() as usize).min(bytes.len());
+        bytes[..byte].iter().filter(|&&b| b == b'\n').count() as u64 + 1
+    });
+    let reason = match e.kind() {
+        csv::ErrorKind::Utf8 { .. } => "not valid UTF-8 text".to_string(),
+        _ => e.to_string(),
+    };
+    Error::table(path, line, reason)
+}
+
+/// Writes a CSV file: the header, then the rows (fields quoted where RFC 4180 needs it).
+pub fn write_csv<R, F>(path: &Path, header: &[&str], rows: R) -> Result<()>
+where
+    R: IntoIterator<Item = Vec<F>>,
+    F: AsRef<[u8]>,
+{
+    crate::error::write_file(path, csv_bytes(header, rows)?)
+}
+
+/// The bytes of a CSV file ([`write_csv`]).
+pub fn csv_bytes<R, F>(header: &[&str], rows: R) -> Result<Vec<u8>>
+where
+    R: IntoIterator<Item = Vec<F>>,
+    F: AsRef<[u8]>,
+{
+    let mut w = csv::WriterBuilder::new()
+        .flexible(false)
+        .from_writer(Vec::new());
+    let bad = |e: csv::Error| Error::Encode {
+        what: "a CSV table".into(),
+        source: Box::new(e),
+    };
+    w.write_record(header).map_err(bad)?;
+    for r in rows {
+        w.write_record(&r).map_err(bad)?;
+    }
+    w.into_inner().map_err(|e| Error::Encode {
+        what: "a CSV table".into(),
+        source: e.to_string().into(),
+    })
+}
+
+/// `v` with `digits` decimals, or an empty field.
+pub(crate) fn opt(v: Option<f64>, digits: usize) -> String {
+    v.map_or(String::new(), |v| format!("{v:.digits$}"))
+}
+
+/// An empty field as `None`, else the parsed number.
+pub(crate) fn opt_number(
+    table: &Table,
+    line: u64,
+    fields: &[String],
+    col: usize,
+) -> Result<Option<f64>> {
+    if fields[col].is_empty() {
+        Ok(None)
+    } else {
+        table.number(line, fields, col).map(Some)
+    }
+}
