@@ -6,6 +6,8 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use phyllo::stereo::DisparityRange;
 use phyllo::stereo_match::matcher::{Criterion, Window};
 
+pub use crate::screen_args::{BenchScreenArgs, ScreenCommand};
+
 /// phyllo: leaf angles, depth and leaf-disc growth from images of plants.
 #[derive(Debug, Parser)]
 #[command(name = "phyllo", version, about, long_about = None, propagate_version = true)]
@@ -71,203 +73,6 @@ pub enum Command {
     /// The screening platform (GROWSCREEN 3D): campaign database, jobs, workers, watchdog.
     #[command(subcommand)]
     Screen(ScreenCommand),
-}
-
-/// `phyllo screen …`: the database URL is `sqlite://PATH` (one machine) or
-/// `postgres://USER@HOST/DATABASE` (several).
-#[derive(Debug, Subcommand)]
-pub enum ScreenCommand {
-    /// Create (or migrate) the database, write the parameter specification, and record the
-    /// data root where images and crops are stored by content.
-    Init(ScreenInitArgs),
-    /// Campaigns.
-    #[command(subcommand)]
-    Campaign(CampaignCommand),
-    /// Submit a captures table (the format `phyllo discs` reads): each row becomes an
-    /// observation and its first job. Rows submitted before are skipped.
-    Submit(SubmitArgs),
-    /// Run jobs: claims, heartbeats, completes; stops cleanly on SIGTERM/SIGINT.
-    Worker(WorkerArgs),
-    /// Re-queue jobs whose worker vanished, retire hopeless ones, warn about backlog, silent
-    /// nodes and a full data root.
-    Watchdog(WatchdogArgs),
-    /// Jobs per type and state, nodes, backlog, run times, recent errors.
-    Status(StatusArgs),
-    /// Write a campaign's observations, growth, statistics and plots (the files of
-    /// `phyllo discs`).
-    Export(ExportArgs),
-    /// Put failed, dead or cancelled jobs back into the queue.
-    Retry(JobsArgs),
-    /// Cancel jobs that have not finished.
-    Cancel(JobsArgs),
-}
-
-/// The database a `phyllo screen` command works on.
-#[derive(Debug, Args)]
-pub struct DbArg {
-    /// Database URL: sqlite://PATH or postgres://USER@HOST/DATABASE.
-    #[arg(long)]
-    pub db: String,
-}
-
-/// `phyllo screen init`.
-#[derive(Debug, Args)]
-pub struct ScreenInitArgs {
-    /// The database.
-    #[command(flatten)]
-    pub db: DbArg,
-    /// Where images and crops are stored by content, shared by the nodes: a folder (the data
-    /// root), or an S3-compatible bucket as s3://BUCKET/PREFIX (endpoint and credentials from
-    /// AWS_ENDPOINT_URL, AWS_REGION, AWS_ACCESS_KEY_ID, AWS_SECRET_ACCESS_KEY; AWS_ALLOW_HTTP=true
-    /// for a plain-HTTP endpoint).
-    #[arg(long)]
-    pub data: String,
-    /// Platform settings (TOML: lease_s, max_attempts, max_rescues, backoff_s, backlog_warn,
-    /// heartbeat_warn_s, min_free_mb, notify_webhook, notify_smtp, notify_from, notify_to).
-    #[arg(long)]
-    pub settings: Option<PathBuf>,
-}
-
-/// `phyllo screen campaign …`.
-#[derive(Debug, Subcommand)]
-pub enum CampaignCommand {
-    /// Create a campaign from a plate layout, a leaf-disc profile and rules.
-    Create(CampaignCreateArgs),
-}
-
-/// `phyllo screen campaign create`.
-#[derive(Debug, Args)]
-pub struct CampaignCreateArgs {
-    /// The database.
-    #[command(flatten)]
-    pub db: DbArg,
-    /// Its unique name.
-    #[arg(long)]
-    pub name: String,
-    /// Plate layout CSV: plate,well,treatment,genotype,leaf,position.
-    #[arg(long)]
-    pub layout: PathBuf,
-    /// Leaf-disc profile (TOML, as `phyllo discs --config`). Default: the dissertation's.
-    #[arg(long)]
-    pub config: Option<PathBuf>,
-    /// Workflow rules (TOML). Default: register → segment → reconstruct → cycle statistics
-    /// and RGR.
-    #[arg(long)]
-    pub rules: Option<PathBuf>,
-}
-
-/// `phyllo screen submit`.
-#[derive(Debug, Args)]
-pub struct SubmitArgs {
-    /// The database.
-    #[command(flatten)]
-    pub db: DbArg,
-    /// The campaign.
-    #[arg(long)]
-    pub campaign: String,
-    /// Captures CSV: capture,time_h,plate,well,first,second[,first_reference,second_reference].
-    pub captures: PathBuf,
-}
-
-/// `phyllo screen worker`.
-#[derive(Debug, Args)]
-pub struct WorkerArgs {
-    /// The database.
-    #[command(flatten)]
-    pub db: DbArg,
-    /// This node's name. Default: HOST-PID.
-    #[arg(long)]
-    pub node: Option<String>,
-    /// Jobs run in parallel. Default 1.
-    #[arg(long, default_value_t = 1)]
-    pub jobs: usize,
-    /// Job types to take, comma-separated. Default: all.
-    #[arg(long, value_delimiter = ',')]
-    pub types: Vec<String>,
-    /// Exit once no job of these types waits or runs anywhere.
-    #[arg(long)]
-    pub exit_when_idle: bool,
-    /// The data location as this node sees it (a folder or s3://BUCKET/PREFIX). Default: the
-    /// one `init` recorded.
-    #[arg(long)]
-    pub data: Option<String>,
-}
-
-/// `phyllo screen watchdog`.
-#[derive(Debug, Args)]
-pub struct WatchdogArgs {
-    /// The database.
-    #[command(flatten)]
-    pub db: DbArg,
-    /// Seconds between rounds. Default 5.
-    #[arg(long, default_value_t = 5.0)]
-    pub interval_s: f64,
-    /// One round, then exit.
-    #[arg(long)]
-    pub once: bool,
-}
-
-/// `phyllo screen status`.
-#[derive(Debug, Args)]
-pub struct StatusArgs {
-    /// The database.
-    #[command(flatten)]
-    pub db: DbArg,
-    /// Only this campaign's jobs.
-    #[arg(long)]
-    pub campaign: Option<String>,
-}
-
-/// `phyllo screen export`.
-#[derive(Debug, Args)]
-pub struct ExportArgs {
-    /// The database.
-    #[command(flatten)]
-    pub db: DbArg,
-    /// The campaign.
-    #[arg(long)]
-    pub campaign: String,
-    /// Output folder: observations.csv, growth.csv, statistics.json, statistics.md, plots.
-    #[arg(short, long)]
-    pub output: PathBuf,
-}
-
-/// `phyllo screen retry|cancel`.
-#[derive(Debug, Args)]
-pub struct JobsArgs {
-    /// The database.
-    #[command(flatten)]
-    pub db: DbArg,
-    /// Job ids.
-    #[arg(required = true)]
-    pub jobs: Vec<i64>,
-}
-
-/// `phyllo bench screen`.
-#[derive(Debug, Args)]
-pub struct BenchScreenArgs {
-    /// The database (initialised with `phyllo screen init`).
-    #[command(flatten)]
-    pub db: DbArg,
-    /// Artificial job type (Table S3): empty, cpubound, mixed, iobound.
-    #[arg(long = "type", default_value = "empty")]
-    pub job_type: String,
-    /// Jobs per run. Default 200.
-    #[arg(long, default_value_t = 200)]
-    pub jobs: usize,
-    /// Worker processes per run, comma-separated. Default 1,2.
-    #[arg(long, value_delimiter = ',', default_values_t = [1, 2])]
-    pub workers: Vec<usize>,
-    /// cpubound/mixed: SHA-256 rounds over 64 KiB per job. Default 2000.
-    #[arg(long, default_value_t = 2000)]
-    pub rounds: usize,
-    /// mixed/iobound: MiB written per job. Default 10.
-    #[arg(long, default_value_t = 10.0)]
-    pub mb: f64,
-    /// Run each worker as a node of its own: in a Linux network namespace that reaches the
-    /// PostgreSQL server over a veth link (needs root and iproute2).
-    #[arg(long)]
-    pub netns: bool,
 }
 
 /// `phyllo leaf-angles`.
@@ -369,12 +174,30 @@ pub struct AnalyzeArgs {
 /// `phyllo demo`.
 #[derive(Debug, Args)]
 pub struct DemoArgs {
-    /// Output folder (created): report.html, and per canopy its images and patches.csv.
-    #[arg(short, long, default_value = "out/demo")]
-    pub output: PathBuf,
+    /// Which demo: `leaf-angles` (the default) or `screen` (a simulated 48 h screening
+    /// campaign of a 24-well plate: acquisition, two workers and the watchdog on SQLite).
+    #[arg(value_enum, default_value = "leaf-angles")]
+    pub what: DemoKind,
+    /// Output folder (created): report.html, and per canopy its images and patches.csv (for
+    /// `screen`: the database, the images, the export and summary.json). Default out/demo or
+    /// out/demo-screen.
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// `screen`: simulated hours. Default 48.
+    #[arg(long, default_value_t = 48.0)]
+    pub hours: f64,
     /// Seed of the scenes, the rendering noise and RANSAC. Default 1.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+}
+
+/// The demos of `phyllo demo`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum DemoKind {
+    /// Leaf angles of two synthetic canopies, compared with the truth.
+    LeafAngles,
+    /// The screening platform on a simulated rig.
+    Screen,
 }
 
 /// What a stereo command matches and how.

@@ -20,8 +20,8 @@ use phyllo::synthetic::{Synth, SynthConfig, SynthSource};
 use phyllo::workflow::Settings;
 
 use crate::cli::{
-    AnalyzeArgs, BenchCommand, CalibrateArgs, Command, DiscsArgs, FlowDepthArgs, FlowSettings,
-    KeepArg, LeafAnglesArgs, MosaicArgs, RectifyArgs, StereoArgs, SynthArgs,
+    AnalyzeArgs, BenchCommand, CalibrateArgs, Command, DemoKind, DiscsArgs, FlowDepthArgs,
+    FlowSettings, KeepArg, LeafAnglesArgs, MosaicArgs, RectifyArgs, StereoArgs, SynthArgs,
 };
 use crate::execute;
 
@@ -68,7 +68,11 @@ pub fn dispatch(command: &Command, json: bool) -> Result<()> {
         Command::FlowDepth(a) => flow_depth(a, json),
         Command::Mosaic(a) => mosaic(a, json),
         Command::Discs(a) => discs(a, json),
-        Command::Demo(a) => execute::<Demo>(&(), &DemoConfig { seed: a.seed }, &a.output, json),
+        Command::Demo(a) if a.what == DemoKind::Screen => crate::screen::demo(a, json),
+        Command::Demo(a) => {
+            let out = a.output.clone().unwrap_or_else(|| "out/demo".into());
+            execute::<Demo>(&(), &DemoConfig { seed: a.seed }, &out, json)
+        }
         Command::Bench(b) => bench(b),
         Command::Screen(s) => crate::screen::dispatch(s, json),
     }

@@ -9,6 +9,7 @@ mod commands;
 mod convert;
 mod info;
 mod screen;
+mod screen_args;
 
 use std::process::ExitCode;
 

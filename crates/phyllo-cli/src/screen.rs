@@ -4,13 +4,16 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
+use phyllo_screen::acquire::hotfolder::{self, Pattern, WatchOptions};
+use phyllo_screen::acquire::rig::Rig;
+use phyllo_screen::acquire::{self, AcquireOptions};
 use phyllo_screen::campaign::{self, NewCampaign};
 use phyllo_screen::worker::{self, WorkerOptions};
 use phyllo_screen::{Platform, PlatformSettings, queue, status, watchdog};
 use serde_json::json;
 
-use crate::cli::{BenchScreenArgs, CampaignCommand, ScreenCommand};
 use crate::emit;
+use crate::screen_args::{AcquireArgs, BenchScreenArgs, CampaignCommand, ScreenCommand, WatchArgs};
 
 /// Database connections a short command needs.
 const CONNECTIONS: u32 = 2;
@@ -135,6 +138,30 @@ pub fn dispatch(command: &ScreenCommand, json: bool) -> Result<()> {
                 },
             )
         }
+        ScreenCommand::Acquire(a) => acquire(a, json),
+        ScreenCommand::Watch(a) => watch(a, json),
+        ScreenCommand::Pause(a) | ScreenCommand::Resume(a) => {
+            let value = if matches!(command, ScreenCommand::Pause(_)) {
+                "paused"
+            } else {
+                "active"
+            };
+            let keys: &[&str] = match a.what.as_str() {
+                "acquisition" => &["acquisition"],
+                "processing" => &["processing"],
+                "all" => &["acquisition", "processing"],
+                other => anyhow::bail!(
+                    "cannot pause or resume '{other}': say acquisition, processing or all"
+                ),
+            };
+            let p = Platform::open(&a.db.db, None, CONNECTIONS)?;
+            for k in keys {
+                p.block_on(phyllo_screen::platform::set_core(p.db(), k, value))?;
+            }
+            emit(&json!({ "keys": keys, "state": value }), json, || {
+                format!("{}: {value}", keys.join(", "))
+            })
+        }
         ScreenCommand::Retry(a) | ScreenCommand::Cancel(a) => {
             let retry = matches!(command, ScreenCommand::Retry(_));
             let p = Platform::open(&a.db.db, None, CONNECTIONS)?;
@@ -184,4 +211,136 @@ pub fn bench(a: &BenchScreenArgs) -> Result<()> {
         emit(&serde_json::to_value(&line)?, true, String::new)?;
     }
     Ok(())
+}
+
+/// `phyllo screen acquire`.
+fn acquire(a: &AcquireArgs, json: bool) -> Result<()> {
+    let rig = Rig::read(&a.rig)?;
+    if a.plan {
+        let plan = rig.plan();
+        let rows: Vec<_> = plan
+            .iter()
+            .map(|(o, t)| json!({ "order": o, "cycle_positioning_s": t }))
+            .collect();
+        return emit(
+            &json!({ "positions": rig.positions.len(), "orders": rows }),
+            json,
+            || {
+                let mut s = format!(
+                    "{} positions; positioning time of one cycle (moves, settling, baseline):\n",
+                    rig.positions.len()
+                );
+                let best = plan.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
+                for (o, t) in &plan {
+                    s += &format!(
+                        "  {:<11} {:>8.1} s  ({:+.1} %)\n",
+                        format!("{o:?}").to_lowercase(),
+                        t,
+                        100.0 * (t / best - 1.0)
+                    );
+                }
+                s
+            },
+        );
+    }
+    let name = a.campaign.clone().unwrap_or_default();
+    let p = Platform::open(a.db.as_deref().unwrap_or_default(), None, CONNECTIONS)?;
+    let c = p.block_on(campaign::find(p.db(), &name))?;
+    acquire::check_positions(&rig, &c)?;
+    let images = match &a.images {
+        Some(d) => d.clone(),
+        None if p.data().starts_with("s3://") => anyhow::bail!(
+            "the data location is a bucket: say where the images go with --images DIR (a folder the register workers see)"
+        ),
+        None => std::path::Path::new(p.data()).join("acquired"),
+    };
+    let st = acquire::prepare(&p, &c, &rig, acquire::start_time_s(&rig))?;
+    let devices = acquire::open_devices(&rig, &c, &st)?;
+    let stop = worker::stop_on_signal(&p);
+    let opts = AcquireOptions {
+        images,
+        cycles: a.cycles,
+        hours: a.hours,
+    };
+    let stats = acquire::run(&p, &c, &rig, devices, st, &opts, &stop)?;
+    emit(&serde_json::to_value(&stats)?, json, || {
+        format!(
+            "campaign '{}': {} pairs acquired ({} recovered from disk), {} cycles late, last cycle {}",
+            name, stats.pairs, stats.recovered, stats.late_cycles, stats.cycle
+        )
+    })
+}
+
+/// `phyllo screen watch`.
+fn watch(a: &WatchArgs, json: bool) -> Result<()> {
+    let pattern = Pattern::parse(&a.pattern)?;
+    let start_s = match (&a.start, pattern.has_timestamp()) {
+        (Some(t), _) => hotfolder::parse_timestamp(t)
+            .with_context(|| format!("--start {t}: not a timestamp YYYYMMDDTHHMMSS"))?,
+        (None, true) => anyhow::bail!(
+            "the pattern has {{timestamp}}: give the campaign's start with --start YYYYMMDDTHHMMSS"
+        ),
+        (None, false) => 0.0,
+    };
+    let p = Platform::open(&a.db.db, None, CONNECTIONS)?;
+    let c = p.block_on(campaign::find(p.db(), &a.campaign))?;
+    let stop = worker::stop_on_signal(&p);
+    let opts = WatchOptions {
+        dir: a.dir.clone(),
+        pattern,
+        interval_s: a.interval_s,
+        settle_s: a.settle_s,
+        start_s,
+        once: a.once,
+    };
+    let stats = hotfolder::watch(&p, &c, &opts, &stop)?;
+    emit(&serde_json::to_value(&stats)?, json, || {
+        format!(
+            "{}: {} pairs registered, {} registered before, {} waiting, {} names not matching",
+            a.dir.display(),
+            stats.registered,
+            stats.known,
+            stats.waiting,
+            stats.unmatched
+        )
+    })
+}
+
+/// `phyllo demo screen`.
+pub fn demo(a: &crate::cli::DemoArgs, json: bool) -> Result<()> {
+    let out = a.output.clone().unwrap_or_else(|| "out/demo-screen".into());
+    if !(a.hours.is_finite() && a.hours > 0.0) {
+        anyhow::bail!(
+            "--hours must be a positive number of hours, not {}",
+            a.hours
+        );
+    }
+    let quiet = json;
+    let s = phyllo_screen::acquire::demo::run(&out, a.hours, &|line| {
+        if !quiet {
+            tracing::info!("{line}");
+            #[allow(clippy::print_stderr, reason = "progress of the demo")]
+            {
+                eprintln!("{line}");
+            }
+        }
+    })?;
+    emit(&serde_json::to_value(&s)?, json, || {
+        let mut t = format!(
+            "{} observations acquired and evaluated in {:.0} s; A3D growth against the simulation:\n",
+            s.observations, s.seconds
+        );
+        for r in &s.rgr {
+            t += &format!(
+                "  {:<11} {:<5}  measured {:.3} %/h, true {:.3} %/h ({} intervals)\n",
+                r.treatment, r.phase, r.measured_percent_per_h, r.true_percent_per_h, r.intervals
+            );
+        }
+        t += &format!(
+            "  per-interval RMS error {:.3} %/h; export in {}",
+            s.rgr_rms_error_percent_per_h,
+            out.join("export").display()
+        );
+        t
+    })
 }

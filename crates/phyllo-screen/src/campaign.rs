@@ -239,51 +239,97 @@ pub fn submit(p: &Platform, campaign: &str, captures_csv: &Path) -> Result<Submi
         let mut tx = p.db().begin().await?;
         let mut out = Submitted::default();
         for cap in &caps {
-            let s = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf()).display().to_string();
-            let rows = tx
-                .rows(
-                    "INSERT INTO observation (campaign_id, capture, time_h, plate, well, source_first, source_second, \
-                     source_first_ref, source_second_ref, status, created_us) \
-                     VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, 'new', $10) \
-                     ON CONFLICT (campaign_id, capture, plate, well) DO NOTHING RETURNING id",
-                    &[
-                        c.id.into(),
-                        cap.capture.as_str().into(),
-                        Val::from(cap.time_h),
-                        cap.plate.as_str().into(),
-                        cap.well.as_str().into(),
-                        s(&cap.first).into(),
-                        s(&cap.second).into(),
-                        cap.references.as_ref().map(|r| s(&r.0)).into(),
-                        cap.references.as_ref().map(|r| s(&r.1)).into(),
-                        now_us().into(),
-                    ],
-                )
-                .await?;
-            let Some(obs) = rows.first().map(|r| r.i(0)) else {
-                out.duplicates += 1;
-                continue;
+            let s = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
+            let row = NewObservation {
+                capture: cap.capture.clone(),
+                time_h: cap.time_h,
+                plate: cap.plate.clone(),
+                well: cap.well.clone(),
+                first: s(&cap.first),
+                second: s(&cap.second),
+                references: cap.references.as_ref().map(|r| (s(&r.0), s(&r.1))),
             };
-            queue::insert(
-                &mut tx,
-                &NewJob {
-                    campaign_id: Some(c.id),
-                    observation_id: Some(obs),
-                    job_type: "register".into(),
-                    priority: 0,
-                    dedupe_key: Some(format!("register:observation:{obs}")),
-                    input: serde_json::json!({ "observation": obs }),
-                    config_hash: Some(c.profile_hash.clone()),
-                    max_attempts,
-                },
-            )
-            .await?;
-            out.observations += 1;
+            if insert_observation(&mut tx, &c, &row, max_attempts)
+                .await?
+                .is_some()
+            {
+                out.observations += 1;
+            } else {
+                out.duplicates += 1;
+            }
         }
         tx.commit().await?;
         p.db().analyze(&["observation", "job"]).await?;
         Ok(out)
     })
+}
+
+/// One stereo pair to register: a captures row with its files.
+#[derive(Clone, Debug, PartialEq)]
+pub struct NewObservation {
+    /// The capture (cycle) it belongs to.
+    pub capture: String,
+    /// Its time (h since the campaign's start).
+    pub time_h: f64,
+    /// Plate.
+    pub plate: String,
+    /// Well.
+    pub well: String,
+    /// The first image.
+    pub first: PathBuf,
+    /// The second image.
+    pub second: PathBuf,
+    /// Reference images of the empty well, when taken.
+    pub references: Option<(PathBuf, PathBuf)>,
+}
+
+/// Inserts one observation and its `register` job inside `tx`; `None` when (campaign,
+/// capture, plate, well) was registered before (nothing is stored then).
+pub async fn insert_observation(
+    tx: &mut Tx,
+    c: &CampaignRow,
+    o: &NewObservation,
+    max_attempts: i64,
+) -> Result<Option<i64>> {
+    let s = |p: &Path| p.display().to_string();
+    let rows = tx
+        .rows(
+            "INSERT INTO observation (campaign_id, capture, time_h, plate, well, source_first, source_second, \
+             source_first_ref, source_second_ref, status, created_us) \
+             VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, 'new', $10) \
+             ON CONFLICT (campaign_id, capture, plate, well) DO NOTHING RETURNING id",
+            &[
+                c.id.into(),
+                o.capture.as_str().into(),
+                Val::from(o.time_h),
+                o.plate.as_str().into(),
+                o.well.as_str().into(),
+                s(&o.first).into(),
+                s(&o.second).into(),
+                o.references.as_ref().map(|r| s(&r.0)).into(),
+                o.references.as_ref().map(|r| s(&r.1)).into(),
+                now_us().into(),
+            ],
+        )
+        .await?;
+    let Some(obs) = rows.first().map(|r| r.i(0)) else {
+        return Ok(None);
+    };
+    queue::insert(
+        tx,
+        &NewJob {
+            campaign_id: Some(c.id),
+            observation_id: Some(obs),
+            job_type: "register".into(),
+            priority: 0,
+            dedupe_key: Some(format!("register:observation:{obs}")),
+            input: serde_json::json!({ "observation": obs }),
+            config_hash: Some(c.profile_hash.clone()),
+            max_attempts,
+        },
+    )
+    .await?;
+    Ok(Some(obs))
 }
 
 /// The observations of a campaign as `phyllo discs` lists them: captures in time order (equal

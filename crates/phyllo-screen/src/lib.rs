@@ -20,6 +20,8 @@
 //! - [`worker`]: the worker process; [`watchdog`]: the watchdog process.
 //! - [`status`]: what the platform is doing; [`bench`]: the scalability benchmark, whose
 //!   workers can run as nodes of their own in network namespaces ([`netns`]).
+//! - [`acquire`]: the acquisition process (devices, rig file, position order, simulated rig,
+//!   hot-folder ingest, a GRBL stage driver).
 //! - `error`: [`ScreenError`].
 //!
 //! ```no_run
@@ -36,6 +38,7 @@
 //! # Ok::<(), phyllo_screen::ScreenError>(())
 //! ```
 
+pub mod acquire;
 pub mod bench;
 pub mod blob;
 pub mod campaign;

@@ -353,13 +353,28 @@ pub fn run(p: Arc<Platform>, opts: &WorkerOptions, stop: &AtomicBool) -> Result<
     let mut running: Vec<(i64, JoinHandle<()>)> = Vec::new();
     let mut last_beat = Instant::now();
     let mut backoff = Duration::from_millis(100);
+    let mut last_state = Instant::now()
+        .checked_sub(Duration::from_secs(2))
+        .unwrap_or_else(Instant::now);
+    let mut processing_paused = false;
     while !stop.load(Ordering::Relaxed) {
         while let Ok(id) = ended.try_recv() {
             if let Some(k) = running.iter().position(|r| r.0 == id) {
                 let _ = running.swap_remove(k).1.join();
             }
         }
-        let free = opts.jobs.saturating_sub(running.len());
+        // `core_state` processing = paused: finish what is held, claim nothing new.
+        if last_state.elapsed() > Duration::from_secs(1) {
+            last_state = Instant::now();
+            if let Ok(v) = p.core("processing") {
+                processing_paused = v.as_deref() == Some("paused");
+            }
+        }
+        let free = if processing_paused {
+            0
+        } else {
+            opts.jobs.saturating_sub(running.len())
+        };
         let mut claimed = Vec::new();
         if free > 0 {
             match p.block_on(queue::claim(
@@ -409,7 +424,11 @@ pub fn run(p: Arc<Platform>, opts: &WorkerOptions, stop: &AtomicBool) -> Result<
                 ],
             ));
         }
-        if idle && opts.exit_when_idle && p.block_on(retry_db(|| pending(&p, &opts.types)))? == 0 {
+        if idle
+            && !processing_paused
+            && opts.exit_when_idle
+            && p.block_on(retry_db(|| pending(&p, &opts.types)))? == 0
+        {
             break;
         }
         // Full, or nothing more to claim now: wait for a job to end (which frees a slot and
