@@ -220,23 +220,26 @@ fn acquire(a: &AcquireArgs, json: bool) -> Result<()> {
         let plan = rig.plan();
         let rows: Vec<_> = plan
             .iter()
-            .map(|(o, t)| json!({ "order": o, "cycle_positioning_s": t }))
+            .map(|(o, t, xy)| json!({ "order": o, "cycle_positioning_s": t, "xy_moves_s": xy }))
             .collect();
         return emit(
             &json!({ "positions": rig.positions.len(), "orders": rows }),
             json,
             || {
                 let mut s = format!(
-                    "{} positions; positioning time of one cycle (moves, settling, baseline):\n",
+                    "{} positions; one cycle's positioning time (all moves, settling and the baseline stage) and its X/Y moves alone:\n",
                     rig.positions.len()
                 );
                 let best = plan.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
-                for (o, t) in &plan {
+                let best_xy = plan.iter().map(|p| p.2).fold(f64::INFINITY, f64::min);
+                for (o, t, xy) in &plan {
                     s += &format!(
-                        "  {:<11} {:>8.1} s  ({:+.1} %)\n",
+                        "  {:<11} {:>8.1} s ({:+5.1} %)   X/Y {:>7.1} s ({:+5.1} %)\n",
                         format!("{o:?}").to_lowercase(),
                         t,
-                        100.0 * (t / best - 1.0)
+                        100.0 * (t / best - 1.0),
+                        xy,
+                        100.0 * (xy / best_xy - 1.0)
                     );
                 }
                 s

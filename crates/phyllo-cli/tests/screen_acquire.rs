@@ -207,7 +207,9 @@ fn simulated_campaign(backend: Backend, name: &str) {
     let g = growth::read(&out.join("growth.csv")).expect("growth.csv");
     assert_eq!(g.len(), 24 * (cycles as usize - 1));
     let mut errs = Vec::new();
+    // Sums of (measured, true, count) per (treatment, day) and per (plant, day).
     let mut phase: BTreeMap<(String, bool), (f64, f64, usize)> = BTreeMap::new();
+    let mut plant_phase: BTreeMap<(String, bool), (f64, f64, usize)> = BTreeMap::new();
     for row in &g {
         let list = &series[&row.plant_id];
         let k = (1..list.len())
@@ -220,40 +222,49 @@ fn simulated_campaign(backend: Backend, name: &str) {
                 / world.area_mm2(plate, well, a.1).expect("area"))
             .ln()
             / (b.0 - a.0);
-        let e = row.rgr_a3d_percent_per_h - true_rgr;
-        errs.push(e);
-        let day = (6.0..22.0).contains(&row.time_h.rem_euclid(24.0));
-        let slot = phase
-            .entry((row.treatment.clone(), day))
-            .or_insert((0.0, 0.0, 0));
-        slot.0 += row.rgr_a3d_percent_per_h;
-        slot.1 += true_rgr;
-        slot.2 += 1;
+        errs.push(row.rgr_a3d_percent_per_h - true_rgr);
+        let day = world.is_day_h(row.time_h);
+        for (map, key) in [
+            (&mut phase, row.treatment.clone()),
+            (&mut plant_phase, row.plant_id.clone()),
+        ] {
+            let slot = map.entry((key, day)).or_insert((0.0, 0.0, 0));
+            slot.0 += row.rgr_a3d_percent_per_h;
+            slot.1 += true_rgr;
+            slot.2 += 1;
+        }
     }
     let rms = (errs.iter().map(|e| e * e).sum::<f64>() / errs.len() as f64).sqrt();
     let worst = errs.iter().fold(0.0f64, |m, e| m.max(e.abs()));
     let mean_area = area_err.iter().sum::<f64>() / area_err.len() as f64;
     let worst_area = area_err.iter().fold(0.0f64, |m, e| m.max(e.abs()));
+    let worst_plant = plant_phase
+        .values()
+        .map(|(m, t, n)| ((m - t) / *n as f64).abs())
+        .fold(0.0f64, f64::max);
     eprintln!(
-        "{name}: {} observations in {:.0} s; A3D/true − 1: mean {:+.3} %, worst {:.3} %; \
-         RGR error per interval: RMS {rms:.3} %/h, worst {worst:.3} %/h",
-        expected,
+        "{name}: {expected} observations in {:.0} s; A3D/true − 1: mean {:+.3} %, worst {:.3} %; \
+         RGR error per interval: RMS {rms:.3} %/h, worst {worst:.3} %/h; \
+         per plant and phase: worst {worst_plant:.3} %/h",
         t0.elapsed().as_secs_f64(),
         100.0 * mean_area,
         100.0 * worst_area
     );
     for ((t, day), (m, tr, n)) in &phase {
         let (m, tr) = (m / *n as f64, tr / *n as f64);
-        eprintln!(
-            "  {t} {}: measured {m:.3} %/h, true {tr:.3} %/h ({n} intervals)",
-            if *day { "day" } else { "night" }
-        );
+        let when = if *day { "day" } else { "night" };
+        eprintln!("  {t} {when}: measured {m:.3} %/h, true {tr:.3} %/h ({n} intervals)");
         assert!(
-            (m - tr).abs() < 0.1,
-            "{t} day={day}: mean RGR {m:.3} vs true {tr:.3} %/h"
+            (m - tr).abs() < 0.05,
+            "{t} {when}: mean RGR {m:.3} vs true {tr:.3} %/h"
         );
     }
-    assert!(rms < 0.1, "RGR RMS error {rms:.3} %/h");
+    assert!(
+        worst_plant < 0.1,
+        "a plant's mean RGR in one phase is off by {worst_plant:.3} %/h"
+    );
+    // 320 × 240 images: each A3D carries about 0.3 % of edge noise.
+    assert!(rms < 0.15, "RGR RMS error per interval {rms:.3} %/h");
     assert!(
         t0.elapsed() < Duration::from_secs(600),
         "the campaign took {:?}",
@@ -283,7 +294,7 @@ fn killed_acquisition_resumes_where_it_stopped() {
     // Eight wells, six cycles; small images so that a pair takes a few tens of milliseconds.
     let rig_text = SIM_RIG
         .replace("pitch_mm = 19.3\n", "pitch_mm = 19.3\nwells = [\"A1\", \"A2\", \"A3\", \"A4\", \"B4\", \"B5\", \"C1\", \"D6\"]\n")
-        .replace("width = 640\nheight = 480\nfocal_px = 1750", "width = 320\nheight = 240\nfocal_px = 875");
+;
     let rig_path = campaign(&db, &dir, "kill", &rig_text);
     let rig = Rig::read(&rig_path).expect("rig");
     let n = rig.positions.len() as i64;

@@ -190,7 +190,7 @@ impl Default for SimSpec {
             width: 640,
             height: 480,
             focal_px: 1750.0,
-            radius_mm: [3.6, 4.4],
+            radius_mm: [3.2, 3.8],
             day_h: [6.0, 22.0],
             rgr_percent_per_h: BTreeMap::new(),
             noise: 2.0,
@@ -534,8 +534,9 @@ impl Rig {
         xy + pts.len() as f64 * (x2 + self.file.settle_s)
     }
 
-    /// One cycle's positioning time (s) in every order, the rig's own first.
-    pub fn plan(&self) -> Vec<(Order, f64)> {
+    /// One cycle's positioning time (s) in every order, the rig's own first: the whole
+    /// ([`Rig::cycle_travel_s`]) and its X/Y moves alone (with their settling).
+    pub fn plan(&self) -> Vec<(Order, f64, f64)> {
         let pts: Vec<[f64; 2]> = self.listed.iter().map(|p| [p.x_mm, p.y_mm]).collect();
         let mut orders = vec![self.file.order];
         for o in [
@@ -553,8 +554,9 @@ impl Rig {
             .into_iter()
             .map(|o| {
                 let idx = super::order::order(&pts, &self.motion(), o);
+                let tour_xy = super::order::tour_time_s(&self.motion().matrix(&pts), &idx);
                 let ps: Vec<Position> = idx.into_iter().map(|i| self.listed[i].clone()).collect();
-                (o, self.cycle_travel_s(&ps))
+                (o, self.cycle_travel_s(&ps), tour_xy)
             })
             .collect()
     }

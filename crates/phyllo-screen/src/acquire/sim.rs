@@ -97,6 +97,9 @@ pub struct SimDisc {
     pub seed: u64,
 }
 
+/// The radius of a well of a 24-well plate (mm).
+pub const WELL_RADIUS_MM: f64 = 7.8;
+
 /// The simulated plates: a disc per acquisition position, and the water.
 pub struct SimWorld {
     spec: SimSpec,
@@ -246,7 +249,12 @@ impl SimWorld {
         });
         let water = self.water_mm(h);
         let mut objects = Vec::new();
+        // The water fills the well (a 24-well plate's wells are 15.6 mm wide); around it lies
+        // the dark, untextured plate.
         let mut w = well_water(water, self.spec.seed ^ 0x3A7E);
+        w.shape = Shape::Disc {
+            radius_mm: WELL_RADIUS_MM,
+        };
         w.world_from_object = Isometry3::translation(mid[0], mid[1], water);
         objects.push(w);
         if let Some(d) = nearest {
@@ -461,5 +469,42 @@ impl Camera for SimCamera {
                 exposure: exposure.clone(),
             },
         })
+    }
+}
+
+#[cfg(test)]
+mod timing {
+    use super::*;
+
+    #[test]
+    #[ignore = "timing probe"]
+    #[allow(clippy::print_stderr)]
+    fn render_cost() {
+        let rig = Rig::parse(include_str!("../../rigs/sim-24.toml"), "sim").expect("rig");
+        let t: BTreeMap<(String, String), String> = rig
+            .positions
+            .iter()
+            .map(|p| ((p.plate.clone(), p.well.clone()), "control".to_string()))
+            .collect();
+        let w = SimWorld::new(&rig, &t, 0.0).expect("world");
+        let p = &rig.positions[0];
+        let at = StagePosition {
+            x_mm: p.x_mm,
+            y_mm: p.y_mm,
+            x2_mm: 0.0,
+        };
+        let t0 = Instant::now();
+        for _ in 0..5 {
+            let _ = w.view(at, 3600.0);
+        }
+        eprintln!("view: {:.1} ms", t0.elapsed().as_secs_f64() * 200.0);
+        let clock: Arc<dyn Clock> = Arc::new(SimClock::new(0.0, 0.0));
+        let pos = Arc::new(Mutex::new(at));
+        let mut cam = SimCamera::new(Arc::new(w), clock, pos);
+        let t0 = Instant::now();
+        for _ in 0..5 {
+            let _ = cam.capture(&Exposure::default());
+        }
+        eprintln!("capture: {:.1} ms", t0.elapsed().as_secs_f64() * 200.0);
     }
 }
