@@ -606,3 +606,109 @@ fn bad_rig_files_are_clear_errors() {
         "{v}"
     );
 }
+
+/// A cycle time shorter than one pass over the positions: each cycle starts late, when the
+/// one before has ended, and says so; no two cycles overlap. With processing paused, a worker
+/// claims nothing until it is resumed; with acquisition paused, nothing is acquired.
+#[test]
+fn overrunning_cycles_start_late_and_pauses_hold() {
+    let name = "acq_overrun";
+    let dir = scratch(name);
+    let db = TestDb::fresh(Backend::Sqlite, name, &dir, false);
+    db.init("");
+    // Four wells take about 18 s of stage time per cycle; the cycle time is 10 s.
+    let rig_text = SIM_RIG
+        .replace("cycle_h = 1.5", "cycle_h = 0.002778")
+        .replace(
+            "pitch_mm = 19.3\n",
+            "pitch_mm = 19.3\nwells = [\"A1\", \"A2\", \"B1\", \"B2\"]\n",
+        );
+    let rig_path = campaign(&db, &dir, "late", &rig_text);
+    let p = db.open();
+    ok(&db.cmd(&["pause", "processing"]));
+    let mut worker = db.spawn("worker", &["--exit-when-idle"], "worker.log");
+    let out = db.cmd(&[
+        "acquire",
+        "--campaign",
+        "late",
+        "--rig",
+        &s(&rig_path),
+        "--cycles",
+        "3",
+    ]);
+    ok(&out);
+    let stats: serde_json::Value = serde_json::from_slice(&out.stdout).expect("stats");
+    assert_eq!(stats["pairs"], 12, "{stats}");
+    assert_eq!(stats["late_cycles"], 2, "{stats}");
+    let warned = db.count(
+        &p,
+        "SELECT COUNT(*) FROM logging WHERE source = 'acquisition' AND message LIKE '%starts%late%'",
+        &[],
+    );
+    assert_eq!(warned, 2);
+    // Each cycle starts after the one before ended: its time is past the last image before it.
+    let images = db.data.join("acquired").join("late");
+    let meta = metas(&images);
+    for k in 1..3 {
+        let start_h = meta
+            .iter()
+            .filter(|(key, _)| key.0 == capture_name(k))
+            .map(|(_, (_, m))| m.time_h)
+            .fold(f64::NAN, f64::min);
+        let last_before = meta
+            .iter()
+            .filter(|(key, _)| key.0 == capture_name(k - 1))
+            .map(|(_, (_, m))| m.frames[1].time_s / 3600.0)
+            .fold(0.0, f64::max);
+        assert!(
+            start_h >= last_before,
+            "cycle {k} starts at {start_h} h, before {last_before} h"
+        );
+    }
+    // Processing paused: the worker has claimed nothing.
+    std::thread::sleep(Duration::from_millis(1500));
+    assert_eq!(
+        db.count(&p, "SELECT COUNT(*) FROM job WHERE state <> 'new'", &[]),
+        0
+    );
+    assert!(
+        worker.try_wait().expect("worker").is_none(),
+        "the paused worker exited"
+    );
+    ok(&db.cmd(&["resume", "processing"]));
+    assert!(wait_child(&mut worker, Duration::from_secs(120), "the resumed worker").success());
+    assert_eq!(
+        db.count(
+            &p,
+            "SELECT COUNT(*) FROM observation WHERE status = 'measured'",
+            &[]
+        ),
+        12
+    );
+    // Acquisition paused: a new run acquires nothing while it is paused.
+    ok(&db.cmd(&["pause", "acquisition"]));
+    let mut acq = db.spawn(
+        "acquire",
+        &[
+            "--campaign",
+            "late",
+            "--rig",
+            &s(&rig_path),
+            "--cycles",
+            "4",
+        ],
+        "acquire-paused.log",
+    );
+    std::thread::sleep(Duration::from_millis(1500));
+    assert_eq!(db.count(&p, "SELECT COUNT(*) FROM observation", &[]), 12);
+    ok(&db.cmd(&["resume", "acquisition"]));
+    assert!(
+        wait_child(
+            &mut acq,
+            Duration::from_secs(120),
+            "the resumed acquisition"
+        )
+        .success()
+    );
+    assert_eq!(db.count(&p, "SELECT COUNT(*) FROM observation", &[]), 16);
+}

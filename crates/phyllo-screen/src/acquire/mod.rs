@@ -16,7 +16,8 @@
 //!
 //! Modules: [`devices`] (the traits), [`rig`] (the rig file), [`order`] (position order),
 //! [`sim`] (the simulated rig), [`hotfolder`] (pairs written by other software), [`grbl`]
-//! (a G-code stage controller on a serial port), [`demo`] (`phyllo demo screen`).
+//! (a G-code stage controller on a serial port), [`timelapse`] (the two-camera leaf-angle rig
+//! on a schedule), [`demo`] (`phyllo demo screen`).
 
 pub mod demo;
 pub mod devices;
@@ -26,6 +27,7 @@ pub mod hotfolder;
 pub mod order;
 pub mod rig;
 pub mod sim;
+pub mod timelapse;
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
