@@ -213,6 +213,25 @@ pub fn paused(p: &Platform, key: &str) -> Result<bool> {
     Ok(p.core(key)?.as_deref() == Some("paused"))
 }
 
+/// Runs `f` until it succeeds or fails for good: an error that retrying may cure (the database
+/// restarting, unreachable or busy) is retried with a doubling wait, for up to two minutes, so
+/// that an acquisition outlives a database restart. Every statement retried here is safe to
+/// repeat: registrations are unique by (campaign, capture, plate, well).
+fn retry<T>(what: &str, mut f: impl FnMut() -> Result<T>) -> Result<T> {
+    let t0 = std::time::Instant::now();
+    let mut wait = std::time::Duration::from_millis(100);
+    loop {
+        match f() {
+            Err(e) if e.is_transient() && t0.elapsed() < std::time::Duration::from_secs(120) => {
+                tracing::warn!("{what}: {e}; retrying in {wait:?}");
+                std::thread::sleep(wait);
+                wait = (wait * 2).min(std::time::Duration::from_secs(10));
+            }
+            r => return r,
+        }
+    }
+}
+
 fn spool(opts: &AcquireOptions, c: &CampaignRow) -> PathBuf {
     opts.images.join(&c.name)
 }
@@ -261,6 +280,14 @@ fn recover(p: &Platform, c: &CampaignRow, dir: &Path) -> Result<u64> {
     }
     metas.sort();
     let max_attempts = p.settings().max_attempts;
+    let known: std::collections::BTreeSet<(String, String, String)> = p
+        .block_on(p.db().rows(
+            "SELECT capture, plate, well FROM observation WHERE campaign_id = $1",
+            &[c.id.into()],
+        ))?
+        .iter()
+        .map(|r| (r.s(0), r.s(1), r.s(2)))
+        .collect();
     let mut n = 0;
     for m in metas {
         let text = std::fs::read_to_string(&m).map_err(|e| ScreenError::io("read", &m, e))?;
@@ -270,6 +297,9 @@ fn recover(p: &Platform, c: &CampaignRow, dir: &Path) -> Result<u64> {
                 format!("not a pair metadata file: {e}"),
             )
         })?;
+        if known.contains(&(meta.capture.clone(), meta.plate.clone(), meta.well.clone())) {
+            continue;
+        }
         let folder = m.parent().unwrap_or(dir);
         let row = NewObservation {
             capture: meta.capture.clone(),
@@ -446,7 +476,9 @@ pub fn run(
         }
         stats.cycle = k;
         let capture = capture_name(k);
-        let done = p.block_on(registered(p.db(), c, &capture))?;
+        let done = retry("read the cycle", || {
+            p.block_on(registered(p.db(), c, &capture))
+        })?;
         if done.is_empty() || !first_cycle {
             // A new cycle: wait for its time; when the last one overran, start now, late.
             wait_until(&*clock, scheduled, stop);
@@ -470,10 +502,12 @@ pub fn run(
             }
             st.cycle_start_s = now.max(scheduled);
             st.clock_s = now;
-            p.block_on(async {
-                let mut tx = p.db().begin().await?;
-                save_state(&mut tx, c.id, &st).await?;
-                tx.commit().await
+            retry("start the cycle", || {
+                p.block_on(async {
+                    let mut tx = p.db().begin().await?;
+                    save_state(&mut tx, c.id, &st).await?;
+                    tx.commit().await
+                })
             })?;
         }
         first_cycle = false;
@@ -482,7 +516,9 @@ pub fn run(
             if done.contains(&(pos.plate.clone(), pos.well.clone())) {
                 continue;
             }
-            while !stop.load(Ordering::Relaxed) && paused(p, "acquisition")? {
+            while !stop.load(Ordering::Relaxed)
+                && retry("read core_state", || paused(p, "acquisition"))?
+            {
                 std::thread::sleep(std::time::Duration::from_millis(200));
             }
             if stop.load(Ordering::Relaxed) {
@@ -512,11 +548,13 @@ pub fn run(
             };
             st.clock_s = clock.now_s();
             st.last_position = format!("{}/{}", pos.plate, pos.well);
-            p.block_on(async {
-                let mut tx = p.db().begin().await?;
-                campaign::insert_observation(&mut tx, c, &row, max_attempts).await?;
-                save_state(&mut tx, c.id, &st).await?;
-                tx.commit().await
+            retry("register the pair", || {
+                p.block_on(async {
+                    let mut tx = p.db().begin().await?;
+                    campaign::insert_observation(&mut tx, c, &row, max_attempts).await?;
+                    save_state(&mut tx, c.id, &st).await?;
+                    tx.commit().await
+                })
             })?;
             stats.pairs += 1;
         }
