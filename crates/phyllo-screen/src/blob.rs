@@ -113,15 +113,7 @@ impl BlobStore for LocalStore {
             std::process::id(),
             crate::db::now_us()
         ));
-        {
-            use std::io::Write as _;
-            let mut f =
-                std::fs::File::create(&tmp).map_err(|e| ScreenError::io("write", &tmp, e))?;
-            f.write_all(bytes)
-                .and_then(|()| f.sync_all())
-                .map_err(|e| ScreenError::io("write", &tmp, e))?;
-        }
-        std::fs::rename(&tmp, &dest).map_err(|e| ScreenError::io("write", &dest, e))?;
+        write_then_rename(&tmp, &dest, bytes)?;
         Ok(hash)
     }
 
@@ -150,6 +142,17 @@ impl BlobStore for LocalStore {
     fn describe(&self) -> String {
         format!("local:{}", self.root.display())
     }
+}
+
+/// Writes `bytes` to `tmp`, syncs it and renames it to `dest`: a crash leaves the whole file
+/// at `dest` or none (`tmp` must be on the same file system).
+pub fn write_then_rename(tmp: &Path, dest: &Path, bytes: &[u8]) -> Result<()> {
+    use std::io::Write as _;
+    let mut f = std::fs::File::create(tmp).map_err(|e| ScreenError::io("write", tmp, e))?;
+    f.write_all(bytes)
+        .and_then(|()| f.sync_all())
+        .map_err(|e| ScreenError::io("write", tmp, e))?;
+    std::fs::rename(tmp, dest).map_err(|e| ScreenError::io("write", dest, e))
 }
 
 /// Free bytes of the filesystem holding `path`, from `df` (POSIX output); `None` where it

@@ -150,6 +150,28 @@ impl Trigger for ThreadTrigger {
     }
 }
 
+/// One capture of a hardware camera: `exposure.frames` frames from `frame`, averaged, with
+/// the camera's `name` and the clock time at which the first started.
+pub fn capture_averaged(
+    name: String,
+    clock: &dyn Clock,
+    exposure: &Exposure,
+    mut frame: impl FnMut() -> Result<DynImage>,
+) -> Result<Frame> {
+    let t0 = clock.now_s();
+    let frames = (0..exposure.frames.max(1))
+        .map(|_| frame())
+        .collect::<Result<Vec<_>>>()?;
+    Ok(Frame {
+        image: average(frames)?,
+        meta: FrameMeta {
+            device: name,
+            time_s: t0,
+            exposure: exposure.clone(),
+        },
+    })
+}
+
 /// The mean of several frames of one size and pixel type, in that type (rounded); the frames'
 /// own type when there is one. An error when they differ.
 pub fn average(frames: Vec<DynImage>) -> Result<DynImage> {

@@ -238,15 +238,9 @@ fn spool(opts: &AcquireOptions, c: &CampaignRow) -> PathBuf {
 
 /// Writes `bytes` to `dir/name` under a temporary name, syncs it and renames it into place.
 pub fn write_atomic(dir: &Path, name: &str, bytes: &[u8]) -> Result<PathBuf> {
-    use std::io::Write;
     std::fs::create_dir_all(dir).map_err(|e| ScreenError::io("create", dir, e))?;
-    let tmp = dir.join(format!(".{name}.tmp"));
     let dest = dir.join(name);
-    let mut f = std::fs::File::create(&tmp).map_err(|e| ScreenError::io("create", &tmp, e))?;
-    f.write_all(bytes)
-        .and_then(|()| f.sync_all())
-        .map_err(|e| ScreenError::io("write", &tmp, e))?;
-    std::fs::rename(&tmp, &dest).map_err(|e| ScreenError::io("rename", &tmp, e))?;
+    crate::blob::write_then_rename(&dir.join(format!(".{name}.tmp")), &dest, bytes)?;
     Ok(dest)
 }
 

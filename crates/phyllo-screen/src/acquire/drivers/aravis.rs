@@ -9,7 +9,7 @@ use std::ffi::{CStr, CString, c_char, c_double, c_int, c_void};
 use phyllo::image::Image;
 use phyllo::image::io::DynImage;
 
-use crate::acquire::devices::{self, Camera, Clock, Exposure, Frame, FrameMeta};
+use crate::acquire::devices::{self, Camera, Clock, Exposure, Frame};
 use crate::error::{Result, ScreenError};
 
 #[repr(C)]
@@ -182,18 +182,8 @@ impl Camera for AravisCamera {
         // SAFETY: as above.
         unsafe { arv_camera_set_gain(self.camera, exposure.gain, &mut err) };
         take("set the gain", err)?;
-        let t0 = self.clock.now_s();
-        let frames = (0..exposure.frames.max(1))
-            .map(|_| self.frame())
-            .collect::<Result<Vec<_>>>()?;
-        Ok(Frame {
-            image: devices::average(frames)?,
-            meta: FrameMeta {
-                device: self.name(),
-                time_s: t0,
-                exposure: exposure.clone(),
-            },
-        })
+        let (name, clock) = (self.name(), self.clock.clone());
+        devices::capture_averaged(name, &*clock, exposure, || self.frame())
     }
 }
 

@@ -10,7 +10,7 @@ use std::ffi::{CStr, CString, c_char, c_int, c_ulong, c_void};
 
 use phyllo::image::io::{self, ReadLimits};
 
-use crate::acquire::devices::{self, Camera, Clock, Exposure, Frame, FrameMeta};
+use crate::acquire::devices::{self, Camera, Clock, Exposure, Frame};
 use crate::error::{Result, ScreenError};
 
 #[repr(C)]
@@ -192,21 +192,13 @@ impl Camera for Gphoto2Camera {
     }
 
     fn capture(&mut self, exposure: &Exposure) -> Result<Frame> {
-        let t0 = self.clock.now_s();
-        let mut frames = Vec::new();
-        for _ in 0..exposure.frames.max(1) {
+        let (name, clock) = (self.name(), self.clock.clone());
+        devices::capture_averaged(name, &*clock, exposure, || {
             let bytes = self.shoot()?;
-            let img = io::decode_bytes(&bytes, "capture.jpg".as_ref(), &ReadLimits::default())
-                .map_err(phyllo::Error::from)?;
-            frames.push(img);
-        }
-        Ok(Frame {
-            image: devices::average(frames)?,
-            meta: FrameMeta {
-                device: self.name(),
-                time_s: t0,
-                exposure: exposure.clone(),
-            },
+            Ok(
+                io::decode_bytes(&bytes, "capture.jpg".as_ref(), &ReadLimits::default())
+                    .map_err(phyllo::Error::from)?,
+            )
         })
     }
 }

@@ -9,7 +9,7 @@ use std::ffi::{CString, c_char, c_int, c_ulong, c_void};
 use phyllo::image::Image;
 use phyllo::image::io::DynImage;
 
-use crate::acquire::devices::{self, Camera, Clock, Exposure, Frame, FrameMeta};
+use crate::acquire::devices::{self, Camera, Clock, Exposure, Frame};
 use crate::error::{Result, ScreenError};
 
 #[link(name = "v4l2")]
@@ -151,18 +151,8 @@ impl Camera for V4l2Camera {
                 (exposure.exposure_us / 100.0).round() as i32,
             );
         }
-        let t0 = self.clock.now_s();
-        let frames = (0..exposure.frames.max(1))
-            .map(|_| self.frame())
-            .collect::<Result<Vec<_>>>()?;
-        Ok(Frame {
-            image: devices::average(frames)?,
-            meta: FrameMeta {
-                device: self.name(),
-                time_s: t0,
-                exposure: exposure.clone(),
-            },
-        })
+        let (name, clock) = (self.name(), self.clock.clone());
+        devices::capture_averaged(name, &*clock, exposure, || self.frame())
     }
 }
 
