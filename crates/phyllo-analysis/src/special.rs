@@ -1,7 +1,8 @@
 //! Distribution functions for the group tests: the log-gamma function (Lanczos 1964,
 //! g = 7, 9 terms), the regularized incomplete beta function (its continued fraction,
 //! evaluated by the modified Lentz method; Press et al., Numerical Recipes §6.4, for the
-//! formulas), and from it the upper tails of Fisher's F and Student's t.
+//! formulas), and from it the upper tails of Fisher's F and Student's t and the quantile of t;
+//! the regularized incomplete gamma function (Numerical Recipes §6.2) and the χ² tail.
 
 /// `ln Γ(x)` for `x > 0`.
 pub fn ln_gamma(x: f64) -> f64 {
@@ -98,6 +99,90 @@ pub fn t_two_sided(t: f64, df: f64) -> f64 {
     beta_inc(df / 2.0, 0.5, df / (df + t * t))
 }
 
+/// The regularized upper incomplete gamma function `Q(a, x) = Γ(a, x) / Γ(a)` for `a > 0`,
+/// `x ≥ 0`: the series of `P` below `x < a + 1`, Lentz's continued fraction above (Press et
+/// al., Numerical Recipes, §6.2).
+pub fn gamma_q(a: f64, x: f64) -> f64 {
+    if x.is_nan() || a.is_nan() || a <= 0.0 {
+        return f64::NAN;
+    }
+    if x <= 0.0 {
+        return 1.0;
+    }
+    let ln_front = a * x.ln() - x - ln_gamma(a);
+    if x < a + 1.0 {
+        // P(a, x) = e^(−x) x^a / Γ(a) · Σ x^n / (a (a+1) … (a+n)).
+        let (mut term, mut sum, mut ap) = (1.0 / a, 1.0 / a, a);
+        for _ in 0..1000 {
+            ap += 1.0;
+            term *= x / ap;
+            sum += term;
+            if term.abs() < sum.abs() * 1e-17 {
+                break;
+            }
+        }
+        1.0 - sum * ln_front.exp()
+    } else {
+        let tiny = 1e-300;
+        let mut b = x + 1.0 - a;
+        let mut c = 1.0 / tiny;
+        let mut d = 1.0 / b;
+        let mut h = d;
+        for i in 1..1000 {
+            let an = -f64::from(i) * (f64::from(i) - a);
+            b += 2.0;
+            d = an * d + b;
+            if d.abs() < tiny {
+                d = tiny;
+            }
+            c = b + an / c;
+            if c.abs() < tiny {
+                c = tiny;
+            }
+            d = 1.0 / d;
+            let delta = d * c;
+            h *= delta;
+            if (delta - 1.0).abs() < 1e-16 {
+                break;
+            }
+        }
+        ln_front.exp() * h
+    }
+}
+
+/// `P(X > x)` for the χ² distribution with `df` degrees of freedom.
+pub fn chi2_sf(x: f64, df: f64) -> f64 {
+    gamma_q(df / 2.0, x / 2.0)
+}
+
+/// The quantile `t` with `P(|T| > t) = p` for Student's t with `df` degrees of freedom
+/// (two-sided; `t_two_sided_inv(0.05, df)` is the half-width factor of a 95 % interval), by
+/// bisection on [`t_two_sided`] to machine precision. NaN outside `0 < p ≤ 1` or `df ≤ 0`.
+pub fn t_two_sided_inv(p: f64, df: f64) -> f64 {
+    if !(p > 0.0 && p <= 1.0 && df > 0.0) {
+        return f64::NAN;
+    }
+    let (mut lo, mut hi) = (0.0f64, 1.0f64);
+    while t_two_sided(hi, df) > p {
+        hi *= 2.0;
+        if hi > 1e300 {
+            return f64::INFINITY;
+        }
+    }
+    for _ in 0..2000 {
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        if t_two_sided(mid, df) > p {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -115,5 +200,15 @@ mod tests {
         assert!((t_two_sided(1.0, 1.0) - 0.5).abs() < 1e-13);
         // F(1, d2) = t² with d2 df.
         assert!((f_sf(4.0, 1.0, 10.0) - t_two_sided(2.0, 10.0)).abs() < 1e-13);
+        // χ² with 2 df is exponential: P(X > x) = e^(−x/2); with 1 df P(X > 3.841459) = 0.05.
+        for x in [0.1, 1.0, 3.0, 10.0, 40.0] {
+            let e = (-x / 2.0f64).exp();
+            assert!((chi2_sf(x, 2.0) - e).abs() < 1e-12 * e, "{x}");
+        }
+        assert!((chi2_sf(3.841_458_820_694_124, 1.0) - 0.05).abs() < 1e-13);
+        // The 97.5 % point of t with 2 and 10 df (scipy.stats.t.ppf).
+        let t2 = t_two_sided_inv(0.05, 2.0);
+        assert!((t2 - 4.302_652_729_749_462).abs() < 1e-11, "{t2}");
+        assert!((t_two_sided_inv(0.05, 10.0) - 2.228_138_851_986_274).abs() < 1e-11);
     }
 }
