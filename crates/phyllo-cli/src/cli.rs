@@ -64,6 +64,10 @@ pub enum Command {
     /// Distributions, group tests and time series of leaf-angle tables (patches.csv of
     /// `phyllo leaf-angles`).
     Analyze(AnalyzeArgs),
+    /// The canopy light model (§5.3): light-response fits, incident PPFD and ETR of the
+    /// measured leaves, the sun's position.
+    #[command(subcommand)]
+    Light(crate::light::LightCommand),
     /// Leaf angles of two synthetic canopies (control, drought) measured end to end and
     /// compared with the truth in a self-contained HTML report.
     Demo(DemoArgs),

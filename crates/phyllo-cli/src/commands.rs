@@ -65,6 +65,7 @@ pub fn dispatch(command: &Command, json: bool) -> Result<()> {
         }
         Command::LeafAngles(a) => leaf_angles(a, json),
         Command::Analyze(a) => analyze(a, json),
+        Command::Light(c) => crate::light::dispatch(c, json),
         Command::FlowDepth(a) => flow_depth(a, json),
         Command::Mosaic(a) => mosaic(a, json),
         Command::Discs(a) => discs(a, json),

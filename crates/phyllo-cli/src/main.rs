@@ -8,6 +8,7 @@ mod cli;
 mod commands;
 mod convert;
 mod info;
+mod light;
 mod screen;
 mod screen_args;
 

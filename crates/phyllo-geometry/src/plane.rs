@@ -213,6 +213,13 @@ impl ReferenceFrame {
         c.acos().to_degrees()
     }
 
+    /// A normal in (east, north, up) components, unit length and turned to the upper side.
+    pub fn to_enu(&self, normal: &Vector3<f64>) -> [f64; 3] {
+        let n = normal / normal.norm();
+        let n = if n.dot(&self.up) < 0.0 { -n } else { n };
+        [n.dot(&self.east()), n.dot(&self.north), n.dot(&self.up)]
+    }
+
     /// Azimuth of a normal (degrees, [0°, 360°), clockwise from north), with the normal
     /// taken on the upper side; `None` for a horizontal leaf (no direction).
     pub fn azimuth_deg(&self, normal: &Vector3<f64>) -> Option<f64> {

@@ -34,6 +34,9 @@ pub enum Error {
     /// A synthetic scene could not be built or written.
     #[error(transparent)]
     Synth(#[from] phyllo_synth::SynthError),
+    /// Light-model error (sun, fits, statistics).
+    #[error(transparent)]
+    Light(#[from] phyllo_light::LightError),
     /// A file or folder could not be read, written or created.
     #[error("cannot {action} {}", path.display())]
     Io {

@@ -208,6 +208,10 @@ pub struct PatchRow {
     pub centroid_px: [f64; 2],
     /// See [`Patch::normal_tip_px`].
     pub normal_tip_px: Option<[f64; 2]>,
+    /// The plane's unit normal in the reference frame (east, north, up), turned upward,
+    /// when fitted: what the light model needs (the azimuth is only given within the
+    /// azimuth range).
+    pub normal_enu: Option<[f64; 3]>,
 }
 
 /// Applies the angles and filters to fitted patches, for an image of `size` px.
@@ -272,6 +276,7 @@ pub fn patch_table(
                     .map(|f| [f.centroid_mm.x, f.centroid_mm.y, f.centroid_mm.z]),
                 centroid_px: p.centroid_px,
                 normal_tip_px: p.normal_tip_px,
+                normal_enu: normal.map(|n| frame.to_enu(&n)),
             }
         })
         .collect()

@@ -1,5 +1,6 @@
 //! Small self-contained SVG plots for reports: series of means with ±SE bands over time with
-//! night shading, grouped bar charts of histograms, and a measured-against-true histogram.
+//! night shading, grouped bar charts of histograms, a measured-against-true histogram, and
+//! measured points with fitted curves.
 
 use std::fmt::Write as _;
 
@@ -128,7 +129,105 @@ pub fn time_plot(title: &str, y_label: &str, series: &[Series], nights: &[(f64, 
         }
         s += &legend_entry(w - r, t, k, c, &ser.name);
     }
-    s += &legend_entry(w - r, t, series.len(), "#d8d8e8", "night");
+    if !nights.is_empty() {
+        s += &legend_entry(w - r, t, series.len(), "#d8d8e8", "night");
+    }
+    s += "</svg>\n";
+    s
+}
+
+/// One group of [`curve_plot`]: measured points and a fitted curve.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CurveGroup {
+    /// The legend's name.
+    pub name: String,
+    /// Measured (x, y).
+    pub points: Vec<(f64, f64)>,
+    /// The fitted curve, (x, y) in x order.
+    pub curve: Vec<(f64, f64)>,
+}
+
+/// Measured points with their fitted curves, one colour per group, as an SVG document.
+pub fn curve_plot(title: &str, x_label: &str, y_label: &str, groups: &[CurveGroup]) -> String {
+    let (w, h) = (720.0, 400.0);
+    let (l, r, t, b) = (70.0, 150.0, 40.0, 50.0);
+    let all = groups
+        .iter()
+        .flat_map(|g| g.points.iter().chain(&g.curve))
+        .filter(|p| p.0.is_finite() && p.1.is_finite());
+    let (mut x1, mut y0, mut y1) = (f64::MIN, 0.0f64, f64::MIN);
+    for p in all {
+        x1 = x1.max(p.0);
+        y0 = y0.min(p.1);
+        y1 = y1.max(p.1);
+    }
+    if x1 <= 0.0 {
+        x1 = 1.0;
+    }
+    if y1 <= y0 {
+        y1 = y0 + 1.0;
+    }
+    let y1 = y1 + 0.05 * (y1 - y0);
+    let sx = |x: f64| l + x / x1 * (w - l - r);
+    let sy = |y: f64| h - b - (y - y0) / (y1 - y0) * (h - t - b);
+    let mut s = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n\
+         <rect width=\"{w}\" height=\"{h}\" fill=\"white\"/>\n\
+         <text x=\"{}\" y=\"22\" font-size=\"15\" text-anchor=\"middle\">{}</text>\n\
+         <line x1=\"{l}\" y1=\"{2}\" x2=\"{3}\" y2=\"{2}\" stroke=\"black\"/>\n\
+         <line x1=\"{l}\" y1=\"{t}\" x2=\"{l}\" y2=\"{2}\" stroke=\"black\"/>\n",
+        (l + w - r) / 2.0,
+        esc(title),
+        h - b,
+        w - r
+    );
+    for i in 0..=5 {
+        let xv = x1 * f64::from(i) / 5.0;
+        let yv = y0 + (y1 - y0) * f64::from(i) / 5.0;
+        s += &format!(
+            "<text x=\"{:.1}\" y=\"{}\" text-anchor=\"middle\">{}</text>\n<text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>\n",
+            sx(xv),
+            h - b + 18.0,
+            format_value(xv),
+            l - 6.0,
+            sy(yv) + 4.0,
+            format_value(yv)
+        );
+    }
+    s += &format!(
+        "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{}</text>\n<text x=\"16\" y=\"{}\" transform=\"rotate(-90 16 {})\" text-anchor=\"middle\">{}</text>\n",
+        (l + w - r) / 2.0,
+        h - 10.0,
+        esc(x_label),
+        (t + h - b) / 2.0,
+        (t + h - b) / 2.0,
+        esc(y_label)
+    );
+    for (k, g) in groups.iter().enumerate() {
+        let c = COLOURS[k % COLOURS.len()];
+        for p in g
+            .points
+            .iter()
+            .filter(|p| p.0.is_finite() && p.1.is_finite())
+        {
+            s += &format!(
+                "<circle cx=\"{:.1}\" cy=\"{:.1}\" r=\"2.5\" fill=\"{c}\" fill-opacity=\"0.6\"/>\n",
+                sx(p.0),
+                sy(p.1)
+            );
+        }
+        let line: Vec<String> = g
+            .curve
+            .iter()
+            .filter(|p| p.1.is_finite())
+            .map(|p| format!("{:.1},{:.1}", sx(p.0), sy(p.1)))
+            .collect();
+        s += &format!(
+            "<polyline points=\"{}\" fill=\"none\" stroke=\"{c}\" stroke-width=\"2\"/>\n",
+            line.join(" ")
+        );
+        s += &legend_entry(w - r, t, k, c, &g.name);
+    }
     s += "</svg>\n";
     s
 }

@@ -15,6 +15,8 @@
 //! | [`Stereo`](crate::stereo::Stereo) | [`stereo`](crate::stereo) | `phyllo disparity`, `phyllo reconstruct` |
 //! | [`LeafAngleWorkflow`](crate::leaf_angles::LeafAngleWorkflow) | [`leaf_angles`](crate::leaf_angles) | `phyllo leaf-angles` |
 //! | [`Analyze`](crate::analyze::Analyze) | [`analyze`](crate::analyze) | `phyllo analyze` |
+//! | [`LightFit`](crate::light::fit::LightFit) | [`light::fit`](crate::light::fit) | `phyllo light fit` |
+//! | [`LightCanopy`](crate::light::canopy::LightCanopy) | [`light::canopy`](crate::light::canopy) | `phyllo light canopy` |
 //! | [`FlowDepth`](crate::flow_depth::FlowDepth) | [`flow_depth`](crate::flow_depth) | `phyllo flow-depth` |
 //! | [`Mosaic`](crate::mosaic::Mosaic) | [`mosaic`](crate::mosaic) | `phyllo mosaic` |
 //! | [`DiscCampaign`](crate::campaign::DiscCampaign) | [`campaign`](crate::campaign) | `phyllo discs` |

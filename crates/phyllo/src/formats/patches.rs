@@ -2,10 +2,11 @@
 //!
 //! Columns: `left,right,id,region,pixels,pixels_with_points,area_mm2,zenith_deg,azimuth_deg,
 //! variance_mm2,rms_mm,inlier_share,kept,rejected_by,centroid_x_mm,centroid_y_mm,
-//! centroid_z_mm,u_px,v_px`. Areas in mm² (one decimal), angles in degrees (two), variance and
+//! centroid_z_mm,u_px,v_px,normal_e,normal_n,normal_u`. Areas in mm² (one decimal), angles in degrees (two), variance and
 //! RMS of the plane fit in mm² and mm (four), the centroid in mm in the rectified left camera's
-//! frame and in px in the rectified left image; `azimuth_deg` is empty where the zenith is
-//! outside the azimuth range, the centroid where no plane was fitted. The reader needs `left`,
+//! frame and in px in the rectified left image; the plane's unit normal in the reference
+//! frame (east, north, up; five decimals) turned upward. `azimuth_deg` is empty where the
+//! zenith is outside the azimuth range, the centroid and normal where no plane was fitted. The reader needs `left`,
 //! `region`, `area_mm2`, `zenith_deg`, `azimuth_deg` and `kept`, and takes the others when
 //! present.
 
@@ -18,7 +19,7 @@ use crate::error::Result;
 use crate::leaf::PatchRow;
 
 /// The header, in column order.
-pub const HEADER: [&str; 19] = [
+pub const HEADER: [&str; 22] = [
     "left",
     "right",
     "id",
@@ -38,6 +39,9 @@ pub const HEADER: [&str; 19] = [
     "centroid_z_mm",
     "u_px",
     "v_px",
+    "normal_e",
+    "normal_n",
+    "normal_u",
 ];
 
 /// One row of `patches.csv`.
@@ -75,6 +79,8 @@ pub struct PatchRecord {
     pub centroid_mm: Option<[f64; 3]>,
     /// The mean pixel position (px).
     pub centroid_px: [f64; 2],
+    /// The plane's unit normal (east, north, up), turned upward, when fitted.
+    pub normal_enu: Option<[f64; 3]>,
 }
 
 impl PatchRecord {
@@ -97,6 +103,7 @@ impl PatchRecord {
             rejected_by: row.rejected_by.unwrap_or("").to_string(),
             centroid_mm: row.centroid_mm,
             centroid_px: row.centroid_px,
+            normal_enu: row.normal_enu,
         }
     }
 
@@ -111,6 +118,7 @@ impl PatchRecord {
 
     fn fields(&self) -> Vec<String> {
         let c = self.centroid_mm;
+        let n = self.normal_enu;
         vec![
             self.left.clone(),
             self.right.clone(),
@@ -131,6 +139,9 @@ impl PatchRecord {
             opt(c.map(|c| c[2]), 2),
             format!("{:.1}", self.centroid_px[0]),
             format!("{:.1}", self.centroid_px[1]),
+            opt(n.map(|n| n[0]), 5),
+            opt(n.map(|n| n[1]), 5),
+            opt(n.map(|n| n[2]), 5),
         ]
     }
 }
@@ -186,6 +197,22 @@ pub fn read(path: &Path) -> Result<Vec<PatchRecord>> {
             (Some(x), Some(y), Some(z)) => Some([x, y, z]),
             _ => None,
         };
+        let normal = match (
+            num(col("normal_e"))?,
+            num(col("normal_n"))?,
+            num(col("normal_u"))?,
+        ) {
+            (Some(e), Some(n), Some(u)) => {
+                let len = (e * e + n * n + u * u).sqrt();
+                if !(len.is_finite() && (len - 1.0).abs() < 1e-3) {
+                    return Err(
+                        t.error(line, format!("normal ({e}, {n}, {u}) is not a unit vector"))
+                    );
+                }
+                Some([e, n, u])
+            }
+            _ => None,
+        };
         out.push(PatchRecord {
             left: f[cl].clone(),
             right: text(col("right")),
@@ -209,6 +236,7 @@ pub fn read(path: &Path) -> Result<Vec<PatchRecord>> {
                 num(col("u_px"))?.unwrap_or(f64::NAN),
                 num(col("v_px"))?.unwrap_or(f64::NAN),
             ],
+            normal_enu: normal,
         });
     }
     Ok(out)
@@ -241,10 +269,11 @@ mod tests {
             rejected_by: String::new(),
             centroid_mm: Some([1.5, -2.25, 990.0]),
             centroid_px: [320.5, 200.0],
+            normal_enu: Some([0.6, 0.0, 0.8]),
         };
         let mut other = rec.clone();
         (other.id, other.kept, other.rejected_by) = (8, false, "area".into());
-        (other.azimuth_deg, other.centroid_mm) = (None, None);
+        (other.azimuth_deg, other.centroid_mm, other.normal_enu) = (None, None, None);
         let p = dir.join("patches.csv");
         write(&p, &[rec.clone(), other.clone()]).unwrap();
         let text = std::fs::read_to_string(&p).unwrap();
