@@ -412,6 +412,16 @@ fn curve_groups(groups: &[GroupFits], etr: bool) -> Vec<CurveGroup> {
         .collect()
 }
 
+/// Five significant digits, in exponent form below 0.01.
+fn sig(v: f64) -> String {
+    if v != 0.0 && v.abs() < 0.01 {
+        format!("{v:.4e}")
+    } else {
+        let digits = 4 - (v.abs().max(1.0).log10().floor() as i32).min(4);
+        format!("{v:.*}", digits.max(0) as usize)
+    }
+}
+
 impl Report for LightFitReport {
     type Outputs = LightFitOutputs;
 
@@ -518,7 +528,7 @@ impl Report for LightFitReport {
         for g in &self.groups {
             for f in [&g.etr, &g.npq].into_iter().flatten() {
                 let params: Vec<String> = (0..f.params.len())
-                    .map(|k| format!("{} = {:.4} ± {:.4}", f.names[k], f.params[k], f.se[k]))
+                    .map(|k| format!("{} = {} ± {}", f.names[k], sig(f.params[k]), sig(f.se[k])))
                     .collect();
                 let _ = writeln!(
                     t,
