@@ -129,12 +129,12 @@ fn site(text: &str) -> Result<Site> {
             .filter(|v| v.is_finite())
             .with_context(|| format!("--site '{text}': {what} '{s}' is not a number"))
     };
-    Ok(Site::new(
+    Site::new(
         num("latitude", lat)?,
         num("longitude", lon)?,
         num("elevation", elev)?,
     )
-    .with_context(|| format!("--site '{text}'"))?)
+    .with_context(|| format!("--site '{text}'"))
 }
 
 /// Runs a `phyllo light` command.

@@ -14,6 +14,7 @@ use crate::time::ZonedTime;
 
 /// Where the canopy stands.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Site {
     /// Latitude (degrees, north positive), within ±90°.
     pub latitude_deg: f64,
@@ -21,10 +22,17 @@ pub struct Site {
     pub longitude_deg: f64,
     /// Elevation above sea level (m).
     pub elevation_m: f64,
-    /// Mean air pressure (hPa), for the refraction.
+    /// Mean air pressure (hPa), for the refraction; NaN (or left out of a settings file):
+    /// the standard atmosphere at the elevation.
+    #[serde(default = "unset")]
     pub pressure_hpa: f64,
-    /// Mean air temperature (°C), for the refraction.
+    /// Mean air temperature (°C), for the refraction; NaN (or left out): 12 °C.
+    #[serde(default = "unset")]
     pub temperature_c: f64,
+}
+
+fn unset() -> f64 {
+    f64::NAN
 }
 
 /// The pressure of the standard atmosphere at an elevation (hPa; ICAO, as pvlib's
@@ -48,9 +56,32 @@ impl Site {
         Ok(s)
     }
 
+    /// The site with an unset pressure or temperature filled in.
+    pub fn resolved(&self) -> Self {
+        Self {
+            pressure_hpa: if self.pressure_hpa.is_nan() {
+                standard_pressure_hpa(self.elevation_m)
+            } else {
+                self.pressure_hpa
+            },
+            temperature_c: if self.temperature_c.is_nan() {
+                12.0
+            } else {
+                self.temperature_c
+            },
+            ..*self
+        }
+    }
+
     /// Checks the ranges: latitude within ±90°, longitude within ±180°, elevation −500 to
-    /// 9,000 m, pressure 1 to 2,000 hPa, temperature −90 to 60 °C.
+    /// 9,000 m, pressure 1 to 2,000 hPa, temperature −90 to 60 °C (unset ones as
+    /// [`Site::resolved`] fills them in).
     pub fn validate(&self) -> Result<()> {
+        let site = self.resolved();
+        site.validate_resolved()
+    }
+
+    fn validate_resolved(&self) -> Result<()> {
         let check = |field: &str, v: f64, lo: f64, hi: f64, unit: &str| {
             if v.is_finite() && (lo..=hi).contains(&v) {
                 Ok(())
@@ -117,6 +148,7 @@ pub fn estimated_delta_t_s(time: &ZonedTime) -> Result<f64> {
 /// The sun's position at `site` and `time`; `delta_t_s` None estimates ΔT.
 pub fn sun_position(site: &Site, time: &ZonedTime, delta_t_s: Option<f64>) -> Result<SunPosition> {
     site.validate()?;
+    let site = &site.resolved();
     let delta_t = match delta_t_s {
         Some(d) if d.is_finite() => d,
         Some(d) => return Err(LightError::invalid("delta T", format!("{d} is not finite"))),

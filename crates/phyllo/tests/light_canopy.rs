@@ -49,9 +49,12 @@ const CURVE: EtrCurve = EtrCurve {
     b: 0.0021,
 };
 
-/// (area mm², upward unit normal east-north-up) per measured kept patch and per true leaf
-/// (its visible 3D area) of one canopy seen from `view`.
-fn canopy_patches(seed: u64, view: CanopyView) -> (Vec<(f64, [f64; 3])>, Vec<(f64, [f64; 3])>) {
+/// An area (mm²) and its upward unit normal (east, north, up).
+type Surface = (f64, [f64; 3]);
+
+/// Per measured kept patch and per true leaf (its visible 3D area) of one canopy seen from
+/// `view`.
+fn canopy_patches(seed: u64, view: CanopyView) -> (Vec<Surface>, Vec<Surface>) {
     let shot = canopy_seen_from(seed, 45.0, 15.0, None, view).unwrap();
     let settings = RenderSettings {
         samples_per_axis: 3,
@@ -61,7 +64,7 @@ fn canopy_patches(seed: u64, view: CanopyView) -> (Vec<(f64, [f64; 3])>, Vec<(f6
     let l = render(&shot.scene, lv, &settings);
     let r = render(&shot.scene, rv, &settings);
     let measured = measure_rendered(&l, &r, &shot.stereo.unwrap(), lv, seed).unwrap();
-    let patches: Vec<(f64, [f64; 3])> = measured
+    let patches: Vec<Surface> = measured
         .rows
         .iter()
         .filter(|p| p.kept)
@@ -139,7 +142,7 @@ fn integrated_light_of_measured_patches_matches_the_true_leaves() {
             direct_horizontal: dir,
             diffuse: diff,
         };
-        let lit = |v: &[(f64, [f64; 3])]| -> Vec<LitPatch> {
+        let lit = |v: &[Surface]| -> Vec<LitPatch> {
             v.iter()
                 .map(|(a, n)| {
                     light_patch(

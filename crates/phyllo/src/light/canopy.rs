@@ -404,9 +404,11 @@ impl Workflow for LightCanopy {
             });
         }
         let (treatments, anova) = over_plots(&plots)?;
+        let mut recorded = config.clone();
+        recorded.site = Some(site.resolved());
         Ok(LightCanopyReport {
             inputs,
-            config: config.clone(),
+            config: recorded,
             patches: out,
             plots,
             treatments,
@@ -696,5 +698,36 @@ impl Report for LightCanopyReport {
         }
         let _ = write!(t, "wrote {} files", written.len());
         t
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, reason = "test code")]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_documented_settings_file_reads() {
+        let text = "site = { latitude_deg = 40.04, longitude_deg = -88.24, elevation_m = 220.0 }\n\
+                    faces = \"both\"\ndirect_on = \"literal-eq3\"\n[integration]\nground_m2 = 0.2\nrepeats = 10\nseed = 3\n";
+        let c = LightCanopyConfig::from_toml(text, std::path::Path::new("light.toml")).unwrap();
+        assert_eq!(
+            (c.faces, c.direct_on, c.integration.repeats),
+            (Faces::Both, DirectOn::LiteralEq3, 10)
+        );
+        let site = c.site.unwrap().resolved();
+        assert!(
+            (site.pressure_hpa - 987.4).abs() < 0.5 && site.temperature_c == 12.0,
+            "{site:?}"
+        );
+        let e = LightCanopyConfig::from_toml(
+            "site = { latitude_deg = 140.0, longitude_deg = 0.0, elevation_m = 0.0 }\n",
+            std::path::Path::new("light.toml"),
+        )
+        .unwrap_err();
+        assert!(format!("{e:#}").contains("light.toml"), "{e:#}");
+        let e = LightCanopyConfig::from_toml("sight = 1\n", std::path::Path::new("light.toml"))
+            .unwrap_err();
+        assert!(format!("{e}").contains("light.toml"), "{e}");
     }
 }

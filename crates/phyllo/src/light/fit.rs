@@ -173,6 +173,9 @@ pub struct LightFitReport {
 /// The workflow.
 pub struct LightFit;
 
+/// A plot's block and points.
+type PlotPoints<'a> = (Option<String>, Vec<&'a CurvePoint>);
+
 fn column<'a>(
     p: &'a CurvePoint,
     name: &Option<String>,
@@ -264,8 +267,7 @@ impl Workflow for LightFit {
         let path = &input.curves;
         let points = read_curves(path)?;
         let mut by_group: BTreeMap<String, Vec<&CurvePoint>> = BTreeMap::new();
-        let mut by_plot: BTreeMap<(String, String), (Option<String>, Vec<&CurvePoint>)> =
-            BTreeMap::new();
+        let mut by_plot: BTreeMap<(String, String), PlotPoints<'_>> = BTreeMap::new();
         for p in &points {
             let g = column(p, &config.groups, path, "group")?
                 .unwrap_or("all")
