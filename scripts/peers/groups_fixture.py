@@ -41,6 +41,27 @@ for case in range(6):
         adj[i] = running
     for q, v in zip(pairs, adj):
         q["p_holm"] = float(v)
+    # R's pairwise.t.test default (pool.sd = TRUE): the SD pooled over all groups, N - k df,
+    # written out from its definition (R is not on the machine).
+    n_all = sum(len(g) for g in groups)
+    df_pooled = n_all - k
+    s2 = sum((len(g) - 1) * np.var(g, ddof=1) for g in groups) / df_pooled
+    pooled_pairs = []
+    for a in range(k):
+        for b in range(a + 1, k):
+            se = np.sqrt(s2 * (1 / len(groups[a]) + 1 / len(groups[b])))
+            tv = (np.mean(groups[a]) - np.mean(groups[b])) / se
+            pooled_pairs.append({"a": a, "b": b, "t": float(tv), "df": float(df_pooled),
+                                 "p": float(2 * stats.t.sf(abs(tv), df_pooled))})
+    p = np.array([q["p"] for q in pooled_pairs])
+    order = np.argsort(p, kind="stable")
+    adj = np.empty(len(p))
+    running = 0.0
+    for rank, i in enumerate(order):
+        running = max(running, min(1.0, (len(p) - rank) * p[i]))
+        adj[i] = running
+    for q, v in zip(pooled_pairs, adj):
+        q["p_holm"] = float(v)
     outliers = []
     cv = []
     for g in groups:
@@ -53,6 +74,7 @@ for case in range(6):
         "anova": {"f": float(f.statistic), "p": float(f.pvalue)},
         "levene": {"w": float(lev.statistic), "p": float(lev.pvalue)},
         "pairs": pairs,
+        "pooled_pairs": pooled_pairs,
         "outliers": outliers,
         "cv_percent": cv,
     })

@@ -216,3 +216,40 @@ pub fn pairwise_t(groups: &[&[f64]]) -> Result<Vec<PairTest>, GroupError> {
         .map(|((a, b, test), p_holm)| PairTest { a, b, test, p_holm })
         .collect())
 }
+
+/// t tests between every pair of groups with the standard deviation pooled over *all*
+/// groups (the default of R's `pairwise.t.test`, `pool.sd = TRUE`): s² = Σ (nᵢ − 1) sᵢ² /
+/// (N − k), t = (m_a − m_b) / (s √(1/n_a + 1/n_b)) with N − k degrees of freedom,
+/// Holm-corrected over the pairs.
+pub fn pairwise_t_pooled(groups: &[&[f64]]) -> Result<Vec<PairTest>, GroupError> {
+    check(groups, 2)?;
+    let n_total: f64 = groups.iter().map(|g| g.len() as f64).sum();
+    let df = n_total - groups.len() as f64;
+    let pooled = groups
+        .iter()
+        .map(|g| (g.len() as f64 - 1.0) * variance(g))
+        .sum::<f64>()
+        / df;
+    let mut pairs = Vec::new();
+    for a in 0..groups.len() {
+        for b in a + 1..groups.len() {
+            let (na, nb) = (groups[a].len() as f64, groups[b].len() as f64);
+            let t = (mean(groups[a]) - mean(groups[b])) / (pooled * (1.0 / na + 1.0 / nb)).sqrt();
+            pairs.push((
+                a,
+                b,
+                TTest {
+                    t,
+                    df,
+                    p: crate::special::t_two_sided(t, df),
+                },
+            ));
+        }
+    }
+    let adj = holm(&pairs.iter().map(|p| p.2.p).collect::<Vec<_>>());
+    Ok(pairs
+        .into_iter()
+        .zip(adj)
+        .map(|((a, b, test), p_holm)| PairTest { a, b, test, p_holm })
+        .collect())
+}

@@ -12,6 +12,15 @@ pub fn rgr_percent_per_h(t1_h: f64, a1: f64, t2_h: f64, a2: f64) -> f64 {
     100.0 / (t2_h - t1_h) * (a2 / a1).ln()
 }
 
+/// The observation of a series nearest to `t_h`, within `tolerance_h`: its index.
+pub fn nearest_within(t_h: &[f64], target_h: f64, tolerance_h: f64) -> Option<usize> {
+    t_h.iter()
+        .enumerate()
+        .filter(|(_, t)| (**t - target_h).abs() <= tolerance_h)
+        .min_by(|a, b| (a.1 - target_h).abs().total_cmp(&(b.1 - target_h).abs()))
+        .map(|(i, _)| i)
+}
+
 /// RGR of consecutive observations: `(midpoint time, RGR)` per interval; with
 /// `running_mean_h`, each RGR is then averaged over the intervals whose midpoints lie within
 /// half that window.

@@ -1,13 +1,15 @@
 //! The group tests against scipy.stats on a committed fixture (made by
 //! scripts/peers/groups_fixture.py): ANOVA, Levene, pairwise t tests with Holm's correction,
-//! outliers beyond ±2 SD of the median and coefficients of variation, each to 1e-6.
+//! pairwise t tests with the SD pooled over all groups (R's `pairwise.t.test` default, from
+//! its formula), outliers beyond ±2 SD of the median and coefficients of variation, each to
+//! 1e-6.
 
 #![allow(
     clippy::unwrap_used,
     reason = "test code: a failed unwrap is a failed test"
 )]
 
-use phyllo_analysis::groups::{anova, cv_percent, levene, outliers, pairwise_t};
+use phyllo_analysis::groups::{anova, cv_percent, levene, outliers, pairwise_t, pairwise_t_pooled};
 
 fn close(a: f64, b: f64, what: &str) {
     let tol = 1e-6 * b.abs().max(1e-3);
@@ -67,6 +69,32 @@ fn group_tests_match_scipy() {
                 p.p_holm,
                 s["p_holm"].as_f64().unwrap(),
                 &format!("case {c} Holm P"),
+            );
+        }
+        // R's pairwise.t.test default: the SD pooled over all groups.
+        let pooled = pairwise_t_pooled(&refs).unwrap();
+        let expected = case["pooled_pairs"].as_array().unwrap();
+        assert_eq!(pooled.len(), expected.len());
+        for (p, s) in pooled.iter().zip(expected) {
+            assert_eq!(
+                (p.a as u64, p.b as u64),
+                (s["a"].as_u64().unwrap(), s["b"].as_u64().unwrap())
+            );
+            assert_eq!(p.test.df, s["df"].as_f64().unwrap());
+            close(
+                p.test.t,
+                s["t"].as_f64().unwrap(),
+                &format!("case {c} pooled t"),
+            );
+            close(
+                p.test.p,
+                s["p"].as_f64().unwrap(),
+                &format!("case {c} pooled P"),
+            );
+            close(
+                p.p_holm,
+                s["p_holm"].as_f64().unwrap(),
+                &format!("case {c} pooled Holm P"),
             );
         }
         for (g, group) in groups.iter().enumerate() {

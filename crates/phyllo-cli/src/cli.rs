@@ -383,6 +383,18 @@ pub struct DiscsArgs {
     /// Also write each disc's ROI crop and mask (PNG) into OUT/crops/.
     #[arg(long)]
     pub crops: bool,
+    /// RGR of A3D per replicate over FROM:TO hours (0:24 is the dissertation's main
+    /// statistic), with the treatment comparison; may be given more than once. Subsample
+    /// discs of one replicate (the layout's optional `replicate` column) are averaged.
+    #[arg(long = "rgr-window")]
+    pub rgr_windows: Vec<String>,
+    /// Largest distance of the observations used from each window end (h).
+    #[arg(long, default_value_t = 1.0)]
+    pub rgr_window_tolerance_h: f64,
+    /// Pairwise t tests of the window RGR with each pair's own SD instead of the SD pooled
+    /// over all groups (R's pairwise.t.test default, the dissertation's).
+    #[arg(long)]
+    pub separate_sd: bool,
 }
 
 /// `phyllo bench discs`.

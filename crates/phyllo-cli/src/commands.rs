@@ -10,6 +10,7 @@ use phyllo::discs::DiscConfig;
 use phyllo::files::{expand_glob, stereo_pairs};
 use phyllo::flow::FlowParams;
 use phyllo::flow_depth::{FlowDepth, FlowDepthConfig, FlowInput, FlowOutputs};
+use phyllo::growth_window::RgrWindow;
 use phyllo::leaf_angles::{LeafAngleInput, LeafAngleOutputs, LeafAngleWorkflow, North, Reference};
 use phyllo::mosaic::{Mosaic, MosaicConfig, MosaicOutputs};
 use phyllo::rectification::{KeepPixels, Rectify, RectifyConfig, RectifyInput};
@@ -283,6 +284,17 @@ fn discs(a: &DiscsArgs, json: bool) -> Result<()> {
         captures: a.captures.clone(),
         layout: a.layout.clone(),
         crops: a.crops.then(|| a.output.join("crops")),
+        rgr_windows: a
+            .rgr_windows
+            .iter()
+            .map(|w| {
+                let mut w = RgrWindow::parse(w)?;
+                w.tolerance_h = a.rgr_window_tolerance_h;
+                w.pooled_sd = !a.separate_sd;
+                w.validate()?;
+                Ok(w)
+            })
+            .collect::<phyllo::Result<Vec<_>>>()?,
     };
     execute::<DiscCampaign>(&input, &config, &a.output, json)
 }

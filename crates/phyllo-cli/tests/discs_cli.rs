@@ -16,11 +16,13 @@ use phyllo::image::io;
 fn a_rendered_campaign_gives_growth_and_statistics() {
     let dir = scratch("discs_cli");
     std::fs::write(dir.join("discs.toml"), FULL.profile()).unwrap();
-    let mut layout = String::from("plate,well,treatment,genotype,leaf,position\n");
+    // Replicates: wells 0 and 1 (and 3 and 4) are two subsample discs of one leaf.
+    let mut layout = String::from("plate,well,treatment,genotype,leaf,position,replicate\n");
     let mut captures = String::from("capture,time_h,plate,well,first,second\n");
     for w in 0..6 {
         let treatment = if w < 3 { "control" } else { "glyphosate" };
-        layout += &format!("P1,A{w},{treatment},Col-0,3,middle\n");
+        let replicate = ["leaf1", "leaf1", "leaf2", "leaf3", "leaf3", "leaf4"][w as usize];
+        layout += &format!("P1,A{w},{treatment},Col-0,3,middle,{replicate}\n");
         for (k, t) in [0.0f64, 1.5, 3.0].into_iter().enumerate() {
             let r0 = 3.6 + 0.2 * f64::from(w);
             let rate = if w < 3 { 0.02 } else { 0.0 };
@@ -30,7 +32,7 @@ fn a_rendered_campaign_gives_growth_and_statistics() {
         }
     }
     // One empty well: an INVALID pair.
-    layout += "P1,B0,control,Col-0,3,tip\n";
+    layout += "P1,B0,control,Col-0,3,tip,\n";
     let (a, b) = FULL.pair(&dir, "empty", None, 1);
     captures += &format!("c0,0,P1,B0,{a},{b}\n");
     std::fs::write(dir.join("layout.csv"), layout).unwrap();
@@ -47,6 +49,8 @@ fn a_rendered_campaign_gives_growth_and_statistics() {
         "-o",
         &s(&out),
         "--crops",
+        "--rgr-window",
+        "0:3",
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let crop = io::read(out.join("crops/c2_P1-A0-1.png")).unwrap();
@@ -80,6 +84,42 @@ fn a_rendered_campaign_gives_growth_and_statistics() {
     assert_eq!(per_time.len(), 3);
     assert_eq!(per_time[2]["n"], serde_json::json!([3, 3]));
     assert!(per_time[2]["anova"][1].as_f64().unwrap() <= 1.0);
+    // The window RGR per replicate, subsamples averaged: control 2 %/h, treated 0 %/h.
+    let window = std::fs::read_to_string(out.join("rgr_window_0-3h.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = window
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows.len(), 4, "{window}");
+    for r in &rows {
+        let expected = if r[1] == "control" { 2.0 } else { 0.0 };
+        let rgr: f64 = r[7].parse().unwrap();
+        assert!((rgr - expected).abs() < 0.15, "{window}");
+        let discs = r[2].split(' ').count();
+        assert_eq!(
+            discs,
+            if r[0] == "leaf1" || r[0] == "leaf3" {
+                2
+            } else {
+                1
+            },
+            "{window}"
+        );
+    }
+    let w = &stats["windows"][0]["comparison"];
+    assert_eq!(w["n"], serde_json::json!([2, 2]), "{w}");
+    let pair = &w["pairwise"][0];
+    assert_eq!(
+        pair[3].as_f64(),
+        Some(2.0),
+        "pooled SD: N − k = 2 df: {pair}"
+    );
+    assert!(
+        std::fs::read_to_string(out.join("statistics.md"))
+            .unwrap()
+            .contains("RGR of A3D over 0 h to 3 h")
+    );
     for svg in ["a2d.svg", "a3d.svg", "rgr.svg"] {
         let text = std::fs::read_to_string(out.join(svg)).unwrap();
         assert!(

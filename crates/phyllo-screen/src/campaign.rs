@@ -411,6 +411,7 @@ pub fn report(p: &Platform, name: &str) -> Result<CampaignReport> {
                 statistics: stats,
             },
             config: c.profile,
+            windows: Vec::new(),
         })
     })
 }

@@ -180,7 +180,7 @@ pub const PARAMS: &[Param] = &[
         "6",
         0.0,
         24.0,
-        S54,
+        "phyllo",
         "lights on (clock hour)"
     ),
     p!(
@@ -191,7 +191,7 @@ pub const PARAMS: &[Param] = &[
         "22",
         0.0,
         24.0,
-        S54,
+        "phyllo",
         "lights off (clock hour)"
     ),
     p!(

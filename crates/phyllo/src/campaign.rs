@@ -8,7 +8,9 @@
 //! treatment of its plate and well. Outputs: `observations.csv`, `growth.csv`
 //! ([`crate::formats::observations`], [`crate::formats::growth`]), `statistics.json`,
 //! `statistics.md`, and the plots `a2d.svg`, `a3d.svg`, `rgr.svg` (mean ± SE per treatment
-//! over time, nights shaded).
+//! over time, nights shaded); with windows, the RGR of A3D per replicate over each
+//! (`rgr_window_0-24h.csv`, [`crate::growth_window`]) with its treatment comparison in the
+//! statistics.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -24,7 +26,8 @@ pub use crate::formats::captures::Capture;
 pub use crate::formats::growth::Growth;
 pub use crate::formats::layout::{Layout, Well};
 pub use crate::formats::observations::Observation;
-use crate::formats::{captures, growth, layout, observations};
+use crate::formats::{captures, growth, layout, observations, write_csv};
+use crate::growth_window::{CSV_HEADER, RgrWindow, WindowRgr, csv_rows, markdown, window_rgr};
 use crate::plot::{Series, time_plot};
 use crate::progress::{Progress, checkpoint};
 use crate::workflow::{Report, Settings, Workflow, display_paths};
@@ -311,6 +314,10 @@ pub struct CampaignInput {
     pub layout: PathBuf,
     /// Write each measured disc's ROI crop and mask (PNG) into this folder.
     pub crops: Option<PathBuf>,
+    /// Windows for the RGR of A3D per replicate and its treatment comparison
+    /// ([`crate::growth_window`]); none by default.
+    #[serde(default)]
+    pub rgr_windows: Vec<RgrWindow>,
 }
 
 /// What the workflow gives: the campaign and the profile it used.
@@ -320,6 +327,8 @@ pub struct CampaignReport {
     pub campaign: Campaign,
     /// The profile.
     pub config: DiscConfig,
+    /// The window RGR per replicate, one per window asked for.
+    pub windows: Vec<WindowRgr>,
 }
 
 impl Workflow for DiscCampaign {
@@ -339,9 +348,15 @@ impl Workflow for DiscCampaign {
             return Err(Error::table(&input.captures, 1, "no captures"));
         }
         let campaign = run(&layout, &captures, config, input.crops.as_deref(), progress)?;
+        let windows = input
+            .rgr_windows
+            .iter()
+            .map(|w| window_rgr(&campaign.observations, &layout, w))
+            .collect::<Result<Vec<_>>>()?;
         Ok(CampaignReport {
             campaign,
             config: config.clone(),
+            windows,
         })
     }
 }
@@ -448,8 +463,15 @@ impl Report for CampaignReport {
         let p = dir.join("growth.csv");
         growth::write(&p, &c.growth)?;
         written.push(p);
+        let mut md = c.statistics_md();
+        for w in &self.windows {
+            md += &markdown(w);
+            let p = dir.join(format!("rgr_window_{}.csv", w.window.label()));
+            write_csv(&p, &CSV_HEADER, csv_rows(w))?;
+            written.push(p);
+        }
         let p = dir.join("statistics.md");
-        write_text(&p, &c.statistics_md())?;
+        write_text(&p, &md)?;
         written.push(p);
         let p = dir.join("statistics.json");
         write_json(
@@ -457,6 +479,7 @@ impl Report for CampaignReport {
             &serde_json::json!({
                 "config": crate::workflow::json(&self.config),
                 "statistics": crate::workflow::json(&c.statistics),
+                "windows": crate::workflow::json(&self.windows),
             }),
         )?;
         written.push(p);

@@ -88,9 +88,10 @@ pub struct DiscConfig {
     pub fill_sigma_px: f64,
     /// Running mean of RGR (h); 0 for none. Default 2.5.
     pub rgr_running_mean_h: f64,
-    /// Lights on (clock hour). Default 6.
+    /// Lights on (clock hour). Default 6: phyllo's, not the dissertation's (its plants grew
+    /// at 12 h / 12 h without the clock hours given).
     pub lights_on_h: f64,
-    /// Lights off (clock hour). Default 22.
+    /// Lights off (clock hour). Default 22 (phyllo's).
     pub lights_off_h: f64,
     /// Segmentation (its `expected_disparity_px` follows from `disparities`).
     pub segmentation: DiscParams,

@@ -88,6 +88,7 @@ mod error;
 pub mod files;
 pub mod flow_depth;
 pub mod formats;
+pub mod growth_window;
 pub mod inspect;
 pub mod leaf;
 pub mod leaf_angles;

@@ -3,7 +3,9 @@
 //! CSV with the header `plate,well,treatment,genotype,leaf,position` (any column order; more
 //! columns are ignored): `plate`, `well` and `treatment` are required, `genotype` may be empty,
 //! `leaf` is the leaf number or empty, `position` the disc's place on the lamina (`base`,
-//! `middle`, `tip`) or empty. Each (plate, well) appears once.
+//! `middle`, `tip`) or empty. An optional `replicate` column names the leaf a disc was
+//! punched from: discs of one treatment and replicate are subsamples, averaged in the
+//! window RGR ([`crate::growth_window`]). Each (plate, well) appears once.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -27,6 +29,8 @@ pub struct Well {
     pub leaf: Option<u32>,
     /// Position on the lamina: base, middle or tip (or empty).
     pub position: String,
+    /// The replicate (the leaf the disc comes from), or empty.
+    pub replicate: String,
 }
 
 /// (plate, well) → its description.
@@ -44,6 +48,7 @@ pub fn parse_text(text: &str, path: &Path) -> Result<Layout> {
 
 fn from_table(t: &Table) -> Result<Layout> {
     let c: Vec<usize> = HEADER.iter().map(|n| t.column(n)).collect::<Result<_>>()?;
+    let c_rep = t.optional_column("replicate");
     let mut layout = Layout::new();
     for (line, f) in &t.rows {
         let line = *line;
@@ -69,6 +74,7 @@ fn from_table(t: &Table) -> Result<Layout> {
             genotype: f[c[3]].clone(),
             leaf,
             position,
+            replicate: c_rep.map(|c| f[c].clone()).unwrap_or_default(),
         };
         if layout.insert((plate.clone(), well.clone()), w).is_some() {
             return Err(t.error(line, format!("plate {plate} well {well} appears twice")));
@@ -79,9 +85,11 @@ fn from_table(t: &Table) -> Result<Layout> {
 
 /// Writes a layout.
 pub fn write(path: &Path, layout: &Layout) -> Result<()> {
+    let mut header = HEADER.to_vec();
+    header.push("replicate");
     write_csv(
         path,
-        &HEADER,
+        &header,
         layout.iter().map(|((plate, well), w)| {
             vec![
                 plate.clone(),
@@ -90,6 +98,7 @@ pub fn write(path: &Path, layout: &Layout) -> Result<()> {
                 w.genotype.clone(),
                 w.leaf.map_or(String::new(), |l| l.to_string()),
                 w.position.clone(),
+                w.replicate.clone(),
             ]
         }),
     )
@@ -112,6 +121,7 @@ mod tests {
                 genotype: "Col-0".into(),
                 leaf: Some(3),
                 position: "tip".into(),
+                replicate: "plant 7, leaf 3".into(),
             },
         );
         l.insert(
@@ -121,6 +131,7 @@ mod tests {
                 genotype: String::new(),
                 leaf: None,
                 position: String::new(),
+                replicate: String::new(),
             },
         );
         let p = dir.join("layout.csv");
