@@ -37,6 +37,9 @@ pub struct CalibrateOptions {
     /// A view is an outlier when its RMS exceeds the median view RMS by this many robust
     /// standard deviations (1.4826 × MAD) and is above 1.5 × the median.
     pub outlier_sigmas: f64,
+    /// [`calibrate_camera_robust`] leaves outlier views out (the worst first, one at a time,
+    /// recalibrating after each), keeping at least 3 views and at least half of them.
+    pub drop_outliers: bool,
 }
 
 impl Default for CalibrateOptions {
@@ -47,6 +50,7 @@ impl Default for CalibrateOptions {
             refine_intrinsics: false,
             max_iterations: 100,
             outlier_sigmas: 3.0,
+            drop_outliers: true,
         }
     }
 }
@@ -256,10 +260,13 @@ fn initial_intrinsics(hs: &[Matrix3<f64>], cx: f64, cy: f64) -> Option<Intrinsic
         }
     }
     let x = ata.try_inverse()? * atb;
-    if !(x.x > 0.0 && x.y > 0.0) {
+    // Strong distortion can make a component negative; as OpenCV's initIntrinsicParams2D,
+    // take its magnitude (Levenberg–Marquardt refines the start).
+    let (a, b) = (x.x.abs(), x.y.abs());
+    if !(a > 0.0 && b > 0.0 && a.is_finite() && b.is_finite()) {
         return None;
     }
-    Some(Intrinsics::new(1.0 / x.x.sqrt(), 1.0 / x.y.sqrt(), cx, cy))
+    Some(Intrinsics::new(1.0 / a.sqrt(), 1.0 / b.sqrt(), cx, cy))
 }
 
 fn check_views(board: &Board, views: &[BoardCorners], what: &str) -> Result<()> {
@@ -401,6 +408,44 @@ pub fn calibrate_camera(
         iterations: first.iterations + sol.iterations,
         warnings,
     })
+}
+
+/// [`calibrate_camera`], then with `options.drop_outliers` the worst outlier view left out
+/// and the camera recalibrated, repeatedly, while an outlier remains and at least 3 views and
+/// half of them would be left (a bent or mis-detected board spoils every view's fit). Returns the
+/// calibration of the views kept and the indices (into `views`) of those left out, in the
+/// order they were dropped. A recalibration that fails keeps the last good one.
+pub fn calibrate_camera_robust(
+    board: &Board,
+    views: &[BoardCorners],
+    width_px: u32,
+    height_px: u32,
+    options: &CalibrateOptions,
+) -> Result<(Calibration, Vec<usize>)> {
+    let mut kept: Vec<usize> = (0..views.len()).collect();
+    let mut cal = calibrate_camera(board, views, width_px, height_px, options)?;
+    let mut dropped = Vec::new();
+    let keep_at_least = 3.max(views.len().div_ceil(2));
+    while options.drop_outliers && kept.len() > keep_at_least {
+        let Some(worst) = (0..kept.len())
+            .filter(|&i| cal.views[i].outlier)
+            .max_by(|&a, &b| cal.views[a].rms_px.total_cmp(&cal.views[b].rms_px))
+        else {
+            break;
+        };
+        let mut trial = kept.clone();
+        trial.remove(worst);
+        let subset: Vec<BoardCorners> = trial.iter().map(|&k| views[k].clone()).collect();
+        match calibrate_camera(board, &subset, width_px, height_px, options) {
+            Ok(c) => {
+                dropped.push(kept[worst]);
+                kept = trial;
+                cal = c;
+            }
+            Err(_) => break,
+        }
+    }
+    Ok((cal, dropped))
 }
 
 fn flag_outliers(rms: &[f64], sigmas: f64) -> Vec<bool> {

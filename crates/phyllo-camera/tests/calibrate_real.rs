@@ -207,6 +207,103 @@ fn plantcv_fisheye_boards_are_found() {
     assert_eq!(found.len(), 5);
 }
 
+/// OpenCV's corners and calibration of a set of images (scripts/peers/opencv_calibration.py).
+fn opencv_calibration(board: &str, glob: &Path) -> (Vec<BoardCorners>, serde_json::Value) {
+    let out = std::env::temp_dir().join(format!(
+        "phyllo-cv-calib-{}-{board}.json",
+        std::process::id()
+    ));
+    let status = Command::new(peer_python())
+        .arg(peer_script("opencv_calibration.py"))
+        .arg(board)
+        .arg(glob)
+        .arg(&out)
+        .status()
+        .expect("run OpenCV");
+    assert!(status.success());
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let _ = std::fs::remove_file(&out);
+    let views = v["corners"]
+        .as_object()
+        .unwrap()
+        .values()
+        .map(|c| BoardCorners {
+            image_px: c
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|p| [p[0].as_f64().unwrap(), p[1].as_f64().unwrap()])
+                .collect(),
+        })
+        .collect();
+    (views, v)
+}
+
+/// The PlantCV set holds one bent or mis-detected board (checkerboard1.png: 36 px RMS against
+/// 3–6 px for the others) that spoils the fit of every view (16.7 px over all five). The
+/// robust calibration leaves it out, and on the four views it keeps reaches OpenCV's RMS on
+/// the same four views when given OpenCV's corners.
+#[test]
+fn plantcv_bad_board_is_left_out() {
+    let board = Board::new(19, 13, 1.0).unwrap();
+    let (found, size) = detect_set("plantcv_checkerboard_19x13_fisheye", "checkerboard", &board);
+    let views: Vec<BoardCorners> = found.iter().map(|x| x.1.clone()).collect();
+    let (c, dropped) = calibrate::calibrate_camera_robust(
+        &board,
+        &views,
+        size.0,
+        size.1,
+        &CalibrateOptions::default(),
+    )
+    .unwrap();
+    let left_out: Vec<&str> = dropped.iter().map(|&k| found[k].0.as_str()).collect();
+    assert_eq!(left_out, ["checkerboard1.png"], "left out: {left_out:?}");
+    let glob = data_dir().join("plantcv_checkerboard_19x13_fisheye/checkerboard[3579].png");
+    let (cv_views, cv) = opencv_calibration("19x13", &glob);
+    let cv_rms = cv["rms"].as_f64().unwrap();
+    let with_cv_corners = calibrate::calibrate_camera(
+        &board,
+        &cv_views,
+        size.0,
+        size.1,
+        &CalibrateOptions::default(),
+    )
+    .unwrap();
+    // phyllo's own corners refined over 7 × 7 (radius 3) instead of the default 11 × 11.
+    let opts = DetectOptions {
+        refine_radius_px: Some(3),
+        ..DetectOptions::default()
+    };
+    let small: Vec<BoardCorners> = names("plantcv_checkerboard_19x13_fisheye", "checkerboard")
+        .iter()
+        .filter(|n| n.as_str() != "checkerboard1.png")
+        .map(|n| {
+            let g = gray(
+                &data_dir()
+                    .join("plantcv_checkerboard_19x13_fisheye")
+                    .join(n),
+            );
+            board::detect(&g, &board, &opts).unwrap()
+        })
+        .collect();
+    let r3 =
+        calibrate::calibrate_camera(&board, &small, size.0, size.1, &CalibrateOptions::default())
+            .unwrap();
+    eprintln!(
+        "PlantCV set: phyllo keeps 4 of 5 views; RMS {:.3} px with its corners (refine radius 5), {:.3} px (radius 3), \
+         {:.3} px with OpenCV's corners; OpenCV {cv_rms:.3} px",
+        c.rms_px, r3.rms_px, with_cv_corners.rms_px
+    );
+    assert!(
+        with_cv_corners.rms_px <= cv_rms * (1.0 + 1e-6),
+        "{} vs OpenCV {cv_rms}",
+        with_cv_corners.rms_px
+    );
+    assert!(r3.rms_px <= cv_rms, "{} vs OpenCV {cv_rms}", r3.rms_px);
+    assert!(c.rms_px < 3.5, "{}", c.rms_px);
+}
+
 #[test]
 fn wrong_board_size_says_so() {
     let img = gray(&data_dir().join("opencv_stereo_chessboard_9x6/left01.jpg"));

@@ -548,6 +548,10 @@ pub struct CalibrateArgs {
     /// Default 5 (an 11 × 11 window, as OpenCV's cornerSubPix in its samples).
     #[arg(long, default_value_t = 5)]
     pub refine_radius_px: usize,
+    /// Keep views whose reprojection error is an outlier (default: leave the worst out and
+    /// recalibrate while one remains and at least 3 views would be left).
+    #[arg(long)]
+    pub keep_outliers: bool,
 }
 
 /// Which pixels a rectification keeps.

@@ -48,6 +48,9 @@ pub struct ImageRecord {
     pub rms_px: Option<f64>,
     /// True if the view's error is an outlier.
     pub outlier: bool,
+    /// True if the board was found but the view was left out of the camera's calibration
+    /// as an outlier.
+    pub left_out: bool,
 }
 
 /// One calibrated camera in the report.
@@ -226,7 +229,9 @@ pub fn calibrate_images(input: &CalibrationInput) -> Result<(Rig, CalibrationRep
         }
     }
     let t1 = Instant::now();
-    let mono = |set: &[Detected], what: &str| -> Result<(calibrate::Calibration, Vec<usize>)> {
+    let mono = |set: &[Detected],
+                what: &str|
+     -> Result<(calibrate::Calibration, Vec<usize>, Vec<String>)> {
         let used: Vec<usize> = (0..set.len()).filter(|&k| set[k].corners.is_ok()).collect();
         let views: Vec<BoardCorners> = used
             .iter()
@@ -258,14 +263,44 @@ pub fn calibrate_images(input: &CalibrationInput) -> Result<(Rig, CalibrationRep
                 ),
             ));
         }
-        let c =
+        let first =
             calibrate::calibrate_camera(&input.board, &views, size.0, size.1, &input.calibrate)?;
-        Ok((c, used))
+        let (c, dropped) = calibrate::calibrate_camera_robust(
+            &input.board,
+            &views,
+            size.0,
+            size.1,
+            &input.calibrate,
+        )?;
+        // Name each view left out, with its RMS in the calibration of all views.
+        let mut notes = Vec::new();
+        for &k in &dropped {
+            notes.push(format!(
+                "{} left out: its RMS {:.3} px was an outlier among the views (RMS of all {} views {:.3} px); \
+                 a bent or mis-detected board? (--keep-outliers keeps it)",
+                set[used[k]].path.display(),
+                first.views[k].rms_px,
+                views.len(),
+                first.rms_px
+            ));
+        }
+        if !dropped.is_empty() {
+            notes.push(format!(
+                "recalibrated from {} views: RMS {:.3} px",
+                views.len() - dropped.len(),
+                c.rms_px
+            ));
+        }
+        let used: Vec<usize> = (0..used.len())
+            .filter(|k| !dropped.contains(k))
+            .map(|k| used[k])
+            .collect();
+        Ok((c, used, notes))
     };
-    let (cl, used_l) = mono(&left, "left camera")?;
-    let mut warnings: Vec<String> = cl
-        .warnings
+    let (cl, used_l, notes_l) = mono(&left, "left camera")?;
+    let mut warnings: Vec<String> = notes_l
         .iter()
+        .chain(&cl.warnings)
         .map(|w| format!("left camera: {w}"))
         .collect();
     let records = |set: &[Detected],
@@ -282,6 +317,7 @@ pub fn calibrate_images(input: &CalibrationInput) -> Result<(Rig, CalibrationRep
                     not_found: d.corners.as_ref().err().cloned(),
                     rms_px: fit.map(|f| f.rms_px),
                     outlier: fit.is_some_and(|f| f.outlier),
+                    left_out: cal.is_some() && d.corners.is_ok() && fit.is_none(),
                 }
             })
             .collect()
@@ -332,8 +368,13 @@ pub fn calibrate_images(input: &CalibrationInput) -> Result<(Rig, CalibrationRep
         };
         return Ok((Rig::Mono(cl.camera), report, detections));
     }
-    let (cr, used_r) = mono(&right, "right camera")?;
-    warnings.extend(cr.warnings.iter().map(|w| format!("right camera: {w}")));
+    let (cr, used_r, notes_r) = mono(&right, "right camera")?;
+    warnings.extend(
+        notes_r
+            .iter()
+            .chain(&cr.warnings)
+            .map(|w| format!("right camera: {w}")),
+    );
     // Pairs: by name where the names pair up, else by order.
     let by_name: Vec<(usize, usize)> = (0..left.len())
         .filter_map(|i| {
@@ -477,6 +518,10 @@ pub struct CalibrationConfig {
     /// Refine both cameras' intrinsics in the stereo step (default: fixed from the
     /// single-camera calibrations, as OpenCV's `CALIB_FIX_INTRINSIC`).
     pub refine_intrinsics: bool,
+    /// Keep outlier views in the single-camera calibrations. Default false: the worst
+    /// outlier view is left out and the camera recalibrated while an outlier remains and at
+    /// least 3 views would be left; the report names each view left out.
+    pub keep_outliers: bool,
 }
 
 impl Default for CalibrationConfig {
@@ -489,6 +534,7 @@ impl Default for CalibrationConfig {
             fix_k3: false,
             fix_tangential: false,
             refine_intrinsics: false,
+            keep_outliers: false,
         }
     }
 }
@@ -596,6 +642,7 @@ impl Workflow for Calibrate {
                 fix_k3: config.fix_k3,
                 fix_tangential: config.fix_tangential,
                 refine_intrinsics: config.refine_intrinsics,
+                drop_outliers: !config.keep_outliers,
                 ..CalibrateOptions::default()
             },
         };
