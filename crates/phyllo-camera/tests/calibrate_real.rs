@@ -14,7 +14,8 @@
 
 #![allow(
     clippy::unwrap_used,
-    reason = "test code: a failed unwrap is a failed test"
+    clippy::print_stderr,
+    reason = "test code: a failed unwrap is a failed test; the figures go to the log"
 )]
 
 use std::path::Path;
