@@ -106,6 +106,14 @@ pub struct LeafAnglesArgs {
     /// pixels; one patch per region (instead of the automatic segmentation).
     #[arg(long)]
     pub rois: Option<PathBuf>,
+    /// A constant exclusion mask over the left images (PNG of their size; nonzero pixels are
+    /// left out: the reference board, pots, labels).
+    #[arg(long)]
+    pub exclude_mask: Option<PathBuf>,
+    /// Shrink manual regions by this many pixels (the dissertation dropped about 10 px at
+    /// 691 × 461 px). Overrides the settings file's rois_inset_px.
+    #[arg(long)]
+    pub rois_inset_px: Option<f64>,
     /// Reference plane: the plane through the 3D points of this left-image rectangle
     /// X0,Y0,X1,Y1 (the dissertation's horizontal board).
     #[arg(long, conflicts_with = "reference_normal", allow_hyphen_values = true, value_parser = four)]

@@ -173,6 +173,9 @@ fn stereo(a: &StereoArgs, triangulate: bool, outputs: &StereoOutputs, json: bool
 
 fn leaf_angles(a: &LeafAnglesArgs, json: bool) -> Result<()> {
     let mut config = phyllo::leaf_angles::read_config(a.config.as_deref())?;
+    if let Some(inset) = a.rois_inset_px {
+        config.rois_inset_px = inset;
+    }
     if let Some(d) = a.disparities {
         config.matching.disparities = d;
     }
@@ -206,6 +209,7 @@ fn leaf_angles(a: &LeafAnglesArgs, json: bool) -> Result<()> {
         rois: a.rois.clone(),
         config_file: a.config.clone(),
         keep_points: a.points,
+        exclude_mask: a.exclude_mask.clone(),
     };
     let outputs = LeafAngleOutputs {
         dir: a.output.clone(),

@@ -451,6 +451,53 @@ fn leaf_angles_of_a_manual_region_against_a_reference_board() {
         row3[0].ends_with("t0_left.png") && row3[12] == "false" && row3[13] == "zenith",
         "{csv3}"
     );
+    // Manual regions shrunk by an inset keep fewer pixels; an exclusion mask over the whole
+    // left image leaves no patch; a mask of another size is refused.
+    let pixels = |csv: &str| -> usize {
+        csv.lines()
+            .nth(1)
+            .map_or(0, |l| l.split(',').nth(4).unwrap().parse().unwrap())
+    };
+    let mut a2 = args("leaf.toml", "out_inset");
+    a2.extend(["--rois-inset-px".to_string(), "10".to_string()]);
+    ok(&phyllo(&a2.iter().map(String::as_str).collect::<Vec<_>>()));
+    let inset = std::fs::read_to_string(dir.join("out_inset/patches.csv")).unwrap();
+    let (full_px, inset_px) = (pixels(&csv3), pixels(&inset));
+    assert!(
+        inset_px > 0 && inset_px < full_px * 9 / 10,
+        "inset {inset_px} of {full_px} px"
+    );
+    let left = io::read(sd.join("left.png")).unwrap();
+    let (w, h) = left.size();
+    let mask = |w: usize, h: usize, name: &str| {
+        let p = dir.join(name);
+        io::write(
+            &p,
+            &io::DynImage::GrayU8(phyllo::image::Image::new(w, h, 255u8)),
+        )
+        .unwrap();
+        s(&p)
+    };
+    let mut a3 = args("leaf.toml", "out_mask");
+    a3.extend(["--exclude-mask".to_string(), mask(w, h, "all.png")]);
+    ok(&phyllo(&a3.iter().map(String::as_str).collect::<Vec<_>>()));
+    let masked = std::fs::read_to_string(dir.join("out_mask/patches.csv")).unwrap();
+    assert!(
+        masked
+            .lines()
+            .skip(1)
+            .all(|l| l.split(',').nth(12) == Some("false")),
+        "{masked}"
+    );
+    let mut a4 = args("leaf.toml", "out_mask2");
+    a4.extend(["--exclude-mask".to_string(), mask(w / 2, h, "half.png")]);
+    let o = phyllo(&a4.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(!o.status.success());
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("exclude mask"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     // The settings are recorded: the surface split is off (0), the zenith limit 50°.
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("out3/summary.json")).unwrap())

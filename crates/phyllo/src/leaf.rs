@@ -387,6 +387,61 @@ pub(crate) fn region_labels(
     labels
 }
 
+/// Shrinks every labelled region by `inset_px`: a pixel closer than that to a pixel of
+/// another label, an unlabelled pixel or the image border loses its label (the
+/// dissertation drops about 10 px at the edges of its manual regions, at 691 × 461 px,
+/// where the stereo points mix leaf and background).
+pub fn inset_labels(labels: &Image<u32>, inset_px: f64) -> Image<u32> {
+    if inset_px.is_nan() || inset_px <= 0.0 {
+        return labels.clone();
+    }
+    let (w, h) = labels.size();
+    let interior = Image::from_fn(w, h, |x, y| {
+        let l = labels[(x, y)];
+        l != 0
+            && x > 0
+            && y > 0
+            && x + 1 < w
+            && y + 1 < h
+            && [(x - 1, y), (x + 1, y), (x, y - 1), (x, y + 1)]
+                .iter()
+                .all(|&q| labels[q] == l)
+    });
+    let distance = phyllo_image::filter::distance::distance_transform(&interior);
+    Image::from_fn(w, h, |x, y| {
+        if f64::from(distance[(x, y)]) >= inset_px {
+            labels[(x, y)]
+        } else {
+            0
+        }
+    })
+}
+
+/// Clears the labels of pixels that `exclude` (a mask in the *original* left image's
+/// pixels: true = excluded, such as the reference board or a pot) covers, mapping each
+/// rectified pixel to its source pixel.
+pub fn exclude_labels(
+    labels: &mut Image<u32>,
+    exclude: &phyllo_image::Mask,
+    pair: &crate::stereo::StereoPair,
+) {
+    let (w, h) = labels.size();
+    let (mw, mh) = exclude.size();
+    let maps = pair.rectification.as_ref().map(|r| r.maps(false));
+    for y in 0..h {
+        for x in 0..w {
+            let (u, v) = match &maps {
+                Some((mx, my)) => (f64::from(mx[(x, y)]).round(), f64::from(my[(x, y)]).round()),
+                None => (x as f64, y as f64),
+            };
+            let inside = u >= 0.0 && v >= 0.0 && (u as usize) < mw && (v as usize) < mh;
+            if inside && exclude[(u as usize, v as usize)] {
+                labels[(x, y)] = 0;
+            }
+        }
+    }
+}
+
 /// The finite 3D point nearest to rectified pixel `(u, v)` within 5 px.
 pub(crate) fn point_near(points: &Image<[f32; 3]>, u: f64, v: f64) -> Option<Vector3<f64>> {
     let (w, h) = points.size();
@@ -513,6 +568,28 @@ fn draw_line(img: &mut phyllo_image::RgbU8, a: [f64; 2], b: [f64; 2], c: [u8; 3]
 )]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_inset_shrinks_each_region_from_its_edges() {
+        // Two 20 × 20 regions side by side, and background around.
+        let labels = Image::from_fn(60, 30, |x, y| match (x, y) {
+            (5..25, 5..25) => 1,
+            (25..45, 5..25) => 2,
+            _ => 0,
+        });
+        let count = |l: &Image<u32>, k: u32| l.as_slice().iter().filter(|&&v| v == k).count();
+        assert_eq!(inset_labels(&labels, 0.0), labels);
+        let shrunk = inset_labels(&labels, 3.0);
+        // Each region loses a band of about 3 px at every edge, the shared edge included:
+        // 20 × 20 → about 14 × 14 (the boundary pixels themselves are at distance 0).
+        for k in [1, 2] {
+            let n = count(&shrunk, k);
+            assert!((12 * 12..=15 * 15).contains(&n), "region {k}: {n} px");
+        }
+        assert_eq!(shrunk[(15, 15)], 1);
+        assert_eq!(shrunk[(24, 15)], 0, "next to the other region");
+        assert_eq!(shrunk[(6, 15)], 0, "next to the background");
+    }
     use phyllo_geometry::plane::InlierRule;
 
     /// A 30°-tilted plane 1 m in front of a 500 px camera, one square patch: the drawn normal

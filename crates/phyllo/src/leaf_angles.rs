@@ -34,6 +34,8 @@
 //! seed = 1
 //! # inlier_mm = 2             # a fixed inlier distance instead of the ±1 SD rule
 //!
+//! rois_inset_px = 0           # shrink manual regions by this many px (the dissertation: ~10 at 691×461)
+//!
 //! [filters]                   # the dissertation's Fig. 2 filters
 //! max_variance_mm2 = 1
 //! area_mm2 = [200, 5000]
@@ -62,8 +64,8 @@ use crate::files;
 use crate::formats::patches::{self, PatchRecord};
 use crate::formats::rois::{self, Region};
 use crate::leaf::{
-    DEFAULT_SURFACE_STEP_PX, LeafAngles, PatchFilters, automatic_labels, fit_patches, overlay,
-    patch_table, point_near, region_labels,
+    DEFAULT_SURFACE_STEP_PX, LeafAngles, PatchFilters, automatic_labels, exclude_labels,
+    fit_patches, inset_labels, overlay, patch_table, point_near, region_labels,
 };
 use crate::progress::{Progress, checkpoint};
 use crate::stereo::{MatchConfig, StereoPair, read_stereo_rig};
@@ -160,6 +162,10 @@ pub struct LeafAngleConfig {
     pub ransac: RansacConfig,
     /// Patch filters.
     pub filters: PatchFilters,
+    /// Manual regions shrink by this many pixels of the rectified left image before the
+    /// plane fits. Default 0. The dissertation dropped about 10 px at 691 × 461 px, which is
+    /// about 50 px at its cameras' full 3456 × 2304.
+    pub rois_inset_px: f64,
 }
 
 impl Settings for LeafAngleConfig {
@@ -183,6 +189,7 @@ impl Settings for LeafAngleConfig {
             ("segmentation.k", f64::from(s.k)),
             ("segmentation.surface_step_px", f64::from(s.surface_step_px)),
             ("ransac.inlier_mm", self.ransac.inlier_mm.unwrap_or(0.0)),
+            ("rois_inset_px", self.rois_inset_px),
         ];
         for (key, v) in numbers {
             if !v.is_finite() || v < 0.0 {
@@ -253,6 +260,33 @@ pub fn analyze_pair(
     regions: Option<&[Region]>,
     config: &LeafAngleConfig,
 ) -> Result<LeafAngles> {
+    analyze_pair_masked(left, right, rig, regions, None, config)
+}
+
+/// [`analyze_pair`] with an exclusion mask over the left image (true = not foliage: the
+/// reference board, pots, labels), of the left image's size.
+pub fn analyze_pair_masked(
+    left: &RgbU8,
+    right: &RgbU8,
+    rig: &StereoRig,
+    regions: Option<&[Region]>,
+    exclude: Option<&phyllo_image::Mask>,
+    config: &LeafAngleConfig,
+) -> Result<LeafAngles> {
+    if let Some(m) = exclude
+        && m.size() != left.size()
+    {
+        return Err(Error::config(
+            "exclude mask",
+            format!(
+                "is {}×{} px but the left image is {}×{} px",
+                m.width(),
+                m.height(),
+                left.width(),
+                left.height()
+            ),
+        ));
+    }
     let (Some(reference), Some(north)) = (config.reference, config.north) else {
         return Err(Error::config(
             "reference, north",
@@ -271,8 +305,8 @@ pub fn analyze_pair(
     let t2 = Instant::now();
     let size = pair.size();
     let lrgb = pair.left_rgb.clone().unwrap_or_else(|| left.clone());
-    let labels = match regions {
-        Some(r) => region_labels(r, &pair, size),
+    let mut labels = match regions {
+        Some(r) => inset_labels(&region_labels(r, &pair, size), config.rois_inset_px),
         None => automatic_labels(
             &lrgb,
             &d.disparity,
@@ -281,6 +315,9 @@ pub fn analyze_pair(
             config.surface_step_px(),
         ),
     };
+    if let Some(m) = exclude {
+        exclude_labels(&mut labels, m, &pair);
+    }
     let t3 = Instant::now();
     let ransac = config.ransac();
     let patches = fit_patches(&points, &labels, &ransac, (rc.f_px, rc.cx_px, rc.cy_px));
@@ -412,6 +449,9 @@ pub struct LeafAngleInput {
     /// Keep each pair's labelled point cloud for the report (about 20 bytes per matched
     /// pixel and pair).
     pub keep_points: bool,
+    /// A constant exclusion mask over the left images (an image of their size: nonzero
+    /// pixels are excluded, such as the reference board and other fixed objects).
+    pub exclude_mask: Option<PathBuf>,
 }
 
 /// One pair's result in the report.
@@ -475,6 +515,18 @@ impl Workflow for LeafAngleWorkflow {
             return Err(Error::config("pairs", "no stereo pairs given"));
         }
         let regions = input.rois.as_deref().map(rois::read).transpose()?;
+        let exclude = input
+            .exclude_mask
+            .as_deref()
+            .map(|p| -> Result<phyllo_image::Mask> {
+                let m = files::read_gray_u8(p)?;
+                Ok(phyllo_image::Image::from_fn(
+                    m.width(),
+                    m.height(),
+                    |x, y| m[(x, y)] != 0,
+                ))
+            })
+            .transpose()?;
         progress.stage("pairs", input.pairs.len() as u64);
         let mut pairs = Vec::with_capacity(input.pairs.len());
         let mut warnings = Vec::new();
@@ -489,8 +541,9 @@ impl Workflow for LeafAngleWorkflow {
                 "a stereo pair must have one size",
             )?;
             let rig = read_stereo_rig(&input.rig, l.size())?;
-            let res = analyze_pair(&l, &r, &rig, regions.as_deref(), config)
-                .map_err(|e| e.during(format!("leaf angles of {}", lp.display())))?;
+            let res =
+                analyze_pair_masked(&l, &r, &rig, regions.as_deref(), exclude.as_ref(), config)
+                    .map_err(|e| e.during(format!("leaf angles of {}", lp.display())))?;
             if res.rows.is_empty() {
                 warnings.push(format!(
                     "{}: no foliage patches (no green pixels with a valid disparity)",
