@@ -651,6 +651,30 @@ fn analyze_groups_and_time_series() {
     assert!(dir.join("report2/series.csv").is_file());
     let mta_svg = std::fs::read_to_string(dir.join("report2/mta.svg")).unwrap();
     assert!(mta_svg.contains("polyline") && mta_svg.contains("polygon"));
+    // The zenith distribution per time (Fig. 6a): one patch per time, all its share in the
+    // class of its zenith.
+    let by_time = std::fs::read_to_string(dir.join("report2/zenith_by_time.csv")).unwrap();
+    assert_eq!(by_time.lines().count(), 1 + 41, "{by_time}");
+    for line in by_time.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        let h: f64 = f[1].parse().unwrap();
+        // The zenith as the table holds it (three decimals).
+        let z: f64 = format!("{:.3}", phyllo::synth::presets::leaf_movement_zenith_deg(h))
+            .parse()
+            .unwrap();
+        let class = ((z / 10.0) as usize).min(8);
+        let shares: Vec<f64> = f[3..].iter().map(|v| v.parse().unwrap()).collect();
+        assert_eq!(shares.len(), 9);
+        assert!(
+            (shares[class] - 1.0).abs() < 1e-9 && (shares.iter().sum::<f64>() - 1.0).abs() < 1e-9,
+            "{line}"
+        );
+    }
+    let heat = std::fs::read_to_string(dir.join("report2/zenith_heatmap.svg")).unwrap();
+    assert!(
+        heat.starts_with("<svg") && heat.matches("<rect").count() > 41 * 9,
+        "heat map"
+    );
     // A malformed table names the file and line.
     std::fs::write(
         dir.join("bad.csv"),

@@ -18,7 +18,8 @@ use crate::files::{write_json, write_text};
 use crate::formats::keyed;
 use crate::formats::patches::{self, PatchRecord};
 use crate::formats::series::{self, ResampledPoint, SeriesRow};
-use crate::plot::{Series, bar_plot, time_plot};
+use crate::formats::write_csv;
+use crate::plot::{HeatPanel, Series, bar_plot, heat_map, time_plot};
 use crate::progress::{Progress, checkpoint};
 use crate::workflow::{Report, Settings, Workflow, json};
 
@@ -190,6 +191,19 @@ pub struct TrackedRegion {
     pub period_after_split_h: Option<f64>,
 }
 
+/// The zenith distribution of one group at one time.
+#[derive(Clone, Debug, Serialize)]
+pub struct ZenithAtTime {
+    /// The group.
+    pub group: String,
+    /// The time (h).
+    pub hours: f64,
+    /// Kept patches.
+    pub patches: usize,
+    /// Area-weighted share of each 10° class, [0°, 10°) to [80°, 90°]; sums to 1.
+    pub share_10deg: Vec<f64>,
+}
+
 /// What the analysis gives.
 #[derive(Clone, Debug)]
 pub struct AnalyzeReport {
@@ -205,6 +219,9 @@ pub struct AnalyzeReport {
     pub series: Option<Vec<SeriesRow>>,
     /// With times: the tracked manual regions.
     pub tracked_regions: Vec<TrackedRegion>,
+    /// With times: the normalized, area-weighted zenith distribution in 10° classes on
+    /// [0°, 90°] per group and time (the dissertation's Fig. 6a), `zenith_by_time.csv`.
+    pub zenith_by_time: Vec<ZenithAtTime>,
     /// The SVG plots by file name (`zenith.svg`, `azimuth.svg`, with times `mta.svg`).
     pub plots: Vec<(&'static str, String)>,
 }
@@ -355,9 +372,32 @@ impl Workflow for Analyze {
         ];
         let mut series_rows = None;
         let mut tracked = Vec::new();
+        let mut zenith_by_time = Vec::new();
         if let Some(times) = &times {
             let (rows_out, mta_series) = time_series(&by_group, times, config);
             series_rows = Some(rows_out);
+            zenith_by_time = zenith_distributions(&by_group, times);
+            let panels: Vec<HeatPanel> = by_group
+                .keys()
+                .map(|g| HeatPanel {
+                    name: g.clone(),
+                    columns: zenith_by_time
+                        .iter()
+                        .filter(|z| &z.group == g)
+                        .map(|z| (z.hours, z.share_10deg.clone()))
+                        .collect(),
+                })
+                .collect();
+            plots.push((
+                "zenith_heatmap.svg",
+                heat_map(
+                    "Zenith angle distribution over time (area-weighted share)",
+                    "time (h)",
+                    "zenith (°)",
+                    10.0,
+                    &panels,
+                ),
+            ));
             tracked = tracked_regions(&rows, times, config.split_h);
             if !mta_series.is_empty() {
                 plots.push((
@@ -378,6 +418,7 @@ impl Workflow for Analyze {
             ks_tests: ks,
             series: series_rows,
             tracked_regions: tracked,
+            zenith_by_time,
             plots,
         })
     }
@@ -454,6 +495,35 @@ fn time_series(
     (out, plot)
 }
 
+/// The normalized zenith distribution per group and time point.
+fn zenith_distributions(
+    by_group: &BTreeMap<String, Vec<&PatchRecord>>,
+    times: &BTreeMap<String, f64>,
+) -> Vec<ZenithAtTime> {
+    let mut out = Vec::new();
+    for (g, rows) in by_group {
+        let mut at: BTreeMap<i64, (f64, Vec<f64>, Vec<f64>)> = BTreeMap::new();
+        for r in rows {
+            if let Some(&h) = times.get(&r.left) {
+                let e = at
+                    .entry((h * 1e6).round() as i64)
+                    .or_insert((h, vec![], vec![]));
+                e.1.push(r.zenith_deg);
+                e.2.push(r.area_mm2);
+            }
+        }
+        for (h, z, w) in at.into_values() {
+            out.push(ZenithAtTime {
+                group: g.clone(),
+                hours: h,
+                patches: z.len(),
+                share_10deg: histogram(&z, &w, 0.0, 90.0, 10.0).share,
+            });
+        }
+    }
+    out
+}
+
 /// Tracked manual regions: their zenith over time and dominant periods (before and after the
 /// split time when given).
 fn tracked_regions(
@@ -511,6 +581,7 @@ impl AnalyzeReport {
             "groups": json(&self.groups),
             "ks_tests": json(&self.ks_tests),
             "tracked_regions": json(&self.tracked_regions),
+            "zenith_by_time": json(&self.zenith_by_time),
             "window_h": self.config.window_h,
             "resampling": r.map(|g| serde_json::json!({
                 "ground_mm2": g.ground_mm2,
@@ -532,6 +603,28 @@ impl Report for AnalyzeReport {
         if let Some(rows) = &self.series {
             let p = dir.join("series.csv");
             series::write(&p, rows, self.config.resampling.is_some())?;
+            written.push(p);
+            let p = dir.join("zenith_by_time.csv");
+            let mut header = vec![
+                "group".to_string(),
+                "hours".to_string(),
+                "patches".to_string(),
+            ];
+            header.extend((0..9).map(|k| format!("share_{}_{}deg", 10 * k, 10 * k + 10)));
+            let header: Vec<&str> = header.iter().map(String::as_str).collect();
+            write_csv(
+                &p,
+                &header,
+                self.zenith_by_time.iter().map(|z| {
+                    let mut f = vec![
+                        z.group.clone(),
+                        format!("{}", z.hours),
+                        z.patches.to_string(),
+                    ];
+                    f.extend(z.share_10deg.iter().map(|v| format!("{v:.5}")));
+                    f
+                }),
+            )?;
             written.push(p);
         }
         for (name, svg) in &self.plots {

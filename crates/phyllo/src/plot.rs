@@ -360,3 +360,126 @@ pub fn histogram_pair(measured: &[f64], truth: &[f64]) -> String {
     s += "<text x='24' y='12'>zenith (°): filled = measured (A3D-weighted), outline = true</text></svg>";
     s
 }
+
+/// One panel of [`heat_map`]: a name and columns (x, the share of each class bottom-up).
+#[derive(Clone, Debug, PartialEq)]
+pub struct HeatPanel {
+    /// The panel's name.
+    pub name: String,
+    /// (x, shares per class from the lowest class up), in x order.
+    pub columns: Vec<(f64, Vec<f64>)>,
+}
+
+/// A heat map per panel, stacked: x (time) across, classes of width `class` up, the share in
+/// shades of green (white 0, dark green the largest share of all panels), as an SVG document.
+pub fn heat_map(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    class: f64,
+    panels: &[HeatPanel],
+) -> String {
+    let (w, ph) = (720.0, 200.0);
+    let (l, r, t, gap) = (70.0, 90.0, 40.0, 40.0);
+    let h = t + panels.len().max(1) as f64 * (ph + gap) + 10.0;
+    let xs = panels.iter().flat_map(|p| p.columns.iter().map(|c| c.0));
+    let (x0, x1) = xs.fold((f64::MAX, f64::MIN), |a, x| (a.0.min(x), a.1.max(x)));
+    let (x0, x1) = if x0 <= x1 {
+        (x0, if x1 > x0 { x1 } else { x0 + 1.0 })
+    } else {
+        (0.0, 1.0)
+    };
+    let classes = panels
+        .iter()
+        .flat_map(|p| p.columns.iter().map(|c| c.1.len()))
+        .max()
+        .unwrap_or(0)
+        .max(1);
+    let top = panels
+        .iter()
+        .flat_map(|p| p.columns.iter().flat_map(|c| c.1.iter().copied()))
+        .filter(|v| v.is_finite())
+        .fold(0.0f64, f64::max)
+        .max(1e-9);
+    let sx = |x: f64| l + (x - x0) / (x1 - x0) * (w - l - r);
+    let mut s = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{w}\" height=\"{h}\" font-family=\"sans-serif\" font-size=\"12\">\n\
+         <rect width=\"{w}\" height=\"{h}\" fill=\"white\"/>\n\
+         <text x=\"{}\" y=\"22\" font-size=\"15\" text-anchor=\"middle\">{}</text>\n",
+        (l + w - r) / 2.0,
+        esc(title)
+    );
+    for (k, p) in panels.iter().enumerate() {
+        let y_top = t + k as f64 * (ph + gap);
+        let y_bottom = y_top + ph;
+        let cell_h = ph / classes as f64;
+        for (i, (x, shares)) in p.columns.iter().enumerate() {
+            // Each column reaches halfway to its neighbours.
+            let left = if i == 0 {
+                *x
+            } else {
+                0.5 * (p.columns[i - 1].0 + x)
+            };
+            let right = if i + 1 == p.columns.len() {
+                *x
+            } else {
+                0.5 * (x + p.columns[i + 1].0)
+            };
+            let (a, b) = (sx(left), sx(right).max(sx(left) + 2.0));
+            for (c, v) in shares.iter().enumerate() {
+                let f = if v.is_finite() {
+                    (v / top).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                let g = |lo: f64, hi: f64| (hi + (lo - hi) * f).round() as u8;
+                s += &format!(
+                    "<rect x=\"{a:.1}\" y=\"{:.1}\" width=\"{:.1}\" height=\"{cell_h:.1}\" fill=\"rgb({},{},{})\"/>\n",
+                    y_bottom - (c as f64 + 1.0) * cell_h,
+                    b - a,
+                    g(0.0, 255.0),
+                    g(100.0, 255.0),
+                    g(0.0, 255.0)
+                );
+            }
+        }
+        s += &format!(
+            "<rect x=\"{l}\" y=\"{y_top}\" width=\"{}\" height=\"{ph}\" fill=\"none\" stroke=\"black\"/>\n\
+             <text x=\"{}\" y=\"{}\">{}</text>\n",
+            w - l - r,
+            w - r + 8.0,
+            y_top + 14.0,
+            esc(&p.name)
+        );
+        for c in 0..=classes {
+            if c % 3 == 0 {
+                s += &format!(
+                    "<text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>\n",
+                    l - 6.0,
+                    y_bottom - c as f64 * cell_h + 4.0,
+                    format!("{:.0}", c as f64 * class)
+                );
+            }
+        }
+        for i in 0..=5 {
+            let xv = x0 + (x1 - x0) * f64::from(i) / 5.0;
+            s += &format!(
+                "<text x=\"{:.1}\" y=\"{}\" text-anchor=\"middle\">{xv:.1}</text>\n",
+                sx(xv),
+                y_bottom + 16.0
+            );
+        }
+        s += &format!(
+            "<text x=\"16\" y=\"{0}\" transform=\"rotate(-90 16 {0})\" text-anchor=\"middle\">{1}</text>\n",
+            (y_top + y_bottom) / 2.0,
+            esc(y_label)
+        );
+    }
+    s += &format!(
+        "<text x=\"{}\" y=\"{}\" text-anchor=\"middle\">{}</text>\n</svg>\n",
+        (l + w - r) / 2.0,
+        h - 4.0,
+        esc(x_label)
+    );
+    s
+}
