@@ -454,10 +454,10 @@ pub fn heat_map(
         for c in 0..=classes {
             if c % 3 == 0 {
                 s += &format!(
-                    "<text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{}</text>\n",
+                    "<text x=\"{}\" y=\"{:.1}\" text-anchor=\"end\">{:.0}</text>\n",
                     l - 6.0,
                     y_bottom - c as f64 * cell_h + 4.0,
-                    format!("{:.0}", c as f64 * class)
+                    c as f64 * class
                 );
             }
         }
