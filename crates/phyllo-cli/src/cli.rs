@@ -114,6 +114,12 @@ pub struct LeafAnglesArgs {
     /// 691 × 461 px). Overrides the settings file's rois_inset_px.
     #[arg(long)]
     pub rois_inset_px: Option<f64>,
+    /// Work at 1/K of the images' resolution (the dissertation: 5, 691 × 461 px of
+    /// 3456 × 2304): images averaged over K × K blocks, the rig and every pixel coordinate
+    /// given (regions, reference region, north points, exclusion mask, a MIN:MAX disparity
+    /// range) scaled with them.
+    #[arg(long)]
+    pub downsample: Option<usize>,
     /// Reference plane: the plane through the 3D points of this left-image rectangle
     /// X0,Y0,X1,Y1 (the dissertation's horizontal board).
     #[arg(long, conflicts_with = "reference_normal", allow_hyphen_values = true, value_parser = four)]

@@ -176,6 +176,9 @@ fn leaf_angles(a: &LeafAnglesArgs, json: bool) -> Result<()> {
     if let Some(inset) = a.rois_inset_px {
         config.rois_inset_px = inset;
     }
+    if a.downsample.is_some() {
+        config.downsample = a.downsample;
+    }
     if let Some(d) = a.disparities {
         config.matching.disparities = d;
     }

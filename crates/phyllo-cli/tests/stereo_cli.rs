@@ -498,6 +498,43 @@ fn leaf_angles_of_a_manual_region_against_a_reference_board() {
         "{}",
         String::from_utf8_lossy(&o.stderr)
     );
+    // At half the resolution (images, rig, region, reference and disparities scaled
+    // together) the geometry holds: the same depth and area. The 17 × 7 window then spans
+    // twice the surface, and the 60° leaflet reads 56.0° (its fronto-parallel bias).
+    let mut a5 = args("leaf.toml", "out_half");
+    a5.extend(["--downsample".to_string(), "2".to_string()]);
+    ok(&phyllo(&a5.iter().map(String::as_str).collect::<Vec<_>>()));
+    let half = std::fs::read_to_string(dir.join("out_half/patches.csv")).unwrap();
+    let field = |csv: &str, k: usize| -> f64 {
+        csv.lines()
+            .nth(1)
+            .unwrap()
+            .split(',')
+            .nth(k)
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    let (z_full, z_half) = (field(&csv3, 7), field(&half, 7));
+    let (a_full, a_half) = (field(&csv3, 6), field(&half, 6));
+    assert!(
+        (z_full - z_half).abs() < 5.0,
+        "zenith {z_full} vs {z_half} at 1/2"
+    );
+    assert!(
+        (a_half / a_full - 1.0).abs() < 0.03,
+        "area {a_full} vs {a_half} at 1/2"
+    );
+    assert!(
+        (field(&half, 16) - field(&csv3, 16)).abs() < 2.0,
+        "depth at 1/2"
+    );
+    assert!(
+        pixels(&half) * 4 < pixels(&csv3) * 11 / 10,
+        "pixels {} vs {}",
+        pixels(&half),
+        pixels(&csv3)
+    );
     // The settings are recorded: the surface split is off (0), the zenith limit 50°.
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("out3/summary.json")).unwrap())

@@ -35,6 +35,7 @@
 //! # inlier_mm = 2             # a fixed inlier distance instead of the ±1 SD rule
 //!
 //! rois_inset_px = 0           # shrink manual regions by this many px (the dissertation: ~10 at 691×461)
+//! # downsample = 5            # work at 1/5 of the resolution (the dissertation's 691×461 of 3456×2304)
 //!
 //! [filters]                   # the dissertation's Fig. 2 filters
 //! max_variance_mm2 = 1
@@ -166,6 +167,10 @@ pub struct LeafAngleConfig {
     /// plane fits. Default 0. The dissertation dropped about 10 px at 691 × 461 px, which is
     /// about 50 px at its cameras' full 3456 × 2304.
     pub rois_inset_px: f64,
+    /// Work at 1/k of the images' resolution: images averaged over k × k blocks, the rig,
+    /// regions, reference region and north points scaled with them. Default 1. The
+    /// dissertation worked at 1/5 of 3456 × 2304. None (the default): full resolution.
+    pub downsample: Option<usize>,
 }
 
 impl Settings for LeafAngleConfig {
@@ -173,6 +178,11 @@ impl Settings for LeafAngleConfig {
 
     fn validate(&self) -> Result<()> {
         self.matching.validate("matching.")?;
+        if let Some(k) = self.downsample
+            && !(1..=64).contains(&k)
+        {
+            return Err(Error::config("downsample", format!("{k}: must be 1 to 64")));
+        }
         let f = &self.filters;
         let s = &self.segmentation;
         let numbers = [
@@ -514,19 +524,49 @@ impl Workflow for LeafAngleWorkflow {
         if input.pairs.is_empty() {
             return Err(Error::config("pairs", "no stereo pairs given"));
         }
-        let regions = input.rois.as_deref().map(rois::read).transpose()?;
+        let k = config.downsample.unwrap_or(1);
+        let scale = |x: f64| crate::downsample::coordinate(x, k);
+        let regions = input
+            .rois
+            .as_deref()
+            .map(rois::read)
+            .transpose()?
+            .map(|rs| {
+                rs.into_iter()
+                    .map(|r| Region {
+                        polygon: r
+                            .polygon
+                            .iter()
+                            .map(|p| [scale(p[0]), scale(p[1])])
+                            .collect(),
+                        ..r
+                    })
+                    .collect::<Vec<_>>()
+            });
         let exclude = input
             .exclude_mask
             .as_deref()
-            .map(|p| -> Result<phyllo_image::Mask> {
-                let m = files::read_gray_u8(p)?;
-                Ok(phyllo_image::Image::from_fn(
-                    m.width(),
-                    m.height(),
-                    |x, y| m[(x, y)] != 0,
-                ))
-            })
-            .transpose()?;
+            .map(phyllo_image::io::read_mask)
+            .transpose()?
+            .map(|m| crate::downsample::mask(&m, k));
+        // The reference region and north points are in full-resolution pixels.
+        let mut scaled = *config;
+        if let Some(Reference::Roi([x0, y0, x1, y1])) = config.reference {
+            scaled.reference = Some(Reference::Roi([scale(x0), scale(y0), scale(x1), scale(y1)]));
+        }
+        if let Some(North::Points([x0, y0, x1, y1])) = config.north {
+            scaled.north = Some(North::Points([scale(x0), scale(y0), scale(x1), scale(y1)]));
+        }
+        // A disparity span in pixels of the full-resolution pair.
+        if let crate::stereo::DisparityRange::Span(d) = config.matching.disparities
+            && k > 1
+        {
+            let k = k as i32;
+            scaled.matching.disparities = crate::stereo::DisparityRange::Span(DisparitySpan::new(
+                d.min_px.div_euclid(k),
+                (d.max_px + k - 1).div_euclid(k),
+            ));
+        }
         progress.stage("pairs", input.pairs.len() as u64);
         let mut pairs = Vec::with_capacity(input.pairs.len());
         let mut warnings = Vec::new();
@@ -540,9 +580,10 @@ impl Workflow for LeafAngleWorkflow {
                 r.size(),
                 "a stereo pair must have one size",
             )?;
-            let rig = read_stereo_rig(&input.rig, l.size())?;
+            let rig = crate::downsample::rig(&read_stereo_rig(&input.rig, l.size())?, k)?;
+            let (l, r) = (crate::downsample::rgb(&l, k), crate::downsample::rgb(&r, k));
             let res =
-                analyze_pair_masked(&l, &r, &rig, regions.as_deref(), exclude.as_ref(), config)
+                analyze_pair_masked(&l, &r, &rig, regions.as_deref(), exclude.as_ref(), &scaled)
                     .map_err(|e| e.during(format!("leaf angles of {}", lp.display())))?;
             if res.rows.is_empty() {
                 warnings.push(format!(

@@ -84,6 +84,7 @@ pub mod calibration;
 pub mod campaign;
 pub mod demo;
 pub mod discs;
+pub mod downsample;
 mod error;
 pub mod files;
 pub mod flow_depth;
