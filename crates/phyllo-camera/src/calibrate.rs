@@ -37,6 +37,9 @@ pub struct CalibrateOptions {
     /// A view is an outlier when its RMS exceeds the median view RMS by this many robust
     /// standard deviations (1.4826 × MAD) and is above 1.5 × the median.
     pub outlier_sigmas: f64,
+    /// Estimate the skew coefficient (u = fx x + skew y + cx) as the dissertation does;
+    /// otherwise it stays at 0 (OpenCV's default: modern sensors have square pixel grids).
+    pub estimate_skew: bool,
     /// [`calibrate_camera_robust`] leaves outlier views out (the worst first, one at a time,
     /// recalibrating after each), keeping at least 3 views and at least half of them.
     pub drop_outliers: bool,
@@ -50,6 +53,7 @@ impl Default for CalibrateOptions {
             refine_intrinsics: false,
             max_iterations: 100,
             outlier_sigmas: 3.0,
+            estimate_skew: false,
             drop_outliers: true,
         }
     }
@@ -76,6 +80,8 @@ pub struct CameraSd {
     pub p2: f64,
     /// SD of k3.
     pub k3: f64,
+    /// SD of the skew (px); 0 when the skew is not estimated.
+    pub skew_px: f64,
 }
 
 impl CameraSd {
@@ -90,6 +96,7 @@ impl CameraSd {
             p1: s[6],
             p2: s[7],
             k3: s[8],
+            skew_px: s[9],
         }
     }
 }
@@ -122,20 +129,23 @@ pub struct Calibration {
     pub warnings: Vec<String>,
 }
 
-const N_INTR: usize = 9;
+/// Intrinsic parameters in the solver: fx, fy, cx, cy, k1, k2, p1, p2, k3, skew.
+const N_INTR: usize = 10;
 
 fn intrinsics_vec(c: &Camera) -> [f64; N_INTR] {
     let (i, d) = (&c.intrinsics, &c.distortion);
     [
-        i.fx_px, i.fy_px, i.cx_px, i.cy_px, d.k1, d.k2, d.p1, d.p2, d.k3,
+        i.fx_px, i.fy_px, i.cx_px, i.cy_px, d.k1, d.k2, d.p1, d.p2, d.k3, i.skew_px,
     ]
 }
 
 fn camera_from_vec(w: u32, h: u32, p: &[f64]) -> Camera {
+    let mut intrinsics = Intrinsics::new(p[0], p[1], p[2], p[3]);
+    intrinsics.skew_px = p[9];
     Camera {
         width_px: w,
         height_px: h,
-        intrinsics: Intrinsics::new(p[0], p[1], p[2], p[3]),
+        intrinsics,
         distortion: Distortion {
             k1: p[4],
             k2: p[5],
@@ -183,7 +193,7 @@ fn reproject_into(
             return false;
         }
         let (xd, yd) = d.apply(p.x / p.z, p.y / p.z);
-        out[2 * k] = intr[0] * xd + intr[2] - q[0];
+        out[2 * k] = intr[0] * xd + intr[9] * yd + intr[2] - q[0];
         out[2 * k + 1] = intr[1] * yd + intr[3] - q[1];
     }
     true
@@ -345,7 +355,7 @@ pub fn calibrate_camera(
             .into(),
     })?;
     let mut params: Vec<f64> = vec![
-        k0.fx_px, k0.fy_px, k0.cx_px, k0.cy_px, 0.0, 0.0, 0.0, 0.0, 0.0,
+        k0.fx_px, k0.fy_px, k0.cx_px, k0.cy_px, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
     ];
     for (k, h) in hs.iter().enumerate() {
         let pose = zhang::pose_from_homography(h, &k0).ok_or_else(|| CameraError::Calibration {
@@ -354,6 +364,7 @@ pub fn calibrate_camera(
         params.extend(pose_vec(&pose));
     }
     let mut free = vec![true; params.len()];
+    free[9] = options.estimate_skew;
     if options.fix_tangential {
         free[6] = false;
         free[7] = false;
@@ -651,6 +662,7 @@ pub fn calibrate_stereo(
     let mut free = vec![true; params.len()];
     if options.refine_intrinsics {
         for base in [6, 6 + N_INTR] {
+            free[base + 9] = options.estimate_skew;
             if options.fix_tangential {
                 free[base + 6] = false;
                 free[base + 7] = false;

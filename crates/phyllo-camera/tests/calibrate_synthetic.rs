@@ -239,3 +239,47 @@ fn too_few_and_degenerate_views_are_errors() {
         ),
     }
 }
+
+/// The skew option: corners seen by a camera whose pixel grid is sheared (skew 4 px) are
+/// fitted to their noise with the skew estimated, and not without it.
+#[test]
+fn skew_is_estimated_when_asked() {
+    let mut truth = rig().left;
+    truth.intrinsics.skew_px = 4.0;
+    let board = Board::new(17, 12, 15.0).unwrap();
+    let mut rng = Rng::new(77);
+    let views: Vec<BoardCorners> = poses(&rig(), &board, 20, &mut rng)
+        .iter()
+        .map(|p| observe(&truth, &board, p, 0.1, &mut rng))
+        .collect();
+    let with = calibrate::calibrate_camera(
+        &board,
+        &views,
+        640,
+        480,
+        &CalibrateOptions {
+            estimate_skew: true,
+            ..CalibrateOptions::default()
+        },
+    )
+    .unwrap();
+    let without =
+        calibrate::calibrate_camera(&board, &views, 640, 480, &CalibrateOptions::default())
+            .unwrap();
+    let s = with.camera.intrinsics.skew_px;
+    assert!(
+        (s - 4.0).abs() < 3.0 * with.sd.skew_px.max(0.05),
+        "skew {s} ± {}",
+        with.sd.skew_px
+    );
+    assert!((with.camera.intrinsics.fx_px / truth.intrinsics.fx_px - 1.0).abs() < 0.002);
+    // RMS over points of 2D errors: √2 × 0.1 px at the noise level.
+    assert!(with.rms_px < 0.145, "RMS with skew {}", with.rms_px);
+    assert_eq!(without.camera.intrinsics.skew_px, 0.0);
+    assert!(
+        without.rms_px > with.rms_px,
+        "{} vs {}",
+        without.rms_px,
+        with.rms_px
+    );
+}

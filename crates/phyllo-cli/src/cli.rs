@@ -566,6 +566,10 @@ pub struct CalibrateArgs {
     /// recalibrate while one remains and at least 3 views would be left).
     #[arg(long)]
     pub keep_outliers: bool,
+    /// Estimate the skew coefficient (u = fx x + skew y + cx), as the dissertation does;
+    /// default 0, as OpenCV, for square pixel grids.
+    #[arg(long)]
+    pub estimate_skew: bool,
 }
 
 /// Which pixels a rectification keeps.

@@ -111,6 +111,7 @@ fn calibrate(a: &CalibrateArgs, json: bool) -> Result<()> {
         fix_tangential: a.fix_tangential,
         refine_intrinsics: a.refine_intrinsics,
         keep_outliers: a.keep_outliers,
+        estimate_skew: a.estimate_skew,
     };
     // Fail on an unwritable rig format before spending time on detection.
     phyllo::calibration::check_rig_path(&a.output)?;

@@ -522,6 +522,9 @@ pub struct CalibrationConfig {
     /// outlier view is left out and the camera recalibrated while an outlier remains and at
     /// least 3 views would be left; the report names each view left out.
     pub keep_outliers: bool,
+    /// Estimate the skew coefficient, as the dissertation does (Biskup 2009, §5.4 methods: Zhang 2000 via Bouguet's toolbox). Default
+    /// false: it stays 0, as in OpenCV, for modern sensors' square pixel grids.
+    pub estimate_skew: bool,
 }
 
 impl Default for CalibrationConfig {
@@ -535,6 +538,7 @@ impl Default for CalibrationConfig {
             fix_tangential: false,
             refine_intrinsics: false,
             keep_outliers: false,
+            estimate_skew: false,
         }
     }
 }
@@ -643,6 +647,7 @@ impl Workflow for Calibrate {
                 fix_tangential: config.fix_tangential,
                 refine_intrinsics: config.refine_intrinsics,
                 drop_outliers: !config.keep_outliers,
+                estimate_skew: config.estimate_skew,
                 ..CalibrateOptions::default()
             },
         };
@@ -739,6 +744,9 @@ fn camera_text(out: &mut String, name: &str, c: &CameraReport, images: &[ImageRe
         "  k1 {:.5} ± {:.5}  k2 {:.5} ± {:.5}  p1 {:.6} ± {:.6}  p2 {:.6} ± {:.6}  k3 {:.5} ± {:.5}",
         d.k1, sd.k1, d.k2, sd.k2, d.p1, sd.p1, d.p2, sd.p2, d.k3, sd.k3
     );
+    if i.skew_px != 0.0 || sd.skew_px > 0.0 {
+        let _ = writeln!(out, "  skew {:.4} ± {:.4} px", i.skew_px, sd.skew_px);
+    }
     for im in images {
         match (&im.not_found, im.rms_px) {
             (Some(why), _) => {
@@ -747,6 +755,13 @@ fn camera_text(out: &mut String, name: &str, c: &CameraReport, images: &[ImageRe
             (None, Some(rms)) => {
                 let flag = if im.outlier { "  OUTLIER" } else { "" };
                 let _ = writeln!(out, "  {}  RMS {rms:.3} px{flag}", im.path);
+            }
+            (None, None) if im.left_out => {
+                let _ = writeln!(
+                    out,
+                    "  {}  left out: an outlier view (see the warning)",
+                    im.path
+                );
             }
             (None, None) => {}
         }
