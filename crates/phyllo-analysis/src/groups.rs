@@ -203,10 +203,18 @@ pub struct PairTest {
 /// t tests between every pair of groups, Holm-corrected over the pairs.
 pub fn pairwise_t(groups: &[&[f64]]) -> Result<Vec<PairTest>, GroupError> {
     check(groups, 2)?;
+    pairwise(groups.len(), |a, b| t_test(groups[a], groups[b]))
+}
+
+/// `test` on every pair of `k` groups, Holm-corrected over the pairs.
+fn pairwise(
+    k: usize,
+    mut test: impl FnMut(usize, usize) -> Result<TTest, GroupError>,
+) -> Result<Vec<PairTest>, GroupError> {
     let mut pairs = Vec::new();
-    for a in 0..groups.len() {
-        for b in a + 1..groups.len() {
-            pairs.push((a, b, t_test(groups[a], groups[b])?));
+    for a in 0..k {
+        for b in a + 1..k {
+            pairs.push((a, b, test(a, b)?));
         }
     }
     let adj = holm(&pairs.iter().map(|p| p.2.p).collect::<Vec<_>>());
@@ -230,26 +238,13 @@ pub fn pairwise_t_pooled(groups: &[&[f64]]) -> Result<Vec<PairTest>, GroupError>
         .map(|g| (g.len() as f64 - 1.0) * variance(g))
         .sum::<f64>()
         / df;
-    let mut pairs = Vec::new();
-    for a in 0..groups.len() {
-        for b in a + 1..groups.len() {
-            let (na, nb) = (groups[a].len() as f64, groups[b].len() as f64);
-            let t = (mean(groups[a]) - mean(groups[b])) / (pooled * (1.0 / na + 1.0 / nb)).sqrt();
-            pairs.push((
-                a,
-                b,
-                TTest {
-                    t,
-                    df,
-                    p: crate::special::t_two_sided(t, df),
-                },
-            ));
-        }
-    }
-    let adj = holm(&pairs.iter().map(|p| p.2.p).collect::<Vec<_>>());
-    Ok(pairs
-        .into_iter()
-        .zip(adj)
-        .map(|((a, b, test), p_holm)| PairTest { a, b, test, p_holm })
-        .collect())
+    pairwise(groups.len(), |a, b| {
+        let (na, nb) = (groups[a].len() as f64, groups[b].len() as f64);
+        let t = (mean(groups[a]) - mean(groups[b])) / (pooled * (1.0 / na + 1.0 / nb)).sqrt();
+        Ok(TTest {
+            t,
+            df,
+            p: crate::special::t_two_sided(t, df),
+        })
+    })
 }

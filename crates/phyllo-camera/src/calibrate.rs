@@ -425,16 +425,18 @@ pub fn calibrate_camera(
 /// and the camera recalibrated, repeatedly, while an outlier remains and at least 3 views and
 /// half of them would be left (a bent or mis-detected board spoils every view's fit). Returns the
 /// calibration of the views kept and the indices (into `views`) of those left out, in the
-/// order they were dropped. A recalibration that fails keeps the last good one.
+/// order they were dropped, with the calibration of all views. A recalibration that fails
+/// keeps the last good one.
 pub fn calibrate_camera_robust(
     board: &Board,
     views: &[BoardCorners],
     width_px: u32,
     height_px: u32,
     options: &CalibrateOptions,
-) -> Result<(Calibration, Vec<usize>)> {
+) -> Result<RobustCalibration> {
     let mut kept: Vec<usize> = (0..views.len()).collect();
-    let mut cal = calibrate_camera(board, views, width_px, height_px, options)?;
+    let all = calibrate_camera(board, views, width_px, height_px, options)?;
+    let mut cal = all.clone();
     let mut dropped = Vec::new();
     let keep_at_least = 3.max(views.len().div_ceil(2));
     while options.drop_outliers && kept.len() > keep_at_least {
@@ -456,7 +458,22 @@ pub fn calibrate_camera_robust(
             Err(_) => break,
         }
     }
-    Ok((cal, dropped))
+    Ok(RobustCalibration {
+        kept: cal,
+        all,
+        dropped,
+    })
+}
+
+/// What [`calibrate_camera_robust`] gives.
+#[derive(Clone, Debug)]
+pub struct RobustCalibration {
+    /// The calibration of the views kept.
+    pub kept: Calibration,
+    /// The calibration of all views (the views' RMS there says why one was left out).
+    pub all: Calibration,
+    /// The views left out (indices into the views given), in the order dropped.
+    pub dropped: Vec<usize>,
 }
 
 fn flag_outliers(rms: &[f64], sigmas: f64) -> Vec<bool> {

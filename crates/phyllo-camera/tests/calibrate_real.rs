@@ -148,32 +148,8 @@ fn opencv_stereo_set() {
 
 #[test]
 fn opencv_corners_give_opencv_intrinsics() {
-    let out = std::env::temp_dir().join(format!("phyllo-cv-calib-{}.json", std::process::id()));
     let glob = data_dir().join("opencv_stereo_chessboard_9x6/left*.jpg");
-    let status = Command::new(peer_python())
-        .arg(peer_script("opencv_calibration.py"))
-        .arg("9x6")
-        .arg(&glob)
-        .arg(&out)
-        .status()
-        .expect("run OpenCV");
-    assert!(status.success());
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
-    let _ = std::fs::remove_file(&out);
-    let views: Vec<BoardCorners> = v["corners"]
-        .as_object()
-        .unwrap()
-        .values()
-        .map(|c| BoardCorners {
-            image_px: c
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|p| [p[0].as_f64().unwrap(), p[1].as_f64().unwrap()])
-                .collect(),
-        })
-        .collect();
+    let (views, v) = opencv_calibration("9x6", &glob);
     let board = Board::new(9, 6, 1.0).unwrap();
     let c = calibrate::calibrate_camera(&board, &views, 640, 480, &CalibrateOptions::default())
         .unwrap();
@@ -250,7 +226,9 @@ fn plantcv_bad_board_is_left_out() {
     let board = Board::new(19, 13, 1.0).unwrap();
     let (found, size) = detect_set("plantcv_checkerboard_19x13_fisheye", "checkerboard", &board);
     let views: Vec<BoardCorners> = found.iter().map(|x| x.1.clone()).collect();
-    let (c, dropped) = calibrate::calibrate_camera_robust(
+    let calibrate::RobustCalibration {
+        kept: c, dropped, ..
+    } = calibrate::calibrate_camera_robust(
         &board,
         &views,
         size.0,

@@ -1,6 +1,14 @@
 //! Seeded randomness for every crate: SplitMix64 (Steele, Lea & Flood 2014), small, fast and
 //! the same on every platform, so a seed recorded with a result reproduces it.
 
+/// FNV-1a (Fowler, Noll & Vo) of bytes: a stable 64-bit salt for a name, so that each group,
+/// plot or time point draws its own stream from one seed.
+pub fn fnv1a(bytes: impl IntoIterator<Item = u8>) -> u64 {
+    bytes.into_iter().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
 /// SplitMix64; the same seed gives the same sequence everywhere.
 #[derive(Clone, Debug)]
 pub struct SplitMix64(pub u64);

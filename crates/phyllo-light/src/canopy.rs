@@ -15,6 +15,7 @@
 //! shadow; the patches then cover the ground with their horizontal projection and receive
 //! diffuse light only.
 
+use phyllo_analysis::groups::{mean, variance};
 use phyllo_image::rng::SplitMix64;
 
 use crate::irradiance::{DirectOn, Faces, Ppfd, cos_incidence, incident_ppfd, shadow_area_mm2};
@@ -193,14 +194,8 @@ pub fn integrate(patches: &[LitPatch], params: &IntegrationParams, stream: u64) 
         }
     }
     let stats = |v: &[f64]| {
-        let n = v.len() as f64;
-        let m = v.iter().sum::<f64>() / n;
-        let sd = if v.len() > 1 {
-            (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
-        } else {
-            0.0
-        };
-        (m, sd)
+        let sd = if v.len() > 1 { variance(v).sqrt() } else { 0.0 };
+        (mean(v), sd)
     };
     let (ppfd_mean, ppfd_sd) = stats(&ppfd);
     let (etr_mean, etr_sd) = stats(&etr);

@@ -79,16 +79,7 @@ impl Model {
     pub fn start(self, x: &[f64], y: &[f64]) -> Vec<f64> {
         let max = y.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         let min = y.iter().copied().fold(f64::INFINITY, f64::min);
-        let mut sorted = x.to_vec();
-        sorted.sort_by(f64::total_cmp);
-        let n = sorted.len();
-        let median = if n == 0 {
-            f64::NAN
-        } else if n % 2 == 1 {
-            sorted[n / 2]
-        } else {
-            0.5 * (sorted[n / 2 - 1] + sorted[n / 2])
-        };
+        let median = phyllo_analysis::groups::median(x);
         match self {
             Self::Etr => vec![max, 1.0 / median],
             Self::Hill => vec![min, max - min, 2.0, median],

@@ -11,6 +11,7 @@
 
 use std::collections::BTreeMap;
 
+use phyllo_analysis::groups;
 use phyllo_analysis::special::{f_sf, t_two_sided_inv};
 
 use crate::error::{LightError, Result};
@@ -35,9 +36,9 @@ pub struct MeanSe {
 /// Mean ± SE and the 95 % t interval; SD, SE and interval NaN for one value.
 pub fn mean_se(values: &[f64]) -> MeanSe {
     let n = values.len();
-    let mean = values.iter().sum::<f64>() / n as f64;
+    let mean = groups::mean(values);
     let sd = if n > 1 {
-        (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt()
+        groups::variance(values).sqrt()
     } else {
         f64::NAN
     };

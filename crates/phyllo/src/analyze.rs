@@ -229,9 +229,7 @@ pub struct AnalyzeReport {
 /// A stable 64-bit salt for a name (FNV-1a), so that each group and time point draws its own
 /// stream from the one seed.
 fn salt(name: &str) -> u64 {
-    name.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
-        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
-    })
+    phyllo_image::rng::fnv1a(name.bytes())
 }
 
 /// Resamples `rows` to the leaf-area budget of the captures (left images) they come from.
@@ -374,9 +372,9 @@ impl Workflow for Analyze {
         let mut tracked = Vec::new();
         let mut zenith_by_time = Vec::new();
         if let Some(times) = &times {
-            let (rows_out, mta_series) = time_series(&by_group, times, config);
+            let (rows_out, mta_series, zenith) = time_series(&by_group, times, config);
             series_rows = Some(rows_out);
-            zenith_by_time = zenith_distributions(&by_group, times);
+            zenith_by_time = zenith;
             let panels: Vec<HeatPanel> = by_group
                 .keys()
                 .map(|g| HeatPanel {
@@ -425,13 +423,15 @@ impl Workflow for Analyze {
 }
 
 /// The MTA per time point and group, with the running mean and the FWHM (and the resampled
-/// MTA when configured): the rows of `series.csv` and the series of the MTA plot.
+/// MTA when configured): the rows of `series.csv`, the series of the MTA plot, and the
+/// zenith distribution per group and time.
 fn time_series(
     by_group: &BTreeMap<String, Vec<&PatchRecord>>,
     times: &BTreeMap<String, f64>,
     config: &AnalyzeConfig,
-) -> (Vec<SeriesRow>, Vec<Series>) {
+) -> (Vec<SeriesRow>, Vec<Series>, Vec<ZenithAtTime>) {
     let rs = config.resampling.as_ref();
+    let mut zenith = Vec::new();
     let mut out = Vec::new();
     let mut plot = Vec::new();
     for (g, rows) in by_group {
@@ -468,7 +468,14 @@ fn time_series(
         let mut points = Vec::new();
         for (k, v) in at.values().enumerate() {
             let (z, w) = zw(&v.1);
-            let f = fwhm_deg(&histogram(&z, &w, 0.0, 90.0, 10.0));
+            let hist = histogram(&z, &w, 0.0, 90.0, 10.0);
+            let f = fwhm_deg(&hist);
+            zenith.push(ZenithAtTime {
+                group: g.clone(),
+                hours: t[k],
+                patches: v.1.len(),
+                share_10deg: hist.share,
+            });
             // The plot shows the resampled MTA when resampling is on.
             let shown = if rs.is_some() { res_run[k] } else { run[k] };
             points.push((t[k], shown, f.map_or(0.0, |x| x / 2.0)));
@@ -492,36 +499,7 @@ fn time_series(
             points,
         });
     }
-    (out, plot)
-}
-
-/// The normalized zenith distribution per group and time point.
-fn zenith_distributions(
-    by_group: &BTreeMap<String, Vec<&PatchRecord>>,
-    times: &BTreeMap<String, f64>,
-) -> Vec<ZenithAtTime> {
-    let mut out = Vec::new();
-    for (g, rows) in by_group {
-        let mut at: BTreeMap<i64, (f64, Vec<f64>, Vec<f64>)> = BTreeMap::new();
-        for r in rows {
-            if let Some(&h) = times.get(&r.left) {
-                let e = at
-                    .entry((h * 1e6).round() as i64)
-                    .or_insert((h, vec![], vec![]));
-                e.1.push(r.zenith_deg);
-                e.2.push(r.area_mm2);
-            }
-        }
-        for (h, z, w) in at.into_values() {
-            out.push(ZenithAtTime {
-                group: g.clone(),
-                hours: h,
-                patches: z.len(),
-                share_10deg: histogram(&z, &w, 0.0, 90.0, 10.0).share,
-            });
-        }
-    }
-    out
+    (out, plot, zenith)
 }
 
 /// Tracked manual regions: their zenith over time and dominant periods (before and after the

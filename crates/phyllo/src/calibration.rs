@@ -263,9 +263,11 @@ pub fn calibrate_images(input: &CalibrationInput) -> Result<(Rig, CalibrationRep
                 ),
             ));
         }
-        let first =
-            calibrate::calibrate_camera(&input.board, &views, size.0, size.1, &input.calibrate)?;
-        let (c, dropped) = calibrate::calibrate_camera_robust(
+        let calibrate::RobustCalibration {
+            kept: c,
+            all: first,
+            dropped,
+        } = calibrate::calibrate_camera_robust(
             &input.board,
             &views,
             size.0,

@@ -15,7 +15,6 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use phyllo_analysis::groups::{anova, cv_percent, levene, mean, outliers, pairwise_t};
 use phyllo_analysis::growth::rgr_series;
 use serde::{Deserialize, Serialize};
 
@@ -27,7 +26,9 @@ pub use crate::formats::growth::Growth;
 pub use crate::formats::layout::{Layout, Well};
 pub use crate::formats::observations::Observation;
 use crate::formats::{captures, growth, layout, observations, write_csv};
-use crate::growth_window::{CSV_HEADER, RgrWindow, WindowRgr, csv_rows, markdown, window_rgr};
+use crate::growth_window::{
+    CSV_HEADER, RgrWindow, WindowRgr, compare_groups, csv_rows, markdown, window_rgr,
+};
 use crate::plot::{Series, time_plot};
 use crate::progress::{Progress, checkpoint};
 use crate::workflow::{Report, Settings, Workflow, display_paths};
@@ -259,44 +260,21 @@ pub fn statistics(obs: &[Observation]) -> Vec<TimeStats> {
                     .push((o.plant_id.as_str(), a));
             }
         }
-        let treatments: Vec<String> = groups.keys().map(|k| k.to_string()).collect();
-        let mut kept: Vec<Vec<f64>> = Vec::new();
-        let mut removed: Vec<Vec<String>> = Vec::new();
-        for g in groups.values() {
-            let v: Vec<f64> = g.iter().map(|x| x.1).collect();
-            let (k, r) = outliers(&v, 2.0);
-            kept.push(k.iter().map(|&i| v[i]).collect());
-            removed.push(r.iter().map(|&i| g[i].0.to_string()).collect());
-        }
-        let refs: Vec<&[f64]> = kept.iter().map(Vec::as_slice).collect();
-        let pairwise = pairwise_t(&refs)
-            .map(|p| {
-                p.into_iter()
-                    .map(|q| {
-                        (
-                            treatments[q.a].clone(),
-                            treatments[q.b].clone(),
-                            q.test.t,
-                            q.test.p,
-                            q.p_holm,
-                        )
-                    })
-                    .collect()
-            })
-            .unwrap_or_default();
+        let c = compare_groups(&groups, false);
         out.push(TimeStats {
             time_h: t,
-            n: kept.iter().map(Vec::len).collect(),
-            outliers: removed,
-            mean_a3d_mm2: kept.iter().map(|v| mean(v)).collect(),
-            cv_percent: kept
-                .iter()
-                .map(|v| if v.len() > 1 { cv_percent(v) } else { f64::NAN })
+            n: c.n,
+            outliers: c.outliers,
+            mean_a3d_mm2: c.mean,
+            cv_percent: c.cv_percent,
+            anova: c.anova,
+            levene: c.levene,
+            pairwise: c
+                .pairwise
+                .into_iter()
+                .map(|(a, b, t, _, p, ph)| (a, b, t, p, ph))
                 .collect(),
-            anova: anova(&refs).ok().map(|f| (f.f, f.p)),
-            levene: levene(&refs).ok().map(|f| (f.f, f.p)),
-            pairwise,
-            treatments,
+            treatments: c.treatments,
         });
     }
     out

@@ -241,6 +241,17 @@ fn compare(replicates: &[ReplicateRgr], pooled_sd: bool) -> WindowComparison {
             .or_default()
             .push((r.replicate.as_str(), r.rgr_percent_per_h));
     }
+    compare_groups(&groups, pooled_sd)
+}
+
+/// The dissertation's treatment comparison (§5.4) of named values per treatment: outliers
+/// beyond ±2 SD of the group median removed (and named), one-way ANOVA, Levene's test, and
+/// pairwise t tests with Holm's correction, the SD pooled over all groups or per pair. The
+/// disc campaign's per-time statistics use it too.
+pub(crate) fn compare_groups(
+    groups: &BTreeMap<&str, Vec<(&str, f64)>>,
+    pooled_sd: bool,
+) -> WindowComparison {
     let treatments: Vec<String> = groups.keys().map(|k| (*k).to_string()).collect();
     let (mut kept, mut removed) = (Vec::<Vec<f64>>::new(), Vec::new());
     for g in groups.values() {

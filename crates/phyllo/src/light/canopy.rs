@@ -235,14 +235,9 @@ fn ppfd_of(values: LightValues, sun: &SunPosition, capture: &Capture, per_w: f64
     })
 }
 
+/// A stable stream per plot and round: FNV-1a over "plot\0slot".
 fn stream_of(plot: &str, slot: &str) -> u64 {
-    // FNV-1a over "plot\0slot": a stable stream per plot and round.
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in plot.bytes().chain([0]).chain(slot.bytes()) {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0100_0000_01b3);
-    }
-    h
+    phyllo_image::rng::fnv1a(plot.bytes().chain([0]).chain(slot.bytes()))
 }
 
 impl Workflow for LightCanopy {
