@@ -13,7 +13,9 @@ use phyllo_screen::{Platform, PlatformSettings, queue, status, watchdog};
 use serde_json::json;
 
 use crate::emit;
-use crate::screen_args::{AcquireArgs, BenchScreenArgs, CampaignCommand, ScreenCommand, WatchArgs};
+use crate::screen_args::{
+    AcquireArgs, BenchScreenArgs, CampaignCommand, ScreenCommand, ServeArgs, WatchArgs,
+};
 
 /// Database connections a short command needs.
 const CONNECTIONS: u32 = 2;
@@ -117,6 +119,7 @@ pub fn dispatch(command: &ScreenCommand, json: bool) -> Result<()> {
             watchdog::run(&p, Duration::from_secs_f64(a.interval_s), &stop)?;
             Ok(())
         }
+        ScreenCommand::Serve(a) => serve(a),
         ScreenCommand::Status(a) => {
             let p = Platform::open(&a.db.db, None, CONNECTIONS)?;
             let s = status::status(&p, a.campaign.as_deref())?;
@@ -214,6 +217,36 @@ pub fn bench(a: &BenchScreenArgs) -> Result<()> {
 }
 
 /// `phyllo screen acquire`.
+fn serve(a: &ServeArgs) -> Result<()> {
+    let bind: std::net::SocketAddr = a.bind.parse().with_context(|| {
+        format!(
+            "--bind {}: give an address and port such as 127.0.0.1:8080",
+            a.bind
+        )
+    })?;
+    let token = |var: &str| std::env::var(var).ok().filter(|t| !t.is_empty());
+    let auth = phyllo_screen::dashboard::Auth::new(
+        token("PHYLLO_DASHBOARD_VIEWER_TOKEN"),
+        token("PHYLLO_DASHBOARD_OPERATOR_TOKEN"),
+    )?;
+    let opts = phyllo_screen::dashboard::ServeOptions { bind, auth };
+    opts.auth.check_bind(&bind)?;
+    let p = Platform::open(&a.db.db, a.data.as_deref(), 8)?;
+    phyllo_screen::dashboard::serve(
+        p,
+        &opts,
+        &|addr| {
+            tracing::info!("dashboard on http://{addr}/");
+            #[allow(clippy::print_stdout, reason = "the address the dashboard listens on")]
+            {
+                println!("listening on http://{addr}/");
+            }
+        },
+        phyllo_screen::dashboard::terminated(),
+    )?;
+    Ok(())
+}
+
 fn acquire(a: &AcquireArgs, json: bool) -> Result<()> {
     let rig = Rig::read(&a.rig)?;
     if a.plan {

@@ -40,6 +40,26 @@ pub enum ScreenCommand {
     Pause(PauseArgs),
     /// Resume acquisition, job processing or both.
     Resume(PauseArgs),
+    /// Serve the web dashboard: campaigns, plate maps, plants, jobs, nodes, runtime
+    /// statistics, acquisition; a JSON API under /api/ (OpenAPI at /api/openapi.json).
+    /// Binds to 127.0.0.1 unless told otherwise; any other address needs a token
+    /// ($PHYLLO_DASHBOARD_OPERATOR_TOKEN, $PHYLLO_DASHBOARD_VIEWER_TOKEN).
+    Serve(ServeArgs),
+}
+
+/// `phyllo screen serve`.
+#[derive(Debug, Args)]
+pub struct ServeArgs {
+    /// The database.
+    #[command(flatten)]
+    pub db: DbArg,
+    /// Address and port to listen on (port 0: any free port, printed at start).
+    #[arg(long, default_value = "127.0.0.1:8080")]
+    pub bind: String,
+    /// The data root (where the images are), when this machine mounts it elsewhere than
+    /// the database records.
+    #[arg(long)]
+    pub data: Option<String>,
 }
 
 /// `phyllo screen acquire`.

@@ -84,63 +84,149 @@ fn read_text(path: &Path) -> Result<String> {
     std::fs::read_to_string(path).map_err(|e| ScreenError::io("read", path, e))
 }
 
+/// A campaign checked and ready to store: what [`create`] makes of its files and the
+/// dashboard of its form fields.
+#[derive(Clone, Debug)]
+pub struct CheckedCampaign {
+    /// Its unique name (not empty).
+    pub name: String,
+    /// The plate layout (CSV text, parsed once to check it).
+    pub layout_csv: String,
+    /// The leaf-disc profile, checked against `config_spec`.
+    pub profile: DiscConfig,
+    /// The rules, checked against the job types and the rule registry.
+    pub rules: RulesFile,
+}
+
+/// Which part of a new campaign is wrong, and how.
+#[derive(Debug)]
+pub enum CampaignField {
+    /// The name.
+    Name(ScreenError),
+    /// The plate layout.
+    Layout(ScreenError),
+    /// The leaf-disc profile.
+    Profile(ScreenError),
+    /// The rules.
+    Rules(ScreenError),
+}
+
+impl CampaignField {
+    /// The error, whichever field it belongs to.
+    pub fn into_error(self) -> ScreenError {
+        match self {
+            Self::Name(e) | Self::Layout(e) | Self::Profile(e) | Self::Rules(e) => e,
+        }
+    }
+}
+
+impl CheckedCampaign {
+    /// Checks a new campaign given as text: the layout CSV, the profile TOML (`None`: the
+    /// defaults) and the rules TOML (`None`: the disc workflow); `sources` names each in
+    /// errors (layout, profile, rules). An error says which field is wrong.
+    pub fn from_text(
+        name: &str,
+        layout_csv: &str,
+        profile_toml: Option<&str>,
+        rules_toml: Option<&str>,
+        sources: [&str; 3],
+    ) -> std::result::Result<Self, CampaignField> {
+        if name.trim().is_empty() {
+            return Err(CampaignField::Name(ScreenError::invalid(
+                "campaign name",
+                "must not be empty",
+            )));
+        }
+        layout::parse_text(layout_csv, Path::new(sources[0]))
+            .map_err(|e| CampaignField::Layout(e.into()))?;
+        let profile = match profile_toml {
+            Some(text) => DiscConfig::from_toml(text, Path::new(sources[1]))
+                .map_err(|e| CampaignField::Profile(e.into()))?,
+            None => DiscConfig::default(),
+        };
+        let json = serde_json::to_value(&profile).map_err(|e| {
+            CampaignField::Profile(ScreenError::Json {
+                what: "profile".into(),
+                source: e,
+            })
+        })?;
+        crate::spec::check("profile", &json, sources[1]).map_err(CampaignField::Profile)?;
+        let rules = match rules_toml {
+            Some(text) => RulesFile::parse(text, sources[2]).map_err(CampaignField::Rules)?,
+            None => RulesFile::disc_workflow(),
+        };
+        Ok(Self {
+            name: name.to_string(),
+            layout_csv: layout_csv.to_string(),
+            profile,
+            rules,
+        })
+    }
+}
+
 /// Creates a campaign. Every file is read and checked first (the layout, the profile against
 /// `config_spec`, the rules against the job types and the rule registry); nothing is stored
 /// when anything is wrong, nor when the name exists.
 pub fn create(p: &Platform, new: &NewCampaign) -> Result<i64> {
     let layout_text = read_text(&new.layout)?;
-    layout::read(&new.layout)?;
-    let profile = DiscConfig::read_or_default(new.config.as_deref())?;
-    let json = serde_json::to_value(&profile).map_err(|e| ScreenError::Json {
-        what: "profile".into(),
-        source: e,
-    })?;
-    let source = new
-        .config
-        .as_ref()
-        .map_or("the default profile".to_string(), |c| {
-            c.display().to_string()
-        });
-    crate::spec::check("profile", &json, &source)?;
-    let rules = match &new.rules {
-        Some(path) => RulesFile::parse(&read_text(path)?, &path.display().to_string())?,
-        None => RulesFile::disc_workflow(),
-    };
-    if new.name.trim().is_empty() {
-        return Err(ScreenError::invalid("campaign name", "must not be empty"));
+    let profile_text = new.config.as_deref().map(read_text).transpose()?;
+    let rules_text = new.rules.as_deref().map(read_text).transpose()?;
+    let names = [
+        new.layout.display().to_string(),
+        new.config
+            .as_ref()
+            .map_or("the default profile".to_string(), |c| {
+                c.display().to_string()
+            }),
+        new.rules
+            .as_ref()
+            .map_or("the disc workflow".to_string(), |c| c.display().to_string()),
+    ];
+    let checked = CheckedCampaign::from_text(
+        &new.name,
+        &layout_text,
+        profile_text.as_deref(),
+        rules_text.as_deref(),
+        [&names[0], &names[1], &names[2]],
+    )
+    .map_err(CampaignField::into_error)?;
+    p.block_on(insert_campaign(p.db(), &checked))
+}
+
+/// Stores a checked campaign in one transaction; refused when the name exists.
+pub async fn insert_campaign(db: &Db, new: &CheckedCampaign) -> Result<i64> {
+    let mut tx = db.begin().await?;
+    let exists = tx
+        .rows(
+            "SELECT id FROM campaign WHERE name = $1",
+            &[new.name.as_str().into()],
+        )
+        .await?;
+    if !exists.is_empty() {
+        return Err(ScreenError::invalid(
+            format!("campaign '{}'", new.name),
+            "a campaign of this name exists; choose another name",
+        ));
     }
-    p.block_on(async {
-        let db = p.db();
-        let mut tx = db.begin().await?;
-        let exists = tx
-            .rows("SELECT id FROM campaign WHERE name = $1", &[new.name.as_str().into()])
-            .await?;
-        if !exists.is_empty() {
-            return Err(ScreenError::invalid(
-                format!("campaign '{}'", new.name),
-                "a campaign of this name exists; choose another name",
-            ));
-        }
-        let rows = tx
-            .rows(
-                "INSERT INTO campaign (name, state, layout_csv, created_us) VALUES ($1, 'active', $2, $3) RETURNING id",
-                &[new.name.as_str().into(), layout_text.into(), now_us().into()],
-            )
-            .await?;
-        let id = rows.first().map_or(0, |r| r.i(0));
-        let (profile_id, _) = store_config(&mut tx, "profile", &profile).await?;
-        let (rules_id, _) = store_config(&mut tx, "rules", &rules).await?;
-        for (role, cid) in [("profile", profile_id), ("rules", rules_id)] {
-            tx.exec(
-                "INSERT INTO campaign_config (campaign_id, role, config_id) VALUES ($1, $2, $3)",
-                &[id.into(), role.into(), cid.into()],
-            )
-            .await?;
-        }
-        rules::store(&mut tx, id, &rules).await?;
-        tx.commit().await?;
-        Ok(id)
-    })
+    let rows = tx
+        .rows(
+            "INSERT INTO campaign (name, state, layout_csv, created_us) VALUES ($1, 'active', $2, $3) RETURNING id",
+            &[new.name.as_str().into(), new.layout_csv.as_str().into(), now_us().into()],
+        )
+        .await?;
+    let id = rows.first().map_or(0, |r| r.i(0));
+    let (profile_id, _) = store_config(&mut tx, "profile", &new.profile).await?;
+    let (rules_id, _) = store_config(&mut tx, "rules", &new.rules).await?;
+    for (role, cid) in [("profile", profile_id), ("rules", rules_id)] {
+        tx.exec(
+            "INSERT INTO campaign_config (campaign_id, role, config_id) VALUES ($1, $2, $3)",
+            &[id.into(), role.into(), cid.into()],
+        )
+        .await?;
+    }
+    rules::store(&mut tx, id, &new.rules).await?;
+    tx.commit().await?;
+    Ok(id)
 }
 
 /// A campaign with its profile (the columns [`row`] reads).

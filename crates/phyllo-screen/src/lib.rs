@@ -18,6 +18,7 @@
 //! - [`rules`]: state-based and code-based workflow rules.
 //! - [`jobs`]: the job types.
 //! - [`worker`]: the worker process; [`watchdog`]: the watchdog process.
+//! - [`dashboard`]: the web dashboard (`phyllo screen serve`): pages, JSON API, events.
 //! - [`status`]: what the platform is doing; [`bench`]: the scalability benchmark, whose
 //!   workers can run as nodes of their own in network namespaces ([`netns`]).
 //! - [`acquire`]: the acquisition process (devices, rig file, position order, simulated rig,
@@ -42,6 +43,7 @@ pub mod acquire;
 pub mod bench;
 pub mod blob;
 pub mod campaign;
+pub mod dashboard;
 pub mod db;
 mod error;
 pub mod jobs;

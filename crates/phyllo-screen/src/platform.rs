@@ -246,6 +246,11 @@ impl Platform {
         &*self.store
     }
 
+    /// The blob store, shared (the dashboard's handlers hold it).
+    pub fn store_arc(&self) -> Arc<dyn BlobStore> {
+        self.store.clone()
+    }
+
     /// The settings.
     pub fn settings(&self) -> &PlatformSettings {
         &self.settings

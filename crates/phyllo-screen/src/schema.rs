@@ -7,14 +7,21 @@ use crate::db::{Backend, Db, Val, now_us};
 use crate::error::{Result, ScreenError};
 
 /// (version, SQLite, PostgreSQL) of every migration, in order.
-const MIGRATIONS: &[(i64, &str, &str)] = &[(
-    1,
-    include_str!("../migrations/sqlite/0001_init.sql"),
-    include_str!("../migrations/postgres/0001_init.sql"),
-)];
+const MIGRATIONS: &[(i64, &str, &str)] = &[
+    (
+        1,
+        include_str!("../migrations/sqlite/0001_init.sql"),
+        include_str!("../migrations/postgres/0001_init.sql"),
+    ),
+    (
+        2,
+        include_str!("../migrations/sqlite/0002_dashboard.sql"),
+        include_str!("../migrations/postgres/0002_dashboard.sql"),
+    ),
+];
 
 /// The schema version this binary writes and reads.
-pub const SCHEMA_VERSION: i64 = 1;
+pub const SCHEMA_VERSION: i64 = 2;
 
 async fn has_version_table(db: &Db) -> Result<bool> {
     let sql = match db.backend() {

@@ -5,7 +5,7 @@
 use serde::Serialize;
 
 use crate::campaign::find;
-use crate::db::{Val, now_us};
+use crate::db::{Db, Val, now_us};
 use crate::error::Result;
 use crate::platform::Platform;
 
@@ -82,10 +82,17 @@ pub struct Status {
 
 /// The status, of one campaign or of all.
 pub fn status(p: &Platform, campaign: Option<&str>) -> Result<Status> {
-    p.block_on(async {
-        let db = p.db();
+    p.block_on(collect(p.db(), campaign))
+}
+
+/// [`status`] on the database's async interface (the dashboard's).
+pub async fn collect(db: &Db, campaign: Option<&str>) -> Result<Status> {
+    {
         let (filter, args): (&str, Vec<Val>) = match campaign {
-            Some(name) => (" WHERE campaign_id = $1", vec![find(db, name).await?.id.into()]),
+            Some(name) => (
+                " WHERE campaign_id = $1",
+                vec![find(db, name).await?.id.into()],
+            ),
             None => ("", Vec::new()),
         };
         let jobs = db
@@ -102,7 +109,10 @@ pub fn status(p: &Platform, campaign: Option<&str>) -> Result<Status> {
             })
             .collect::<Vec<_>>();
         let mut backlog: Vec<(String, i64)> = Vec::new();
-        for j in jobs.iter().filter(|j| j.state == "new" || j.state == "error") {
+        for j in jobs
+            .iter()
+            .filter(|j| j.state == "new" || j.state == "error")
+        {
             match backlog.iter_mut().find(|b| b.0 == j.job_type) {
                 Some(b) => b.1 += j.count,
                 None => backlog.push((j.job_type.clone(), j.count)),
@@ -110,7 +120,10 @@ pub fn status(p: &Platform, campaign: Option<&str>) -> Result<Status> {
         }
         let now = now_us();
         let nodes = db
-            .rows("SELECT name, state, heartbeat_us, jobs_done, current_job FROM nodes ORDER BY name", &[])
+            .rows(
+                "SELECT name, state, heartbeat_us, jobs_done, current_job FROM nodes ORDER BY name",
+                &[],
+            )
             .await?
             .iter()
             .map(|r| Node {
@@ -174,7 +187,7 @@ pub fn status(p: &Platform, campaign: Option<&str>) -> Result<Status> {
             runtime,
             recent,
         })
-    })
+    }
 }
 
 impl Status {

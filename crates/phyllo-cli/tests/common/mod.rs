@@ -43,4 +43,5 @@ pub fn data(rel: &str) -> String {
 }
 
 pub mod screen;
+pub mod web;
 pub mod wells;

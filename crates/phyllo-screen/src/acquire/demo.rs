@@ -68,9 +68,9 @@ fn write(path: &Path, text: &str) -> Result<()> {
     std::fs::write(path, text).map_err(|e| ScreenError::io("write", path, e))
 }
 
-/// Runs the demo into `out` for `hours` of simulated time; `say` gets progress lines.
+/// Runs the demo into `out` for `hours` of simulated time on a new SQLite file
+/// (`out/screen.db`); `say` gets progress lines.
 pub fn run(out: &Path, hours: f64, say: &dyn Fn(&str)) -> Result<DemoSummary> {
-    let t0 = Instant::now();
     std::fs::create_dir_all(out).map_err(|e| ScreenError::io("create", out, e))?;
     let db_path = out.join("screen.db");
     for ext in ["", "-wal", "-shm"] {
@@ -79,11 +79,19 @@ pub fn run(out: &Path, hours: f64, say: &dyn Fn(&str)) -> Result<DemoSummary> {
             std::fs::remove_file(&f).map_err(|e| ScreenError::io("remove", &f, e))?;
         }
     }
+    run_on(out, &format!("sqlite://{}", db_path.display()), hours, say)
+}
+
+/// [`run`] on the database at `url`, which must hold no campaign named `demo` (a new
+/// PostgreSQL database, say: the dashboard's tests run on one).
+pub fn run_on(out: &Path, url: &str, hours: f64, say: &dyn Fn(&str)) -> Result<DemoSummary> {
+    let t0 = Instant::now();
+    std::fs::create_dir_all(out).map_err(|e| ScreenError::io("create", out, e))?;
     let data = out.join("data");
     if data.exists() {
         std::fs::remove_dir_all(&data).map_err(|e| ScreenError::io("remove", &data, e))?;
     }
-    let url = format!("sqlite://{}", db_path.display());
+    let url = url.to_string();
     let rig = Rig::parse(RIG, "the demo rig")?;
     let sim = rig.file.sim.clone().unwrap_or_default();
     write(&out.join("rig.toml"), RIG)?;

@@ -57,6 +57,11 @@ pub fn write(path: &Path, growth: &[Growth]) -> Result<()> {
     write_csv(path, &HEADER, growth.iter().map(Growth::fields))
 }
 
+/// The bytes of `growth.csv` ([`write`]), for a download.
+pub fn to_csv(growth: &[Growth]) -> Result<Vec<u8>> {
+    super::csv_bytes(&HEADER, growth.iter().map(Growth::fields))
+}
+
 /// Reads a `growth.csv` (the %/h columns; the %/day ones are the same × 24).
 pub fn read(path: &Path) -> Result<Vec<Growth>> {
     let t = Table::read(path)?;

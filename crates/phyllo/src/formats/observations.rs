@@ -85,6 +85,11 @@ pub fn write(path: &Path, observations: &[Observation]) -> Result<()> {
     write_csv(path, &HEADER, observations.iter().map(Observation::fields))
 }
 
+/// The bytes of `observations.csv` ([`write`]), for a download.
+pub fn to_csv(observations: &[Observation]) -> Result<Vec<u8>> {
+    super::csv_bytes(&HEADER, observations.iter().map(Observation::fields))
+}
+
 /// Reads an `observations.csv`.
 pub fn read(path: &Path) -> Result<Vec<Observation>> {
     let t = Table::read(path)?;
