@@ -6,7 +6,7 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use phyllo::stereo::DisparityRange;
 use phyllo::stereo_match::matcher::{Criterion, Window};
 
-pub use crate::screen_args::{BenchScreenArgs, ScreenCommand};
+pub use crate::screen_args::{BenchDashboardArgs, BenchScreenArgs, ScreenCommand};
 
 /// phyllo: leaf angles, depth and leaf-disc growth from images of plants.
 #[derive(Debug, Parser)]
@@ -314,6 +314,10 @@ pub enum BenchCommand {
     /// The dissertation's scalability test (Table S3): artificial jobs drained by 1, 2, …
     /// worker processes; jobs per second, overhead per job, speed-up; one JSON line per run.
     Screen(BenchScreenArgs),
+    /// The dashboard's page times on a large campaign (default 100,000 observations and
+    /// 400,000 jobs, written into a new database at --db, which is replaced): median and
+    /// slowest time per page, one JSON line per page.
+    Dashboard(BenchDashboardArgs),
 }
 
 /// Flow settings shared by `phyllo flow-depth` and `phyllo bench flow`.

@@ -313,7 +313,7 @@ fn discs(a: &DiscsArgs, json: bool) -> Result<()> {
     clippy::print_stdout,
     reason = "the benchmark's one JSON line is its output"
 )]
-fn line(value: &impl serde::Serialize) -> Result<()> {
+pub(crate) fn line(value: &impl serde::Serialize) -> Result<()> {
     println!("{}", serde_json::to_string(value)?);
     Ok(())
 }
@@ -347,5 +347,6 @@ fn bench(b: &BenchCommand) -> Result<()> {
             line(&bench::leaf_angles(a.width, a.height, a.seed, a.runs)?)
         }
         BenchCommand::Screen(a) => crate::screen::bench(a),
+        BenchCommand::Dashboard(a) => crate::screen::bench_dashboard(a),
     }
 }

@@ -217,6 +217,21 @@ pub fn bench(a: &BenchScreenArgs) -> Result<()> {
 }
 
 /// `phyllo screen acquire`.
+/// `phyllo bench dashboard`: generate, then time every page; one JSON line each.
+pub fn bench_dashboard(a: &crate::screen_args::BenchDashboardArgs) -> Result<()> {
+    use phyllo_screen::dashboard::bench;
+    phyllo_screen::platform::remove_database(&a.db.db)?;
+    let data = std::env::temp_dir().join(format!("phyllo-bench-dashboard-{}", std::process::id()));
+    let p = Platform::init(&a.db.db, &data.display().to_string(), None)?;
+    let g = bench::generate(&p, a.observations)?;
+    crate::commands::line(&g)?;
+    for t in bench::time_pages(&p, a.repeats)? {
+        crate::commands::line(&t)?;
+    }
+    let _ = std::fs::remove_dir_all(&data);
+    Ok(())
+}
+
 fn serve(a: &ServeArgs) -> Result<()> {
     let bind: std::net::SocketAddr = a.bind.parse().with_context(|| {
         format!(

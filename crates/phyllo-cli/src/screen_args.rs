@@ -297,3 +297,17 @@ pub struct BenchScreenArgs {
     #[arg(long)]
     pub netns: bool,
 }
+
+/// `phyllo bench dashboard`.
+#[derive(Debug, Args)]
+pub struct BenchDashboardArgs {
+    /// The database to create (an existing one of this URL is deleted first).
+    #[command(flatten)]
+    pub db: DbArg,
+    /// Observations of the generated campaign (whole captures of 384 wells). Default 100000.
+    #[arg(long, default_value_t = 100_000)]
+    pub observations: usize,
+    /// Fetches of each page. Default 20.
+    #[arg(long, default_value_t = 20)]
+    pub repeats: usize,
+}

@@ -426,6 +426,55 @@ fn dashboard_on_a_postgres_campaign_in_headless_chromium() {
         assert!(!a.text().contains(&outside), "{path} shows {outside}");
     }
 
+    // The API fuzzed against its own OpenAPI document (schemathesis): no server error, every
+    // answer as documented, bad parameters refused with 4xx. A new campaign's CSV and TOML
+    // texts are checked beyond what the schema says, so that operation skips the check that
+    // schema-valid data be accepted.
+    let st = phyllo_testutil::peer_python()
+        .parent()
+        .unwrap()
+        .join("schemathesis");
+    for (select, extra) in [
+        ("--exclude-name", None),
+        ("--include-name", Some("positive_data_acceptance")),
+    ] {
+        let mut cmd = Command::new(&st);
+        cmd.args([
+            "run",
+            &format!("{}/api/openapi.json", srv.base),
+            "--url",
+            &format!("{}/api", srv.base),
+            "-H",
+            &format!("X-CSRF-Token: {csrf}"),
+            "--checks",
+            "all",
+            "--max-examples",
+            "30",
+            "--seed",
+            "1",
+            "--workers",
+            "1",
+            "--exclude-path",
+            "/events",
+            select,
+            "POST /campaigns",
+        ]);
+        if let Some(check) = extra {
+            cmd.args(["--exclude-checks", check]);
+        }
+        let o = cmd.output().unwrap_or_else(|e| {
+            panic!(
+                "run {}: {e} (scripts/peers/setup.sh installs it)",
+                st.display()
+            )
+        });
+        assert!(
+            o.status.success(),
+            "schemathesis found failures:\n{}",
+            String::from_utf8_lossy(&o.stdout)
+        );
+    }
+
     // The database disappears: pages and the API say so, the server keeps running.
     p.block_on(async {
         let admin = phyllo_screen::db::Db::connect(

@@ -44,7 +44,7 @@ pub struct Runtime {
     pub count: usize,
     /// Mean run time (s).
     pub mean_s: f64,
-    /// 95th percentile (s).
+    /// 95th percentile (s), to the millisecond (rounded down).
     pub p95_s: f64,
 }
 
@@ -87,107 +87,159 @@ pub fn status(p: &Platform, campaign: Option<&str>) -> Result<Status> {
 
 /// [`status`] on the database's async interface (the dashboard's).
 pub async fn collect(db: &Db, campaign: Option<&str>) -> Result<Status> {
-    {
-        let (filter, args): (&str, Vec<Val>) = match campaign {
-            Some(name) => (
-                " WHERE campaign_id = $1",
-                vec![find(db, name).await?.id.into()],
-            ),
-            None => ("", Vec::new()),
-        };
-        let jobs = db
-            .rows(
-                &format!("SELECT job_type, state, COUNT(*) FROM job{filter} GROUP BY job_type, state ORDER BY job_type, state"),
-                &args,
-            )
-            .await?
-            .iter()
-            .map(|r| JobCount {
-                job_type: r.s(0),
-                state: r.s(1),
-                count: r.i(2),
-            })
-            .collect::<Vec<_>>();
-        let mut backlog: Vec<(String, i64)> = Vec::new();
-        for j in jobs
-            .iter()
-            .filter(|j| j.state == "new" || j.state == "error")
-        {
-            match backlog.iter_mut().find(|b| b.0 == j.job_type) {
-                Some(b) => b.1 += j.count,
-                None => backlog.push((j.job_type.clone(), j.count)),
-            }
-        }
-        let now = now_us();
-        let nodes = db
-            .rows(
-                "SELECT name, state, heartbeat_us, jobs_done, current_job FROM nodes ORDER BY name",
-                &[],
-            )
-            .await?
-            .iter()
-            .map(|r| Node {
-                name: r.s(0),
-                state: r.s(1),
-                heartbeat_age_s: (now - r.i(2)) as f64 / 1e6,
-                jobs_done: r.i(3),
-                current_job: r.oi(4),
-            })
-            .collect();
-        let done_filter = if filter.is_empty() {
-            " WHERE state IN ('done', 'invalid') AND started_us IS NOT NULL".to_string()
-        } else {
-            format!("{filter} AND state IN ('done', 'invalid') AND started_us IS NOT NULL")
-        };
-        let times = db
-            .rows(
-                &format!("SELECT job_type, finished_us - started_us FROM job{done_filter} ORDER BY job_type"),
-                &args,
-            )
-            .await?;
-        let mut runtime: Vec<Runtime> = Vec::new();
-        let mut k = 0;
-        while k < times.len() {
-            let t = times[k].s(0);
-            let mut v: Vec<f64> = Vec::new();
-            while k < times.len() && times[k].s(0) == t {
-                v.push(times[k].i(1) as f64 / 1e6);
-                k += 1;
-            }
-            v.sort_by(f64::total_cmp);
-            let n = v.len();
-            runtime.push(Runtime {
-                job_type: t,
-                count: n,
-                mean_s: v.iter().sum::<f64>() / n.max(1) as f64,
-                p95_s: v[((n as f64 * 0.95).ceil() as usize).clamp(1, n) - 1],
-            });
-        }
-        let recent = db
-            .rows(
-                "SELECT time_us, level, source, job_id, message FROM logging WHERE level IN ('error', 'warn') \
-                 ORDER BY id DESC LIMIT 10",
-                &[],
-            )
-            .await?
-            .iter()
-            .map(|r| LogLine {
-                time_us: r.i(0),
-                level: r.s(1),
-                source: r.s(2),
-                job: r.oi(3),
-                message: r.s(4),
-            })
-            .collect();
-        Ok(Status {
-            campaign: campaign.map(str::to_string),
-            jobs,
-            backlog,
-            nodes,
-            runtime,
-            recent,
-        })
+    let id = match campaign {
+        Some(name) => Some(find(db, name).await?.id),
+        None => None,
+    };
+    let (jobs, backlog) = job_counts(db, id).await?;
+    Ok(Status {
+        campaign: campaign.map(str::to_string),
+        jobs,
+        backlog,
+        nodes: nodes(db).await?,
+        runtime: runtime(db, id, None).await?,
+        recent: recent(db).await?,
+    })
+}
+
+fn campaign_filter(id: Option<i64>) -> (&'static str, Vec<Val>) {
+    match id {
+        Some(id) => (" WHERE campaign_id = $1", vec![id.into()]),
+        None => ("", Vec::new()),
     }
+}
+
+/// Jobs per type and state, and the waiting ones (new or error) per type, of one campaign
+/// (by id) or of all.
+pub async fn job_counts(
+    db: &Db,
+    campaign: Option<i64>,
+) -> Result<(Vec<JobCount>, Vec<(String, i64)>)> {
+    let (filter, args) = campaign_filter(campaign);
+    let jobs = db
+        .rows(
+            &format!("SELECT job_type, state, COUNT(*) FROM job{filter} GROUP BY job_type, state ORDER BY job_type, state"),
+            &args,
+        )
+        .await?
+        .iter()
+        .map(|r| JobCount {
+            job_type: r.s(0),
+            state: r.s(1),
+            count: r.i(2),
+        })
+        .collect::<Vec<_>>();
+    let mut backlog: Vec<(String, i64)> = Vec::new();
+    for j in jobs
+        .iter()
+        .filter(|j| j.state == "new" || j.state == "error")
+    {
+        match backlog.iter_mut().find(|b| b.0 == j.job_type) {
+            Some(b) => b.1 += j.count,
+            None => backlog.push((j.job_type.clone(), j.count)),
+        }
+    }
+    Ok((jobs, backlog))
+}
+
+/// The worker nodes.
+pub async fn nodes(db: &Db) -> Result<Vec<Node>> {
+    let now = now_us();
+    Ok(db
+        .rows(
+            "SELECT name, state, heartbeat_us, jobs_done, current_job FROM nodes ORDER BY name",
+            &[],
+        )
+        .await?
+        .iter()
+        .map(|r| Node {
+            name: r.s(0),
+            state: r.s(1),
+            heartbeat_age_s: (now - r.i(2)) as f64 / 1e6,
+            jobs_done: r.i(3),
+            current_job: r.oi(4),
+        })
+        .collect())
+}
+
+/// Run times of the finished jobs per type: count, mean, and the 95th percentile (the
+/// smallest time that at least 95 % of the jobs do not exceed) to the millisecond. The
+/// database groups the times by type and whole millisecond (one pass, no sort of the jobs);
+/// the percentile is read off that histogram here.
+///
+/// `since_us`: only the jobs finished since then (µs since the epoch; an index range).
+pub async fn runtime(
+    db: &Db,
+    campaign: Option<i64>,
+    since_us: Option<i64>,
+) -> Result<Vec<Runtime>> {
+    let (filter, mut args) = campaign_filter(campaign);
+    let mut done_filter = if filter.is_empty() {
+        " WHERE state IN ('done', 'invalid') AND started_us IS NOT NULL".to_string()
+    } else {
+        format!("{filter} AND state IN ('done', 'invalid') AND started_us IS NOT NULL")
+    };
+    if let Some(t) = since_us {
+        args.push(t.into());
+        done_filter += &format!(" AND finished_us >= ${}", args.len());
+    }
+    let bins = db
+        .rows(
+            &format!(
+                "SELECT job_type, (finished_us - started_us) / 1000, COUNT(*), CAST(SUM(finished_us - started_us) AS DOUBLE PRECISION) \
+                 FROM job{done_filter} GROUP BY job_type, (finished_us - started_us) / 1000 ORDER BY 1, 2"
+            ),
+            &args,
+        )
+        .await?;
+    let mut out: Vec<Runtime> = Vec::new();
+    let mut k = 0;
+    while k < bins.len() {
+        let t = bins[k].s(0);
+        let start = k;
+        while k < bins.len() && bins[k].s(0) == t {
+            k += 1;
+        }
+        let group = &bins[start..k];
+        let n: i64 = group.iter().map(|r| r.i(2)).sum();
+        let total_us: f64 = group.iter().map(|r| r.f(3)).sum();
+        let rank = ((n as f64 * 0.95).ceil() as i64).clamp(1, n.max(1));
+        let mut seen = 0;
+        let p95_ms = group
+            .iter()
+            .find(|r| {
+                seen += r.i(2);
+                seen >= rank
+            })
+            .map_or(0, |r| r.i(1));
+        out.push(Runtime {
+            job_type: t,
+            count: n as usize,
+            mean_s: total_us / 1e6 / n.max(1) as f64,
+            p95_s: p95_ms as f64 / 1e3,
+        });
+    }
+    Ok(out)
+}
+
+/// The latest ten errors and warnings.
+pub async fn recent(db: &Db) -> Result<Vec<LogLine>> {
+    Ok(db
+        .rows(
+            "SELECT time_us, level, source, job_id, message FROM logging WHERE level IN ('error', 'warn') \
+             ORDER BY id DESC LIMIT 10",
+            &[],
+        )
+        .await?
+        .iter()
+        .map(|r| LogLine {
+            time_us: r.i(0),
+            level: r.s(1),
+            source: r.s(2),
+            job: r.oi(3),
+            message: r.s(4),
+        })
+        .collect())
 }
 
 impl Status {

@@ -125,7 +125,14 @@ async fn create_campaign(
     let Json(f) = match body {
         Ok(b) => b,
         Err(e) => {
-            return DashError::BadRequest(format!("the body is not a campaign: {}", e.body_text()))
+            return (
+                StatusCode::BAD_REQUEST,
+                Json(serde_json::json!({
+                    "error": format!("the body is not a campaign: {}", e.body_text()),
+                    "field": "body",
+                    "status": 400,
+                })),
+            )
                 .into_response();
         }
     };
@@ -319,12 +326,33 @@ async fn cancel(State(s): St, Path(id): Path<String>) -> ApiResult {
 }
 
 async fn nodes(State(s): St) -> ApiResult {
-    Ok(json(&crate::status::collect(&s.db, None).await?.nodes))
+    Ok(json(&crate::status::nodes(&s.db).await?))
 }
 
-async fn runtime(State(s): St) -> ApiResult {
+/// The query of the runtime statistics: `hours` (the window, default 24).
+pub fn hours_query(query: Option<&str>) -> std::result::Result<f64, DashError> {
+    let mut hours = 24.0;
+    for (k, v) in form_pairs(query.unwrap_or("")) {
+        match k.as_str() {
+            "hours" => {
+                hours = v.parse().map_err(|_| {
+                    DashError::BadRequest(format!("hours '{v}': must be a number of hours"))
+                })?;
+            }
+            other => {
+                return Err(DashError::BadRequest(format!(
+                    "unknown parameter '{other}': the runtime statistics take hours"
+                )));
+            }
+        }
+    }
+    Ok(hours)
+}
+
+async fn runtime(State(s): St, RawQuery(q): RawQuery) -> ApiResult {
+    let hours = hours_query(q.as_deref())?;
     let free = free_bytes(&s).await;
-    Ok(json(&data::runtime(&s.db, free).await?))
+    Ok(json(&data::runtime(&s.db, hours, free).await?))
 }
 
 /// Free space of the blob store (its call may touch the disk or the network).
@@ -442,7 +470,7 @@ async fn events(State(s): St) -> Sse<impl futures_util::Stream<Item = Result<Eve
         if s.stopping.load(Ordering::Relaxed) {
             return None;
         }
-        let ev = match data::live(&s.db).await {
+        let ev = match live_cached(&s).await {
             Ok(l) => Event::default()
                 .event("live")
                 .json_data(&l)
@@ -452,4 +480,17 @@ async fn events(State(s): St) -> Sse<impl futures_util::Stream<Item = Result<Eve
         Some((Ok(ev), (s, false)))
     });
     Sse::new(stream).keep_alive(KeepAlive::default())
+}
+
+/// The live counters, read at most once per 1.5 s for all streams together.
+async fn live_cached(s: &AppState) -> std::result::Result<data::Live, DashError> {
+    let mut held = s.live.lock().await;
+    if let Some((at, l)) = held.as_ref()
+        && at.elapsed() < Duration::from_millis(1500)
+    {
+        return Ok(l.clone());
+    }
+    let l = data::live(&s.db).await?;
+    *held = Some((std::time::Instant::now(), l.clone()));
+    Ok(l)
 }

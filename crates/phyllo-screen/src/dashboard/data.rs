@@ -11,7 +11,7 @@ use serde::Serialize;
 use super::DashError;
 use crate::campaign::{self, CampaignRow};
 use crate::db::{Db, Val, now_us};
-use crate::status::{self, Status};
+use crate::status;
 
 type Result<T> = std::result::Result<T, DashError>;
 
@@ -59,16 +59,34 @@ async fn core_value(db: &Db, key: &str) -> Result<Option<String>> {
 
 /// Every campaign, newest first.
 pub async fn campaigns(db: &Db) -> Result<Vec<CampaignSummary>> {
+    summaries(db, None).await
+}
+
+/// The campaigns' summaries (of one campaign by id, or of all): one pass over the
+/// observations per figure, grouped by campaign.
+async fn summaries(db: &Db, only: Option<i64>) -> Result<Vec<CampaignSummary>> {
+    let (cw, ow, args): (&str, &str, Vec<Val>) = match only {
+        Some(id) => (
+            " WHERE c.id = $1",
+            " WHERE campaign_id = $1",
+            vec![id.into()],
+        ),
+        None => ("", "", Vec::new()),
+    };
     let rows = db
         .rows(
-            "SELECT c.id, c.name, c.state, c.created_us, \
-             (SELECT COUNT(*) FROM observation o WHERE o.campaign_id = c.id), \
-             (SELECT COUNT(*) FROM observation o WHERE o.campaign_id = c.id AND o.status IN ('measured', 'invalid')), \
-             (SELECT COUNT(DISTINCT o.capture) FROM observation o WHERE o.campaign_id = c.id), \
-             (SELECT MIN(o.time_h) FROM observation o WHERE o.campaign_id = c.id), \
-             (SELECT MAX(o.time_h) FROM observation o WHERE o.campaign_id = c.id) \
-             FROM campaign c ORDER BY c.id DESC",
-            &[],
+            &format!(
+                "SELECT c.id, c.name, c.state, c.created_us, COALESCE(a.n, 0), COALESCE(a.done, 0), \
+                 COALESCE(k.captures, 0), a.tmin, a.tmax FROM campaign c \
+                 LEFT JOIN (SELECT campaign_id, COUNT(*) AS n, \
+                   SUM(CASE WHEN status IN ('measured', 'invalid') THEN 1 ELSE 0 END) AS done, \
+                   MIN(time_h) AS tmin, MAX(time_h) AS tmax FROM observation{ow} GROUP BY campaign_id) a \
+                   ON a.campaign_id = c.id \
+                 LEFT JOIN (SELECT campaign_id, COUNT(*) AS captures FROM \
+                   (SELECT DISTINCT campaign_id, capture FROM observation{ow}) d GROUP BY campaign_id) k \
+                   ON k.campaign_id = c.id{cw} ORDER BY c.id DESC"
+            ),
+            &args,
         )
         .await?;
     let paused = core_value(db, "acquisition").await?.as_deref() == Some("paused");
@@ -132,11 +150,12 @@ pub struct WellCell {
     pub genotype: String,
     /// The well's first plant (disc), when one was tracked.
     pub plant_id: Option<String>,
-    /// Its latest A3D (mm²).
+    /// Its latest A3D (mm²), among the campaign's last four capture times.
     pub latest_a3d_mm2: Option<f64>,
     /// Its latest measurement's time (h).
     pub latest_time_h: Option<f64>,
-    /// Its RGR of A3D between its last two measurements (%/h).
+    /// Its RGR of A3D between its last two measurements among the campaign's last four
+    /// capture times (%/h).
     pub latest_rgr_percent_per_h: Option<f64>,
 }
 
@@ -184,27 +203,35 @@ pub struct LatestImage {
 /// A campaign's summary, plate map and latest image.
 pub async fn campaign_overview(db: &Db, name: &str) -> Result<CampaignOverview> {
     let c = find_campaign(db, name).await?;
-    let summary = campaigns(db)
+    let summary = summaries(db, Some(c.id))
         .await?
         .into_iter()
-        .find(|s| s.name == c.name)
+        .next()
         .ok_or_else(|| DashError::NotFound(format!("no campaign named '{name}'")))?;
     let wells =
         layout::parse_text(&c.layout_csv, Path::new("layout")).map_err(crate::ScreenError::from)?;
-    // The latest two measurements of every plant (the first disc of each well).
-    let latest = db
+    // The measurements of the campaign's last four capture times (an index range, however
+    // long the campaign): each well's latest two among them.
+    let times: Vec<f64> = db
         .rows(
-            "SELECT plant_key, plate, well, time_h, a3d FROM (\
-             SELECT p.plant_key, p.plate, p.well, p.disc_index, o.time_h, po.a3d_mm2 AS a3d, \
-             ROW_NUMBER() OVER (PARTITION BY p.id ORDER BY o.time_h DESC, o.id DESC) AS k \
-             FROM plant p JOIN plant_observation po ON po.plant_id = p.id \
-             JOIN observation o ON o.id = po.observation_id \
-             WHERE p.campaign_id = $1 AND po.a3d_mm2 IS NOT NULL) t \
-             WHERE k <= 2 ORDER BY plate, well, disc_index, plant_key, time_h DESC",
+            "SELECT DISTINCT time_h FROM observation WHERE campaign_id = $1 ORDER BY time_h DESC LIMIT 4",
             &[c.id.into()],
         )
+        .await?
+        .iter()
+        .map(|r| r.f(0))
+        .collect();
+    let since = times.last().copied().unwrap_or(f64::INFINITY);
+    let latest = db
+        .rows(
+            "SELECT p.plant_key, p.plate, p.well, o.time_h, po.a3d_mm2 FROM observation o \
+             JOIN plant_observation po ON po.observation_id = o.id JOIN plant p ON p.id = po.plant_id \
+             WHERE o.campaign_id = $1 AND o.time_h >= $2 AND po.a3d_mm2 IS NOT NULL \
+             ORDER BY p.plate, p.well, p.disc_index, p.plant_key, o.time_h DESC, o.id DESC",
+            &[c.id.into(), since.into()],
+        )
         .await?;
-    // (plate, well) → (its first plant, its latest (time h, A3D mm²) measurements).
+    // (plate, well) → (its first plant, its (time h, A3D mm²) measurements, latest first).
     type Latest = (String, Vec<(f64, f64)>);
     let mut per_well: BTreeMap<(String, String), Latest> = BTreeMap::new();
     for r in &latest {
@@ -488,8 +515,10 @@ pub struct FailedJob {
 /// The jobs page.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct JobsPage {
-    /// Jobs per type and state, waiting jobs per type.
-    pub status: Status,
+    /// Jobs per type and state.
+    pub counts: Vec<status::JobCount>,
+    /// Waiting jobs (new or error) per type.
+    pub backlog: Vec<(String, i64)>,
     /// Jobs in the state asked for (default: error and dead), newest first.
     pub jobs: Vec<FailedJob>,
     /// The states listed.
@@ -511,7 +540,7 @@ pub async fn jobs(db: &Db, states: &[String], limit: i64) -> Result<JobsPage> {
             "limit {limit}: must be between 1 and 1000"
         )));
     }
-    let status = status::collect(db, None).await?;
+    let (counts, backlog) = status::job_counts(db, None).await?;
     let marks: Vec<String> = (0..states.len()).map(|k| format!("${}", k + 2)).collect();
     let mut args: Vec<Val> = vec![limit.into()];
     args.extend(states.iter().map(|s| Val::from(s.as_str())));
@@ -560,7 +589,8 @@ pub async fn jobs(db: &Db, states: &[String], limit: i64) -> Result<JobsPage> {
         }
     }
     Ok(JobsPage {
-        status,
+        counts,
+        backlog,
         jobs: out,
         states: states.to_vec(),
     })
@@ -569,7 +599,9 @@ pub async fn jobs(db: &Db, states: &[String], limit: i64) -> Result<JobsPage> {
 /// The runtime page.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct RuntimePage {
-    /// Run times per job type.
+    /// The window of the run times (h before now).
+    pub hours: f64,
+    /// Run times per job type of the jobs finished in the window.
     pub runtime: Vec<status::Runtime>,
     /// Jobs finished per hour over the last 48 hours: (hour start, µs since the epoch; count).
     pub throughput: Vec<(i64, i64)>,
@@ -592,10 +624,16 @@ pub fn load_average() -> Option<[f64; 3]> {
     (v.len() == 3).then(|| [v[0], v[1], v[2]])
 }
 
-/// Run times, throughput, the watchdog's warnings, load and free space.
-pub async fn runtime(db: &Db, free_bytes: Option<u64>) -> Result<RuntimePage> {
-    let status = status::collect(db, None).await?;
+/// Run times of the jobs finished in the last `hours` hours, throughput, the watchdog's
+/// warnings, load and free space.
+pub async fn runtime(db: &Db, hours: f64, free_bytes: Option<u64>) -> Result<RuntimePage> {
+    if !(hours.is_finite() && (0.0..=8760.0).contains(&hours) && hours > 0.0) {
+        return Err(DashError::BadRequest(format!(
+            "hours {hours}: must be more than 0 and at most 8760 (a year)"
+        )));
+    }
     const HOUR_US: i64 = 3_600_000_000;
+    let window = now_us() - (hours * HOUR_US as f64) as i64;
     let since = (now_us() / HOUR_US - 47) * HOUR_US;
     let throughput = db
         .rows(
@@ -624,7 +662,8 @@ pub async fn runtime(db: &Db, free_bytes: Option<u64>) -> Result<RuntimePage> {
         })
         .collect();
     Ok(RuntimePage {
-        runtime: status.runtime,
+        runtime: status::runtime(db, None, Some(window)).await?,
+        hours,
         throughput,
         warnings,
         load_average: load_average(),

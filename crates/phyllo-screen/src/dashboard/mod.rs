@@ -17,6 +17,7 @@
 
 mod api;
 pub mod auth;
+pub mod bench;
 pub mod data;
 mod openapi;
 mod pages;
@@ -143,6 +144,23 @@ pub struct AppState {
     pub auth: Auth,
     /// Set when the server stops: the event streams end.
     pub stopping: AtomicBool,
+    /// The latest live counters and when they were read: every event stream shares one
+    /// reading per tick, however many pages are open.
+    pub live: tokio::sync::Mutex<Option<(std::time::Instant, data::Live)>>,
+}
+
+impl AppState {
+    /// The state of a dashboard on platform `p`.
+    pub fn new(p: &Platform, auth: Auth) -> Self {
+        Self {
+            db: p.db().clone(),
+            store: p.store_arc(),
+            data_root: p.data().to_string(),
+            auth,
+            stopping: AtomicBool::new(false),
+            live: tokio::sync::Mutex::new(None),
+        }
+    }
 }
 
 /// The dashboard's routes on `state`.
@@ -167,13 +185,7 @@ where
     F: std::future::Future<Output = ()> + Send + 'static,
 {
     opts.auth.check_bind(&opts.bind)?;
-    let state = Arc::new(AppState {
-        db: p.db().clone(),
-        store: p.store_arc(),
-        data_root: p.data().to_string(),
-        auth: opts.auth.clone(),
-        stopping: AtomicBool::new(false),
-    });
+    let state = Arc::new(AppState::new(&p, opts.auth.clone()));
     let app = router(state.clone());
     p.block_on(async {
         let listener = tokio::net::TcpListener::bind(opts.bind)

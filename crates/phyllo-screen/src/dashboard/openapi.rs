@@ -144,24 +144,6 @@ fn schemas() -> Value {
     ]);
     let pair =
         json!({ "type": "array", "items": { "type": "number" }, "minItems": 2, "maxItems": 2 });
-    let status = obj(&[
-        ("campaign", text_or_null()),
-        (
-            "jobs",
-            array(obj(&[
-                ("job_type", text()),
-                ("state", text()),
-                ("count", int()),
-            ])),
-        ),
-        (
-            "backlog",
-            array(json!({ "type": "array", "items": {}, "minItems": 2, "maxItems": 2 })),
-        ),
-        ("nodes", array(r("Node"))),
-        ("runtime", array(r("Runtime"))),
-        ("recent", array(r("LogLine"))),
-    ]);
     json!({
         "Error": obj(&[("error", text()), ("status", int())]),
         "Session": obj(&[
@@ -218,9 +200,9 @@ fn schemas() -> Value {
             ("current_job", int_or_null()),
         ]),
         "Runtime": obj(&[("job_type", text()), ("count", int()), ("mean_s", num()), ("p95_s", num())]),
-        "Status": status,
         "JobsPage": obj(&[
-            ("status", r("Status")),
+            ("counts", array(obj(&[("job_type", text()), ("state", text()), ("count", int())]))),
+            ("backlog", array(json!({ "type": "array", "items": {}, "minItems": 2, "maxItems": 2 }))),
             ("jobs", array(obj(&[
                 ("job", r("Job")),
                 ("campaign", text_or_null()),
@@ -231,6 +213,7 @@ fn schemas() -> Value {
         ]),
         "JobAction": obj(&[("id", int()), ("changed", json!({ "type": "boolean" })), ("state", text())]),
         "RuntimePage": obj(&[
+            ("hours", num()),
             ("runtime", array(r("Runtime"))),
             ("throughput", array(json!({ "type": "array", "items": { "type": "integer" }, "minItems": 2, "maxItems": 2 }))),
             ("warnings", array(r("LogLine"))),
@@ -279,7 +262,7 @@ pub fn document() -> Value {
     let name = path_param("name", text(), "the campaign's name");
     let id = path_param(
         "id",
-        json!({ "type": "integer", "minimum": 1 }),
+        json!({ "type": "integer", "format": "int64", "minimum": 1, "maximum": i64::MAX }),
         "the job's id",
     );
     let csrf = json!({
@@ -368,7 +351,9 @@ pub fn document() -> Value {
             "/jobs": { "get": op(
                 "job counts, and the newest jobs in the states asked for with their log lines",
                 json!([
-                    { "name": "state", "in": "query", "required": false, "schema": text(), "description": "comma-separated job states (new, running, done, invalid, error, dead, cancelled); default error,dead" },
+                    { "name": "state", "in": "query", "required": false, "style": "form", "explode": false,
+                      "schema": { "type": "array", "minItems": 1, "items": { "type": "string", "enum": ["new", "running", "done", "invalid", "error", "dead", "cancelled"] } },
+                      "description": "job states, comma-separated; default error,dead" },
                     { "name": "limit", "in": "query", "required": false, "schema": { "type": "integer", "minimum": 1, "maximum": 1000 }, "description": "at most this many jobs; default 50" },
                 ]),
                 ok_json("the jobs", r("JobsPage")),
@@ -377,7 +362,12 @@ pub fn document() -> Value {
             "/jobs/{id}/retry": action("put a failed, dead or cancelled job back into the queue (operator)"),
             "/jobs/{id}/cancel": action("cancel a job that has not finished (operator)"),
             "/nodes": { "get": op("the worker nodes", json!([]), ok_json("the nodes", array(r("Node"))), &["401", "503"]) },
-            "/runtime": { "get": op("run times per job type, throughput, the watchdog's warnings, load, free space", json!([]), ok_json("the runtime statistics", r("RuntimePage")), &["401", "503"]) },
+            "/runtime": { "get": op(
+                "run times per job type of the jobs finished in the window, throughput, the watchdog's warnings, load, free space",
+                json!([{ "name": "hours", "in": "query", "required": false, "schema": { "type": "number", "exclusiveMinimum": true, "minimum": 0, "maximum": 8760 }, "description": "the window (h); default 24" }]),
+                ok_json("the runtime statistics", r("RuntimePage")),
+                &["400", "401", "503"],
+            ) },
             "/acquisition": { "get": op("whether acquisition and processing run; each campaign's acquisition", json!([]), ok_json("the acquisition", r("AcquisitionPage")), &["401", "503"]) },
             "/acquisition/{key}/{action}": { "post": op(
                 "pause or resume acquisition or processing (operator)",

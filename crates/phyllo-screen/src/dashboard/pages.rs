@@ -560,7 +560,7 @@ async fn jobs_page(
     let d = data::jobs(&s.db, &states, limit).await?;
     let all = crate::queue::state::ALL;
     let mut table: Vec<(String, Vec<i64>)> = Vec::new();
-    for c in &d.status.jobs {
+    for c in &d.counts {
         let k = match table.iter().position(|r| r.0 == c.job_type) {
             Some(k) => k,
             None => {
@@ -576,7 +576,7 @@ async fn jobs_page(
         page: common(&s, role, "Jobs", "jobs"),
         states: all.to_vec(),
         table,
-        backlog: d.status.backlog.clone(),
+        backlog: d.backlog.clone(),
         shown: d.states.join(", "),
         jobs: d
             .jobs
@@ -644,11 +644,10 @@ struct NodesT {
 }
 
 async fn nodes_page(State(s): St, Extension(role): Extension<Role>) -> PageResult {
-    let st = crate::status::collect(&s.db, None).await?;
+    let nodes = crate::status::nodes(&s.db).await?;
     let t = NodesT {
         page: common(&s, role, "Nodes", "nodes"),
-        nodes: st
-            .nodes
+        nodes: nodes
             .iter()
             .map(|n| {
                 (
@@ -669,15 +668,21 @@ async fn nodes_page(State(s): St, Extension(role): Extension<Role>) -> PageResul
 struct RuntimeT {
     page: Common,
     runtime: Vec<(String, usize, String, String)>,
+    hours: String,
     warnings: Vec<(String, String)>,
     load: String,
     free: String,
     chart_json: String,
 }
 
-async fn runtime_page(State(s): St, Extension(role): Extension<Role>) -> PageResult {
+async fn runtime_page(
+    State(s): St,
+    Extension(role): Extension<Role>,
+    RawQuery(q): RawQuery,
+) -> PageResult {
+    let hours = api::hours_query(q.as_deref())?;
     let free = api::free_bytes(&s).await;
-    let d = data::runtime(&s.db, free).await?;
+    let d = data::runtime(&s.db, hours, free).await?;
     let t = RuntimeT {
         page: common(&s, role, "Runtime", "runtime"),
         runtime: d
@@ -692,6 +697,7 @@ async fn runtime_page(State(s): St, Extension(role): Extension<Role>) -> PageRes
                 )
             })
             .collect(),
+        hours: format!("{}", d.hours),
         warnings: d
             .warnings
             .iter()
