@@ -13,7 +13,7 @@
 //! so; the server keeps running and recovers when the database returns.
 //!
 //! Modules: [`data`] (what each page shows, read from the database), [`auth`] (tokens, roles,
-//! cross-site checks), `pages` (the HTML), `api` (JSON, CSV, events, the OpenAPI document).
+//! cross-site checks), `pages` and `plate` (the HTML), `api` (JSON, CSV, events, the OpenAPI document).
 
 mod api;
 pub mod auth;
@@ -21,6 +21,7 @@ pub mod bench;
 pub mod data;
 mod openapi;
 mod pages;
+mod plate;
 
 use std::net::SocketAddr;
 use std::sync::Arc;

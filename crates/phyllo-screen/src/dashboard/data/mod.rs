@@ -11,9 +11,11 @@ use serde::Serialize;
 use super::DashError;
 use crate::campaign::{self, CampaignRow};
 use crate::db::{Db, Val, now_us};
-use crate::status;
 
-type Result<T> = std::result::Result<T, DashError>;
+pub(super) type Result<T> = std::result::Result<T, DashError>;
+
+mod ops;
+pub use ops::*;
 
 /// One campaign in the list.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -49,7 +51,7 @@ fn state_label(row_state: &str, acquiring: bool, acquisition_paused: bool) -> St
     .to_string()
 }
 
-async fn core_value(db: &Db, key: &str) -> Result<Option<String>> {
+pub(super) async fn core_value(db: &Db, key: &str) -> Result<Option<String>> {
     Ok(db
         .rows("SELECT value FROM core_state WHERE key = $1", &[key.into()])
         .await?
@@ -315,7 +317,7 @@ pub struct JobBrief {
     pub finished_us: Option<i64>,
 }
 
-fn job_brief(r: &crate::db::Row, at: usize) -> JobBrief {
+pub(super) fn job_brief(r: &crate::db::Row, at: usize) -> JobBrief {
     JobBrief {
         id: r.i(at),
         job_type: r.s(at + 1),
@@ -329,7 +331,7 @@ fn job_brief(r: &crate::db::Row, at: usize) -> JobBrief {
     }
 }
 
-const JOB_COLUMNS: &str = "j.id, j.job_type, j.state, j.attempt, j.config_hash, j.input, j.error, j.started_us, j.finished_us";
+pub(super) const JOB_COLUMNS: &str = "j.id, j.job_type, j.state, j.attempt, j.config_hash, j.input, j.error, j.started_us, j.finished_us";
 
 /// One capture of a plant.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -496,248 +498,6 @@ pub async fn plant(db: &Db, campaign_name: &str, plant_id: &str) -> Result<Plant
         captures,
         rgr,
         nights_h,
-    })
-}
-
-/// A failed job with its log lines.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct FailedJob {
-    /// The job.
-    pub job: JobBrief,
-    /// Its campaign's name.
-    pub campaign: Option<String>,
-    /// Failures so far.
-    pub failures: i64,
-    /// Its log lines, oldest first.
-    pub log: Vec<status::LogLine>,
-}
-
-/// The jobs page.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct JobsPage {
-    /// Jobs per type and state.
-    pub counts: Vec<status::JobCount>,
-    /// Waiting jobs (new or error) per type.
-    pub backlog: Vec<(String, i64)>,
-    /// Jobs in the state asked for (default: error and dead), newest first.
-    pub jobs: Vec<FailedJob>,
-    /// The states listed.
-    pub states: Vec<String>,
-}
-
-/// The jobs page: counts, and the newest `limit` jobs in `states` with their log lines.
-pub async fn jobs(db: &Db, states: &[String], limit: i64) -> Result<JobsPage> {
-    for s in states {
-        if !crate::queue::state::ALL.contains(&s.as_str()) {
-            return Err(DashError::BadRequest(format!(
-                "state '{s}' is not a job state: use one of {}",
-                crate::queue::state::ALL.join(", ")
-            )));
-        }
-    }
-    if !(1..=1000).contains(&limit) {
-        return Err(DashError::BadRequest(format!(
-            "limit {limit}: must be between 1 and 1000"
-        )));
-    }
-    let (counts, backlog) = status::job_counts(db, None).await?;
-    let marks: Vec<String> = (0..states.len()).map(|k| format!("${}", k + 2)).collect();
-    let mut args: Vec<Val> = vec![limit.into()];
-    args.extend(states.iter().map(|s| Val::from(s.as_str())));
-    let rows = db
-        .rows(
-            &format!(
-                "SELECT {JOB_COLUMNS}, j.failures, c.name FROM job j LEFT JOIN campaign c ON c.id = j.campaign_id \
-                 WHERE j.state IN ({}) ORDER BY j.id DESC LIMIT $1",
-                marks.join(", ")
-            ),
-            &args,
-        )
-        .await?;
-    let mut out: Vec<FailedJob> = rows
-        .iter()
-        .map(|r| FailedJob {
-            job: job_brief(r, 0),
-            failures: r.i(9),
-            campaign: r.os(10),
-            log: Vec::new(),
-        })
-        .collect();
-    if !out.is_empty() {
-        let marks: Vec<String> = (0..out.len()).map(|k| format!("${}", k + 1)).collect();
-        let ids: Vec<Val> = out.iter().map(|j| Val::from(j.job.id)).collect();
-        let lines = db
-            .rows(
-                &format!(
-                    "SELECT time_us, level, source, job_id, message FROM logging WHERE job_id IN ({}) ORDER BY id",
-                    marks.join(", ")
-                ),
-                &ids,
-            )
-            .await?;
-        for l in &lines {
-            let id = l.i(3);
-            if let Some(j) = out.iter_mut().find(|j| j.job.id == id) {
-                j.log.push(status::LogLine {
-                    time_us: l.i(0),
-                    level: l.s(1),
-                    source: l.s(2),
-                    job: l.oi(3),
-                    message: l.s(4),
-                });
-            }
-        }
-    }
-    Ok(JobsPage {
-        counts,
-        backlog,
-        jobs: out,
-        states: states.to_vec(),
-    })
-}
-
-/// The runtime page.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct RuntimePage {
-    /// The window of the run times (h before now).
-    pub hours: f64,
-    /// Run times per job type of the jobs finished in the window.
-    pub runtime: Vec<status::Runtime>,
-    /// Jobs finished per hour over the last 48 hours: (hour start, µs since the epoch; count).
-    pub throughput: Vec<(i64, i64)>,
-    /// The watchdog's latest warnings.
-    pub warnings: Vec<status::LogLine>,
-    /// The server machine's load average over 1, 5 and 15 minutes (Linux), when known.
-    pub load_average: Option<[f64; 3]>,
-    /// Free space where the blobs are written (bytes), when known.
-    pub free_bytes: Option<u64>,
-}
-
-/// The server machine's load average (`/proc/loadavg`).
-pub fn load_average() -> Option<[f64; 3]> {
-    let text = std::fs::read_to_string("/proc/loadavg").ok()?;
-    let v: Vec<f64> = text
-        .split_whitespace()
-        .take(3)
-        .filter_map(|s| s.parse().ok())
-        .collect();
-    (v.len() == 3).then(|| [v[0], v[1], v[2]])
-}
-
-/// Run times of the jobs finished in the last `hours` hours, throughput, the watchdog's
-/// warnings, load and free space.
-pub async fn runtime(db: &Db, hours: f64, free_bytes: Option<u64>) -> Result<RuntimePage> {
-    if !(hours.is_finite() && (0.0..=8760.0).contains(&hours) && hours > 0.0) {
-        return Err(DashError::BadRequest(format!(
-            "hours {hours}: must be more than 0 and at most 8760 (a year)"
-        )));
-    }
-    const HOUR_US: i64 = 3_600_000_000;
-    let window = now_us() - (hours * HOUR_US as f64) as i64;
-    let since = (now_us() / HOUR_US - 47) * HOUR_US;
-    let throughput = db
-        .rows(
-            "SELECT finished_us / 3600000000, COUNT(*) FROM job WHERE finished_us >= $1 \
-             AND state IN ('done', 'invalid') GROUP BY finished_us / 3600000000 ORDER BY 1",
-            &[since.into()],
-        )
-        .await?
-        .iter()
-        .map(|r| (r.i(0) * HOUR_US, r.i(1)))
-        .collect();
-    let warnings = db
-        .rows(
-            "SELECT time_us, level, source, job_id, message FROM logging \
-             WHERE source = 'watchdog' AND level IN ('warn', 'error') ORDER BY id DESC LIMIT 20",
-            &[],
-        )
-        .await?
-        .iter()
-        .map(|l| status::LogLine {
-            time_us: l.i(0),
-            level: l.s(1),
-            source: l.s(2),
-            job: l.oi(3),
-            message: l.s(4),
-        })
-        .collect();
-    Ok(RuntimePage {
-        runtime: status::runtime(db, None, Some(window)).await?,
-        hours,
-        throughput,
-        warnings,
-        load_average: load_average(),
-        free_bytes,
-    })
-}
-
-/// One campaign's acquisition.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct CampaignAcquisition {
-    /// The campaign.
-    pub campaign: String,
-    /// The current cycle (0-based).
-    pub cycle: u64,
-    /// The position last registered (`plate/well`).
-    pub last_position: String,
-    /// The latest images registered.
-    pub last_images: Vec<LatestImage>,
-}
-
-/// The acquisition page.
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct AcquisitionPage {
-    /// `acquisition` in `core_state`: active or paused.
-    pub acquisition: String,
-    /// `processing` in `core_state`: active or paused.
-    pub processing: String,
-    /// The campaigns with an acquisition.
-    pub campaigns: Vec<CampaignAcquisition>,
-}
-
-/// Whether acquisition and processing run, and where each campaign's acquisition stands.
-pub async fn acquisition(db: &Db) -> Result<AcquisitionPage> {
-    let acquisition = core_value(db, "acquisition")
-        .await?
-        .unwrap_or_else(|| "active".into());
-    let processing = core_value(db, "processing")
-        .await?
-        .unwrap_or_else(|| "active".into());
-    let mut campaigns = Vec::new();
-    for r in db
-        .rows("SELECT id, name FROM campaign ORDER BY id DESC", &[])
-        .await?
-    {
-        let Some(st) = crate::acquire::state(db, r.i(0)).await? else {
-            continue;
-        };
-        let images = db
-            .rows(
-                "SELECT first_blob, capture, plate, well, time_h FROM observation \
-                 WHERE campaign_id = $1 AND first_blob IS NOT NULL ORDER BY id DESC LIMIT 6",
-                &[r.i(0).into()],
-            )
-            .await?
-            .iter()
-            .map(|r| LatestImage {
-                sha256: r.s(0),
-                capture: r.s(1),
-                plate: r.s(2),
-                well: r.s(3),
-                time_h: r.f(4),
-            })
-            .collect();
-        campaigns.push(CampaignAcquisition {
-            campaign: r.s(1),
-            cycle: st.cycle,
-            last_position: st.last_position.clone(),
-            last_images: images,
-        });
-    }
-    Ok(AcquisitionPage {
-        acquisition,
-        processing,
-        campaigns,
     })
 }
 
