@@ -284,8 +284,13 @@ fn dashboard_on_a_postgres_campaign_in_headless_chromium() {
     b.screenshot(&shots.join("jobs.png"));
     let retry = b.find(&format!("tr[data-job='{failing}'] button.retry"));
     b.click(&retry);
+    // The click returns before the redirect to the same address has loaded: wait for it.
+    common::screen::wait_for(
+        Duration::from_secs(20),
+        "the retried job to leave the list",
+        || b.count(&format!("tr[data-job='{failing}']")) == 0,
+    );
     assert!(b.url().ends_with("/jobs"), "{}", b.url());
-    assert_eq!(b.count(&format!("tr[data-job='{failing}']")), 0);
     let after = p
         .block_on(
             p.db()

@@ -63,6 +63,22 @@ pub struct LogLine {
     pub message: String,
 }
 
+impl LogLine {
+    /// A `logging` row read as `time_us, level, source, job_id, message` ([`LOG_COLUMNS`]).
+    pub fn from_row(r: &crate::db::Row) -> Self {
+        Self {
+            time_us: r.i(0),
+            level: r.s(1),
+            source: r.s(2),
+            job: r.oi(3),
+            message: r.s(4),
+        }
+    }
+}
+
+/// The `logging` columns [`LogLine::from_row`] reads.
+pub const LOG_COLUMNS: &str = "time_us, level, source, job_id, message";
+
 /// The whole status.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Status {
@@ -226,19 +242,14 @@ pub async fn runtime(
 pub async fn recent(db: &Db) -> Result<Vec<LogLine>> {
     Ok(db
         .rows(
-            "SELECT time_us, level, source, job_id, message FROM logging WHERE level IN ('error', 'warn') \
-             ORDER BY id DESC LIMIT 10",
+            &format!(
+                "SELECT {LOG_COLUMNS} FROM logging WHERE level IN ('error', 'warn') ORDER BY id DESC LIMIT 10"
+            ),
             &[],
         )
         .await?
         .iter()
-        .map(|r| LogLine {
-            time_us: r.i(0),
-            level: r.s(1),
-            source: r.s(2),
-            job: r.oi(3),
-            message: r.s(4),
-        })
+        .map(LogLine::from_row)
         .collect())
 }
 

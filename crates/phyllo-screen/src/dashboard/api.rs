@@ -242,40 +242,11 @@ pub fn jobs_query(query: Option<&str>) -> std::result::Result<(Vec<String>, i64)
     Ok((states, limit))
 }
 
-/// `a=b&c=d` decoded (`+` and `%XX`).
+/// `a=b&c=d` decoded (`+` and `%XX`), a query string or a form body.
 pub fn form_pairs(query: &str) -> HashMap<String, String> {
-    query
-        .split('&')
-        .filter(|kv| !kv.is_empty())
-        .map(|kv| {
-            let (k, v) = kv.split_once('=').unwrap_or((kv, ""));
-            (percent_decode(k), percent_decode(v))
-        })
+    form_urlencoded::parse(query.as_bytes())
+        .into_owned()
         .collect()
-}
-
-fn percent_decode(s: &str) -> String {
-    let b = s.as_bytes();
-    let mut out = Vec::with_capacity(b.len());
-    let mut k = 0;
-    while k < b.len() {
-        match b[k] {
-            b'+' => out.push(b' '),
-            b'%' if k + 2 < b.len() => {
-                match u8::from_str_radix(std::str::from_utf8(&b[k + 1..k + 3]).unwrap_or("zz"), 16)
-                {
-                    Ok(v) => {
-                        out.push(v);
-                        k += 2;
-                    }
-                    Err(_) => out.push(b'%'),
-                }
-            }
-            c => out.push(c),
-        }
-        k += 1;
-    }
-    String::from_utf8_lossy(&out).into_owned()
 }
 
 async fn jobs(State(s): St, RawQuery(q): RawQuery) -> ApiResult {

@@ -175,10 +175,10 @@ pub fn cookie_token(headers: &HeaderMap) -> Option<&str> {
         .find_map(|c| c.trim().strip_prefix("phyllo_token="))
 }
 
-fn query_param<'a>(query: Option<&'a str>, key: &str) -> Option<&'a str> {
-    query?
-        .split('&')
-        .find_map(|kv| kv.strip_prefix(key)?.strip_prefix('='))
+fn query_param(query: Option<&str>, key: &str) -> Option<String> {
+    form_urlencoded::parse(query?.as_bytes())
+        .find(|(k, _)| k == key)
+        .map(|(_, v)| v.into_owned())
 }
 
 /// Whether a state-changing request comes from the dashboard's own origin.
@@ -225,10 +225,11 @@ pub async fn guard(State(state): State<Arc<AppState>>, mut req: Request, next: N
         let csrf = headers
             .get("x-csrf-token")
             .and_then(|v| v.to_str().ok())
+            .map(str::to_string)
             .or_else(|| query_param(req.uri().query(), "csrf"));
         if from_bearer.is_none()
             && path != "/login"
-            && csrf.is_none_or(|c| !eq_ct(c, state.auth.csrf()))
+            && csrf.is_none_or(|c| !eq_ct(&c, state.auth.csrf()))
         {
             return DashError::Forbidden(
                 "the request lacks the dashboard's CSRF token (the csrf parameter or the \

@@ -125,14 +125,14 @@ async fn summaries(db: &Db, only: Option<i64>) -> Result<Vec<CampaignSummary>> {
         .collect())
 }
 
+/// A campaign by name; 404 when there is none ([`campaign::find`]'s only invalid case).
 async fn find_campaign(db: &Db, name: &str) -> Result<CampaignRow> {
-    let rows = db
-        .rows("SELECT id FROM campaign WHERE name = $1", &[name.into()])
-        .await?;
-    let Some(r) = rows.first() else {
-        return Err(DashError::NotFound(format!("no campaign named '{name}'")));
-    };
-    Ok(campaign::by_id(db, r.i(0)).await?)
+    campaign::find(db, name).await.map_err(|e| match e {
+        crate::ScreenError::Invalid { .. } => {
+            DashError::NotFound(format!("no campaign named '{name}'"))
+        }
+        other => other.into(),
+    })
 }
 
 /// One well of the plate map.
@@ -272,26 +272,34 @@ pub async fn campaign_overview(db: &Db, name: &str) -> Result<CampaignOverview> 
         });
     }
     treatments.sort();
-    let image = db
-        .rows(
-            "SELECT first_blob, capture, plate, well, time_h FROM observation \
-             WHERE campaign_id = $1 AND first_blob IS NOT NULL ORDER BY id DESC LIMIT 1",
-            &[c.id.into()],
-        )
-        .await?;
+    let image = latest_images(db, c.id, 1).await?;
     Ok(CampaignOverview {
         summary,
         profile_sha256: c.profile_hash.clone(),
         wells: cells,
         treatments,
-        latest_image: image.first().map(|r| LatestImage {
+        latest_image: image.into_iter().next(),
+    })
+}
+
+/// The first images of a campaign's `n` latest registered observations, newest first.
+pub(super) async fn latest_images(db: &Db, campaign: i64, n: i64) -> Result<Vec<LatestImage>> {
+    Ok(db
+        .rows(
+            "SELECT first_blob, capture, plate, well, time_h FROM observation \
+             WHERE campaign_id = $1 AND first_blob IS NOT NULL ORDER BY id DESC LIMIT $2",
+            &[campaign.into(), n.into()],
+        )
+        .await?
+        .iter()
+        .map(|r| LatestImage {
             sha256: r.s(0),
             capture: r.s(1),
             plate: r.s(2),
             well: r.s(3),
             time_h: r.f(4),
-        }),
-    })
+        })
+        .collect())
 }
 
 /// A job as a plant's page lists it.

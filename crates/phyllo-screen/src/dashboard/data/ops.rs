@@ -2,7 +2,7 @@
 
 use serde::Serialize;
 
-use super::{JOB_COLUMNS, JobBrief, LatestImage, Result, core_value, job_brief};
+use super::{JOB_COLUMNS, JobBrief, LatestImage, Result, core_value, job_brief, latest_images};
 use crate::dashboard::DashError;
 use crate::db::{Db, Val, now_us};
 use crate::status;
@@ -77,7 +77,8 @@ pub async fn jobs(db: &Db, states: &[String], limit: i64) -> Result<JobsPage> {
         let lines = db
             .rows(
                 &format!(
-                    "SELECT time_us, level, source, job_id, message FROM logging WHERE job_id IN ({}) ORDER BY id",
+                    "SELECT {} FROM logging WHERE job_id IN ({}) ORDER BY id",
+                    status::LOG_COLUMNS,
                     marks.join(", ")
                 ),
                 &ids,
@@ -86,13 +87,7 @@ pub async fn jobs(db: &Db, states: &[String], limit: i64) -> Result<JobsPage> {
         for l in &lines {
             let id = l.i(3);
             if let Some(j) = out.iter_mut().find(|j| j.job.id == id) {
-                j.log.push(status::LogLine {
-                    time_us: l.i(0),
-                    level: l.s(1),
-                    source: l.s(2),
-                    job: l.oi(3),
-                    message: l.s(4),
-                });
+                j.log.push(status::LogLine::from_row(l));
             }
         }
     }
@@ -155,19 +150,16 @@ pub async fn runtime(db: &Db, hours: f64, free_bytes: Option<u64>) -> Result<Run
         .collect();
     let warnings = db
         .rows(
-            "SELECT time_us, level, source, job_id, message FROM logging \
-             WHERE source = 'watchdog' AND level IN ('warn', 'error') ORDER BY id DESC LIMIT 20",
+            &format!(
+                "SELECT {} FROM logging WHERE source = 'watchdog' AND level IN ('warn', 'error') \
+                 ORDER BY id DESC LIMIT 20",
+                status::LOG_COLUMNS
+            ),
             &[],
         )
         .await?
         .iter()
-        .map(|l| status::LogLine {
-            time_us: l.i(0),
-            level: l.s(1),
-            source: l.s(2),
-            job: l.oi(3),
-            message: l.s(4),
-        })
+        .map(status::LogLine::from_row)
         .collect();
     Ok(RuntimePage {
         runtime: status::runtime(db, None, Some(window)).await?,
@@ -219,22 +211,7 @@ pub async fn acquisition(db: &Db) -> Result<AcquisitionPage> {
         let Some(st) = crate::acquire::state(db, r.i(0)).await? else {
             continue;
         };
-        let images = db
-            .rows(
-                "SELECT first_blob, capture, plate, well, time_h FROM observation \
-                 WHERE campaign_id = $1 AND first_blob IS NOT NULL ORDER BY id DESC LIMIT 6",
-                &[r.i(0).into()],
-            )
-            .await?
-            .iter()
-            .map(|r| LatestImage {
-                sha256: r.s(0),
-                capture: r.s(1),
-                plate: r.s(2),
-                well: r.s(3),
-                time_h: r.f(4),
-            })
-            .collect();
+        let images = latest_images(db, r.i(0), 6).await?;
         campaigns.push(CampaignAcquisition {
             campaign: r.s(1),
             cycle: st.cycle,
