@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
 # Dependency direction (DESIGN.md §2): algorithm crates and the facade never pull in a
-# database, web server, async runtime or CLI crate. Only phyllo-cli and phyllo-screen may.
+# database, web server, async runtime or CLI crate. Only phyllo-cli and phyllo-screen may, and
+# phyllo-fuzz (unpublished), which fuzzes phyllo-screen's parsers.
 # Fails listing each offending crate and the path that brings it in.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 forbidden='^(sqlx|sqlx-core|rusqlite|libsqlite3-sys|postgres|tokio-postgres|diesel|sea-orm|tokio|async-std|smol|futures-executor|axum|hyper|actix-web|warp|rocket|tower|reqwest|clap|clap_builder|indicatif|anyhow|miette|dialoguer|console) '
-allowed_top='^(phyllo-cli|phyllo-screen)$'
+allowed_top='^(phyllo-cli|phyllo-screen|phyllo-fuzz)$'
 status=0
 for manifest in crates/*/Cargo.toml; do
   name=$(sed -n 's/^name = "\(.*\)"/\1/p' "$manifest" | head -n1)

@@ -45,3 +45,11 @@ pub mod zhang;
 pub use error::{CameraError, Result};
 pub use model::{Camera, Distortion, Intrinsics};
 pub use stereo::StereoRig;
+
+/// Reads a text file of at most `max_bytes`; errors name the file.
+pub(crate) fn read_text_limited(path: &std::path::Path, max_bytes: u64) -> Result<String> {
+    phyllo_image::io::read_text_limited(path, max_bytes).map_err(|source| CameraError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}

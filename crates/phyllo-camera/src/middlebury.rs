@@ -54,10 +54,14 @@ fn camera_matrix(path: &Path, key: &str, v: &str) -> Result<[f64; 9]> {
 
 /// Reads a Middlebury `calib.txt`.
 pub fn read(path: &Path) -> Result<MiddleburyCalib> {
-    let text = std::fs::read_to_string(path).map_err(|source| CameraError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    parse(
+        &crate::read_text_limited(path, crate::rigfile::MAX_RIG_FILE_BYTES)?,
+        path,
+    )
+}
+
+/// [`read`] on text already read; `path` names it in errors.
+pub fn parse(text: &str, path: &Path) -> Result<MiddleburyCalib> {
     let mut get = std::collections::BTreeMap::new();
     for line in text.lines() {
         if let Some((k, v)) = line.split_once('=') {

@@ -66,14 +66,18 @@ fn matrix(
 
 /// Reads the top-level scalars and matrices of a FileStorage YAML or XML file.
 pub fn read(path: &Path) -> Result<BTreeMap<String, Node>> {
-    let text = std::fs::read_to_string(path).map_err(|source| CameraError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    parse(
+        &crate::read_text_limited(path, crate::rigfile::MAX_RIG_FILE_BYTES)?,
+        path,
+    )
+}
+
+/// [`read`] on text already read; `path` names it in errors.
+pub fn parse(text: &str, path: &Path) -> Result<BTreeMap<String, Node>> {
     if text.trim_start().starts_with("<?xml") || text.trim_start().starts_with("<opencv_storage") {
-        read_xml(path, &text)
+        read_xml(path, text)
     } else {
-        read_yaml(path, &text)
+        read_yaml(path, text)
     }
 }
 

@@ -184,11 +184,20 @@ pub enum Rig {
 
 /// Reads a phyllo TOML rig file.
 pub fn read_toml(path: &Path) -> Result<Rig> {
-    let text = std::fs::read_to_string(path).map_err(|source| CameraError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    let file: RigFile = toml::from_str(&text).map_err(|e| rig_err(path, e.to_string()))?;
+    parse_toml(&read_text(path)?, path)
+}
+
+/// Reads a rig file's text, refusing files larger than [`MAX_RIG_FILE_BYTES`].
+fn read_text(path: &Path) -> Result<String> {
+    crate::read_text_limited(path, MAX_RIG_FILE_BYTES)
+}
+
+/// The largest rig file read (1 MiB; a rig file holds a few dozen numbers).
+pub const MAX_RIG_FILE_BYTES: u64 = 1 << 20;
+
+/// [`read_toml`] on text already read; `path` names it in errors.
+pub fn parse_toml(text: &str, path: &Path) -> Result<Rig> {
+    let file: RigFile = toml::from_str(text).map_err(|e| rig_err(path, e.to_string()))?;
     if file.format != FORMAT {
         return Err(rig_err(
             path,
@@ -221,6 +230,16 @@ pub fn read_toml(path: &Path) -> Result<Rig> {
 
 /// Writes a phyllo TOML rig file.
 pub fn write_toml(path: &Path, rig: &Rig) -> Result<()> {
+    let text = to_toml(rig, path)?;
+    std::fs::write(path, text).map_err(|source| CameraError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// The text of a phyllo TOML rig file ([`write_toml`] writes it); `path` names the rig in
+/// errors.
+pub fn to_toml(rig: &Rig, path: &Path) -> Result<String> {
     let file = match rig {
         Rig::Mono(c) => RigFile {
             format: FORMAT.into(),
@@ -251,10 +270,7 @@ pub fn write_toml(path: &Path, rig: &Rig) -> Result<()> {
     let text = toml::to_string(&file).map_err(|e| rig_err(path, e.to_string()))?;
     let header = "# phyllo rig file: pixels (px), millimetres (mm); camera frames x right, y down, z forward.\n\
                   # right_from_left maps left-camera coordinates into the right camera's frame.\n";
-    std::fs::write(path, format!("{header}{text}")).map_err(|source| CameraError::Io {
-        path: path.to_path_buf(),
-        source,
-    })
+    Ok(format!("{header}{text}"))
 }
 
 fn yaml_matrix(name: &str, rows: usize, cols: usize, data: &[f64]) -> String {
@@ -428,8 +444,13 @@ fn opencv_camera(
 /// The image size comes from `image_width`/`image_height` in the file, else from
 /// `image_size` (OpenCV's stereo sample does not store it).
 pub fn read_opencv(path: &Path, image_size: Option<(u32, u32)>) -> Result<Rig> {
+    parse_opencv(&read_text(path)?, path, image_size)
+}
+
+/// [`read_opencv`] on text already read; `path` names it in errors.
+pub fn parse_opencv(text: &str, path: &Path, image_size: Option<(u32, u32)>) -> Result<Rig> {
     use crate::opencv_storage::{self, Node};
-    let nodes = opencv_storage::read(path)?;
+    let nodes = opencv_storage::parse(text, path)?;
     let scalar = |k: &str| match nodes.get(k) {
         Some(Node::Scalar(v)) if *v >= 1.0 && *v <= f64::from(u32::MAX) => Some(*v as u32),
         _ => None,

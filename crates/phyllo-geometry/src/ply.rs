@@ -117,13 +117,30 @@ impl PointCloud {
 
 /// Writes a binary little-endian PLY file.
 pub fn write(path: &Path, cloud: &PointCloud) -> Result<(), PlyError> {
-    cloud.check()?;
     let io = |source| PlyError::Io {
         path: path.to_path_buf(),
         source,
     };
     let file = std::fs::File::create(path).map_err(io)?;
-    let mut w = BufWriter::new(file);
+    write_to(BufWriter::new(file), cloud).map_err(|e| match e {
+        PlyError::Io { source, .. } => io(source),
+        other => other,
+    })
+}
+
+/// The bytes of the binary PLY file [`write`] writes.
+pub fn to_bytes(cloud: &PointCloud) -> Result<Vec<u8>, PlyError> {
+    let mut out = Vec::new();
+    write_to(&mut out, cloud)?;
+    Ok(out)
+}
+
+fn write_to(mut w: impl Write, cloud: &PointCloud) -> Result<(), PlyError> {
+    cloud.check()?;
+    let io = |source| PlyError::Io {
+        path: PathBuf::new(),
+        source,
+    };
     let mut header = String::from("ply\nformat binary_little_endian 1.0\n");
     for c in &cloud.comments {
         header += &format!("comment {}\n", c.replace('\n', " "));
@@ -220,6 +237,22 @@ impl Ty {
 /// Reads a PLY file with one `vertex` element (binary little-endian or ASCII): positions,
 /// and colours, confidence and normals where present.
 pub fn read(path: &Path) -> Result<PointCloud, PlyError> {
+    let file = std::fs::File::open(path).map_err(|source| PlyError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    read_from(BufReader::new(file), path)
+}
+
+/// [`read`] on bytes already read; `path` names them in errors.
+pub fn parse(bytes: &[u8], path: &Path) -> Result<PointCloud, PlyError> {
+    read_from(bytes, path)
+}
+
+/// The longest header line read (bytes).
+const MAX_HEADER_LINE: u64 = 4096;
+
+fn read_from(mut r: impl BufRead, path: &Path) -> Result<PointCloud, PlyError> {
     let bad = |reason: String| PlyError::Format {
         path: path.to_path_buf(),
         reason,
@@ -228,15 +261,19 @@ pub fn read(path: &Path) -> Result<PointCloud, PlyError> {
         path: path.to_path_buf(),
         source,
     };
-    let mut r = BufReader::new(std::fs::File::open(path).map_err(io)?);
-    let mut line = String::new();
-    let mut next = |r: &mut BufReader<std::fs::File>| -> Result<String, PlyError> {
+    let mut line = Vec::new();
+    let mut next = |r: &mut dyn BufRead| -> Result<String, PlyError> {
         line.clear();
-        let k = r.read_line(&mut line).map_err(io)?;
-        if k == 0 || line.len() > 4096 {
+        let k = r
+            .take(MAX_HEADER_LINE + 1)
+            .read_until(b'\n', &mut line)
+            .map_err(io)?;
+        if k == 0 || k as u64 > MAX_HEADER_LINE {
             return Err(bad("truncated or oversized header".into()));
         }
-        Ok(line.trim_end().to_string())
+        let text =
+            std::str::from_utf8(&line).map_err(|_| bad("the header is not ASCII text".into()))?;
+        Ok(text.trim_end().to_string())
     };
     if next(&mut r)? != "ply" {
         return Err(bad("not a PLY file (no 'ply' magic)".into()));

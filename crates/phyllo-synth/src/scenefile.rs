@@ -144,11 +144,22 @@ fn bad(path: &Path, reason: impl Into<String>) -> SynthError {
 
 /// Reads a scene file into a shot named after the file, and the file's seed.
 pub fn read(path: &Path) -> Result<(Shot, u64)> {
-    let text = std::fs::read_to_string(path).map_err(|source| SynthError::Io {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    let file: SceneFile = toml::from_str(&text).map_err(|e| bad(path, e.to_string()))?;
+    let text =
+        phyllo_image::io::read_text_limited(path, MAX_SCENE_FILE_BYTES).map_err(|source| {
+            SynthError::Io {
+                path: path.to_path_buf(),
+                source,
+            }
+        })?;
+    parse(&text, path)
+}
+
+/// The largest scene file read (16 MiB: some 100,000 objects).
+pub const MAX_SCENE_FILE_BYTES: u64 = 16 << 20;
+
+/// [`read`] on text already read; `path` names it in errors and names the shot.
+pub fn parse(text: &str, path: &Path) -> Result<(Shot, u64)> {
+    let file: SceneFile = toml::from_str(text).map_err(|e| bad(path, e.to_string()))?;
     file.camera
         .validate()
         .map_err(|e| bad(path, format!("camera: {e}")))?;
@@ -266,7 +277,8 @@ pub fn read(path: &Path) -> Result<(Shot, u64)> {
                 pt(target_mm),
                 baseline_mm,
                 convergence_deg,
-            )?;
+            )
+            .map_err(|e| bad(path, format!("rig: {e}")))?;
             let rectified =
                 (convergence_deg == 0.0 && cam.distortion.is_none()).then_some(baseline_mm);
             (

@@ -159,7 +159,8 @@ pub type Result<T, E = Error> = std::result::Result<T, E>;
 
 /// Reads a file as text; the error names it.
 pub(crate) fn read_text(path: &std::path::Path) -> Result<String> {
-    std::fs::read_to_string(path).map_err(|e| Error::io("read", path, e))
+    phyllo_image::io::read_text_limited(path, crate::formats::MAX_TEXT_FILE_BYTES)
+        .map_err(|e| Error::io("read", path, e))
 }
 
 /// Writes a file; the error names it.

@@ -2,7 +2,6 @@
 //! of a campaign's observations and growth, images by content hash, the live counters as
 //! server-sent events, and the OpenAPI document that describes it all (`openapi`).
 
-use std::collections::HashMap;
 use std::convert::Infallible;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
@@ -17,6 +16,7 @@ use axum::{Extension, Json, Router};
 use serde::Deserialize;
 
 use super::auth::Role;
+use super::params::{hours_query, job_id, jobs_query, sha256_param};
 use super::{AppState, DashError, data, error_chain, openapi};
 use crate::campaign::{CampaignField, CheckedCampaign};
 use crate::db::Db;
@@ -205,59 +205,9 @@ async fn plant(State(s): St, Path((name, plant)): Path<(String, String)>) -> Api
     Ok(json(&data::plant(&s.db, &name, &plant).await?))
 }
 
-/// The query of the jobs listing: `state` (comma-separated; default error,dead) and `limit`
-/// (1–1000, default 50).
-pub fn jobs_query(query: Option<&str>) -> std::result::Result<(Vec<String>, i64), DashError> {
-    let mut states = vec!["error".to_string(), "dead".to_string()];
-    let mut limit = 50;
-    let pairs: HashMap<String, String> = form_pairs(query.unwrap_or(""));
-    for (k, v) in &pairs {
-        match k.as_str() {
-            "state" => {
-                states = v
-                    .split(',')
-                    .map(|s| s.trim().to_string())
-                    .filter(|s| !s.is_empty())
-                    .collect();
-                if states.is_empty() {
-                    return Err(DashError::BadRequest(
-                        "state: give at least one job state".into(),
-                    ));
-                }
-            }
-            "limit" => {
-                limit = v.parse().map_err(|_| {
-                    DashError::BadRequest(format!(
-                        "limit '{v}': must be a whole number from 1 to 1000"
-                    ))
-                })?;
-            }
-            other => {
-                return Err(DashError::BadRequest(format!(
-                    "unknown parameter '{other}': the jobs listing takes state and limit"
-                )));
-            }
-        }
-    }
-    Ok((states, limit))
-}
-
-/// `a=b&c=d` decoded (`+` and `%XX`), a query string or a form body.
-pub fn form_pairs(query: &str) -> HashMap<String, String> {
-    form_urlencoded::parse(query.as_bytes())
-        .into_owned()
-        .collect()
-}
-
 async fn jobs(State(s): St, RawQuery(q): RawQuery) -> ApiResult {
     let (states, limit) = jobs_query(q.as_deref())?;
     Ok(json(&data::jobs(&s.db, &states, limit).await?))
-}
-
-fn job_id(raw: &str) -> std::result::Result<i64, DashError> {
-    raw.parse::<i64>().ok().filter(|v| *v > 0).ok_or_else(|| {
-        DashError::BadRequest(format!("job id '{raw}': must be a positive whole number"))
-    })
 }
 
 /// Retries or cancels job `id`: (whether it changed, its state now).
@@ -298,26 +248,6 @@ async fn cancel(State(s): St, Path(id): Path<String>) -> ApiResult {
 
 async fn nodes(State(s): St) -> ApiResult {
     Ok(json(&crate::status::nodes(&s.db).await?))
-}
-
-/// The query of the runtime statistics: `hours` (the window, default 24).
-pub fn hours_query(query: Option<&str>) -> std::result::Result<f64, DashError> {
-    let mut hours = 24.0;
-    for (k, v) in form_pairs(query.unwrap_or("")) {
-        match k.as_str() {
-            "hours" => {
-                hours = v.parse().map_err(|_| {
-                    DashError::BadRequest(format!("hours '{v}': must be a number of hours"))
-                })?;
-            }
-            other => {
-                return Err(DashError::BadRequest(format!(
-                    "unknown parameter '{other}': the runtime statistics take hours"
-                )));
-            }
-        }
-    }
-    Ok(hours)
 }
 
 async fn runtime(State(s): St, RawQuery(q): RawQuery) -> ApiResult {
@@ -366,20 +296,6 @@ pub async fn set_paused(
 async fn pause_resume(State(s): St, Path((key, action)): Path<(String, String)>) -> ApiResult {
     let value = set_paused(&s.db, &key, &action).await?;
     Ok(json(&serde_json::json!({ "key": key, "state": value })))
-}
-
-fn sha256_param(raw: &str) -> std::result::Result<&str, DashError> {
-    if raw.len() == 64
-        && raw
-            .bytes()
-            .all(|b| b.is_ascii_hexdigit() && !b.is_ascii_uppercase())
-    {
-        Ok(raw)
-    } else {
-        Err(DashError::BadRequest(format!(
-            "'{raw}' is not a SHA-256: 64 lower-case hexadecimal digits"
-        )))
-    }
 }
 
 async fn config(State(s): St, Path(hash): Path<String>) -> ApiResult {

@@ -21,6 +21,7 @@ pub mod bench;
 pub mod data;
 mod openapi;
 mod pages;
+pub mod params;
 mod plate;
 
 use std::net::SocketAddr;

@@ -11,8 +11,9 @@ use axum::response::{Html, IntoResponse, Redirect, Response};
 use axum::routing::{get, post};
 use axum::{Extension, Router};
 
-use super::api::{self, CampaignForm, form_pairs};
+use super::api::{self, CampaignForm};
 use super::auth::{Role, urlencode};
+use super::params::{self, form_pairs};
 use super::{AppState, DashError, data};
 
 pub(super) type St = State<Arc<AppState>>;
@@ -376,7 +377,7 @@ async fn jobs_page(
     Extension(role): Extension<Role>,
     RawQuery(q): RawQuery,
 ) -> PageResult {
-    let (states, limit) = api::jobs_query(q.as_deref())?;
+    let (states, limit) = params::jobs_query(q.as_deref())?;
     let d = data::jobs(&s.db, &states, limit).await?;
     let all = crate::queue::state::ALL;
     let mut table: Vec<(String, Vec<i64>)> = Vec::new();
@@ -500,7 +501,7 @@ async fn runtime_page(
     Extension(role): Extension<Role>,
     RawQuery(q): RawQuery,
 ) -> PageResult {
-    let hours = api::hours_query(q.as_deref())?;
+    let hours = params::hours_query(q.as_deref())?;
     let free = api::free_bytes(&s).await;
     let d = data::runtime(&s.db, hours, free).await?;
     let t = RuntimeT {

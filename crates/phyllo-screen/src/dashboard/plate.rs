@@ -5,9 +5,9 @@ use askama::Template;
 use axum::Extension;
 use axum::extract::{Path, RawQuery, State};
 
-use super::api::form_pairs;
 use super::auth::{Role, urlencode};
 use super::pages::{Common, PageError, PageResult, St, common, opt, render};
+use super::params::form_pairs;
 use super::{DashError, data};
 
 struct WellV {

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use serde::Serialize;
 
-use super::{Table, write_csv};
+use super::{Table, csv_bytes};
 use crate::error::Result;
 
 /// One row of the captures CSV.
@@ -36,7 +36,12 @@ pub struct Capture {
 
 /// Reads a captures CSV; errors name the file and line; paths are joined to the CSV's folder.
 pub fn read(path: &Path) -> Result<Vec<Capture>> {
-    let t = Table::read(path)?;
+    from_table(Table::read(path)?)
+}
+
+/// [`read`] on a table already read ([`Table::parse`](crate::formats::Table::parse) reads
+/// one from bytes).
+pub fn from_table(t: Table) -> Result<Vec<Capture>> {
     let c: Vec<usize> = ["capture", "time_h", "plate", "well", "first", "second"]
         .iter()
         .map(|n| t.column(n))
@@ -45,7 +50,7 @@ pub fn read(path: &Path) -> Result<Vec<Capture>> {
         t.optional_column("first_reference"),
         t.optional_column("second_reference"),
     );
-    let base = path.parent().unwrap_or_else(|| Path::new("."));
+    let base = t.path.parent().unwrap_or_else(|| Path::new("."));
     let mut out = Vec::with_capacity(t.rows.len());
     for (line, f) in &t.rows {
         let time_h: f64 = f[c[1]]
@@ -75,14 +80,18 @@ pub fn read(path: &Path) -> Result<Vec<Capture>> {
 
 /// Writes a captures CSV (with the reference columns when any capture has references).
 pub fn write(path: &Path, captures: &[Capture]) -> Result<()> {
+    crate::error::write_file(path, to_csv(captures)?)
+}
+
+/// The bytes [`write`] writes.
+pub fn to_csv(captures: &[Capture]) -> Result<Vec<u8>> {
     let with_refs = captures.iter().any(|c| c.references.is_some());
     let mut header = vec!["capture", "time_h", "plate", "well", "first", "second"];
     if with_refs {
         header.extend(["first_reference", "second_reference"]);
     }
     let s = |p: &Path| p.display().to_string();
-    write_csv(
-        path,
+    csv_bytes(
         &header,
         captures.iter().map(|c| {
             let mut f = vec![

@@ -46,10 +46,20 @@ impl Growth {
             format!("{:.3}", self.time_h),
             format!("{:.4}", self.rgr_a2d_percent_per_h),
             format!("{:.4}", self.rgr_a3d_percent_per_h),
-            format!("{:.3}", 24.0 * self.rgr_a2d_percent_per_h),
-            format!("{:.3}", 24.0 * self.rgr_a3d_percent_per_h),
+            per_day(self.rgr_a2d_percent_per_h),
+            per_day(self.rgr_a3d_percent_per_h),
         ]
     }
+}
+
+/// A %/day column: 24 × the %/h value as written (4 decimals), so that a file read and
+/// written again is the same file (the fuzz target `csv_tables` found that 24 × the unrounded
+/// value is not).
+fn per_day(percent_per_h: f64) -> String {
+    let written: f64 = format!("{percent_per_h:.4}")
+        .parse()
+        .unwrap_or(percent_per_h);
+    format!("{:.3}", 24.0 * written)
 }
 
 /// Writes `growth.csv`.
@@ -64,7 +74,12 @@ pub fn to_csv(growth: &[Growth]) -> Result<Vec<u8>> {
 
 /// Reads a `growth.csv` (the %/h columns; the %/day ones are the same × 24).
 pub fn read(path: &Path) -> Result<Vec<Growth>> {
-    let t = Table::read(path)?;
+    from_table(Table::read(path)?)
+}
+
+/// [`read`] on a table already read ([`Table::parse`](crate::formats::Table::parse) reads
+/// one from bytes).
+pub fn from_table(t: Table) -> Result<Vec<Growth>> {
     let c: Vec<usize> = HEADER[..5]
         .iter()
         .map(|n| t.column(n))

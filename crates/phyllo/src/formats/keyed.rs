@@ -5,14 +5,13 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use super::{Table, write_csv};
+use super::{Table, csv_bytes};
 use crate::error::Result;
 
 /// (line, key, value) per row.
 type Rows = Vec<(u64, String, String)>;
 
-fn pairs(path: &Path) -> Result<(Table, Rows)> {
-    let t = Table::read(path)?;
+fn pairs(t: Table) -> Result<(Table, Rows)> {
     if t.header.len() < 2 {
         return Err(t.error(1, "expected two columns: left and a value"));
     }
@@ -26,13 +25,23 @@ fn pairs(path: &Path) -> Result<(Table, Rows)> {
 
 /// Reads a `left,group` table.
 pub fn read_groups(path: &Path) -> Result<BTreeMap<String, String>> {
-    Ok(pairs(path)?.1.into_iter().map(|(_, k, v)| (k, v)).collect())
+    groups_from_table(Table::read(path)?)
+}
+
+/// [`read_groups`] on a table already read ([`Table::parse`] reads one from bytes).
+pub fn groups_from_table(t: Table) -> Result<BTreeMap<String, String>> {
+    Ok(pairs(t)?.1.into_iter().map(|(_, k, v)| (k, v)).collect())
 }
 
 /// Reads a `left,hours` table; an hour that is not a finite number is an error naming the
 /// line.
 pub fn read_times(path: &Path) -> Result<BTreeMap<String, f64>> {
-    let (t, rows) = pairs(path)?;
+    times_from_table(Table::read(path)?)
+}
+
+/// [`read_times`] on a table already read ([`Table::parse`] reads one from bytes).
+pub fn times_from_table(t: Table) -> Result<BTreeMap<String, f64>> {
+    let (t, rows) = pairs(t)?;
     rows.into_iter()
         .map(|(line, k, v)| {
             let h = v
@@ -47,8 +56,12 @@ pub fn read_times(path: &Path) -> Result<BTreeMap<String, f64>> {
 
 /// Writes a `left,group` table.
 pub fn write_groups(path: &Path, groups: &BTreeMap<String, String>) -> Result<()> {
-    write_csv(
-        path,
+    crate::error::write_file(path, groups_to_csv(groups)?)
+}
+
+/// The bytes [`write_groups`] writes.
+pub fn groups_to_csv(groups: &BTreeMap<String, String>) -> Result<Vec<u8>> {
+    csv_bytes(
         &["left", "group"],
         groups.iter().map(|(k, v)| vec![k.clone(), v.clone()]),
     )
@@ -56,8 +69,12 @@ pub fn write_groups(path: &Path, groups: &BTreeMap<String, String>) -> Result<()
 
 /// Writes a `left,hours` table.
 pub fn write_times(path: &Path, times: &BTreeMap<String, f64>) -> Result<()> {
-    write_csv(
-        path,
+    crate::error::write_file(path, times_to_csv(times)?)
+}
+
+/// The bytes [`write_times`] writes.
+pub fn times_to_csv(times: &BTreeMap<String, f64>) -> Result<Vec<u8>> {
+    csv_bytes(
         &["left", "hours"],
         times.iter().map(|(k, v)| vec![k.clone(), v.to_string()]),
     )

@@ -12,7 +12,7 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use super::{Table, write_csv};
+use super::{Table, csv_bytes};
 use crate::error::Result;
 
 /// The header, in column order.
@@ -46,7 +46,8 @@ pub fn parse_text(text: &str, path: &Path) -> Result<Layout> {
     from_table(&Table::parse(text.as_bytes(), path)?)
 }
 
-fn from_table(t: &Table) -> Result<Layout> {
+/// [`read`] on a table already read ([`Table::parse`] reads one from bytes).
+pub fn from_table(t: &Table) -> Result<Layout> {
     let c: Vec<usize> = HEADER.iter().map(|n| t.column(n)).collect::<Result<_>>()?;
     let c_rep = t.optional_column("replicate");
     let mut layout = Layout::new();
@@ -85,10 +86,14 @@ fn from_table(t: &Table) -> Result<Layout> {
 
 /// Writes a layout.
 pub fn write(path: &Path, layout: &Layout) -> Result<()> {
+    crate::error::write_file(path, to_csv(layout)?)
+}
+
+/// The bytes [`write`] writes.
+pub fn to_csv(layout: &Layout) -> Result<Vec<u8>> {
     let mut header = HEADER.to_vec();
     header.push("replicate");
-    write_csv(
-        path,
+    csv_bytes(
         &header,
         layout.iter().map(|((plate, well), w)| {
             vec![

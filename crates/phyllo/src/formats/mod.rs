@@ -29,6 +29,12 @@ use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
 
+/// The largest table file read: 64 MiB (some 300,000 observations or leaf patches).
+pub const MAX_TABLE_BYTES: u64 = 64 << 20;
+
+/// The largest settings, ROI or views file read: 16 MiB.
+pub const MAX_TEXT_FILE_BYTES: u64 = 16 << 20;
+
 /// A CSV table read whole: its header (trimmed, lower-case) and its rows with their 1-based
 /// line numbers.
 #[derive(Clone, Debug)]
@@ -45,8 +51,10 @@ pub struct Table {
 impl Table {
     /// Reads a table; errors name the file and line (a missing file, a row shorter than the
     /// header, text that is not UTF-8, a quote left open).
+    /// Files over [`MAX_TABLE_BYTES`] are refused before they are read.
     pub fn read(path: &Path) -> Result<Self> {
-        let text = std::fs::read(path).map_err(|e| Error::io("read", path, e))?;
+        let text = phyllo_image::io::read_file_limited(path, MAX_TABLE_BYTES)
+            .map_err(|e| Error::io("read", path, e))?;
         Self::parse(&text, path)
     }
 

@@ -92,7 +92,12 @@ pub fn to_csv(observations: &[Observation]) -> Result<Vec<u8>> {
 
 /// Reads an `observations.csv`.
 pub fn read(path: &Path) -> Result<Vec<Observation>> {
-    let t = Table::read(path)?;
+    from_table(Table::read(path)?)
+}
+
+/// [`read`] on a table already read ([`Table::parse`](crate::formats::Table::parse) reads
+/// one from bytes).
+pub fn from_table(t: Table) -> Result<Vec<Observation>> {
     let c: Vec<usize> = HEADER.iter().map(|n| t.column(n)).collect::<Result<_>>()?;
     let mut out = Vec::with_capacity(t.rows.len());
     for (line, f) in &t.rows {

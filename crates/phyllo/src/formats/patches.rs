@@ -14,7 +14,7 @@ use std::path::Path;
 
 use phyllo_analysis::angles::PatchAngle;
 
-use super::{Table, opt, opt_number, write_csv};
+use super::{Table, csv_bytes, opt, opt_number};
 use crate::error::Result;
 use crate::leaf::PatchRow;
 
@@ -148,12 +148,22 @@ impl PatchRecord {
 
 /// Writes `patches.csv`.
 pub fn write(path: &Path, records: &[PatchRecord]) -> Result<()> {
-    write_csv(path, &HEADER, records.iter().map(PatchRecord::fields))
+    crate::error::write_file(path, to_csv(records)?)
+}
+
+/// The bytes [`write`] writes.
+pub fn to_csv(records: &[PatchRecord]) -> Result<Vec<u8>> {
+    csv_bytes(&HEADER, records.iter().map(PatchRecord::fields))
 }
 
 /// Reads a `patches.csv`, every row (kept or not).
 pub fn read(path: &Path) -> Result<Vec<PatchRecord>> {
-    let t = Table::read(path)?;
+    from_table(Table::read(path)?)
+}
+
+/// [`read`] on a table already read ([`Table::parse`](crate::formats::Table::parse) reads
+/// one from bytes).
+pub fn from_table(t: Table) -> Result<Vec<PatchRecord>> {
     let hint = " (is this a patches.csv of phyllo leaf-angles?)";
     let need = |name: &str| {
         t.column(name)

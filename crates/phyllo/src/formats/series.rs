@@ -6,7 +6,7 @@
 
 use std::path::Path;
 
-use super::{Table, opt, opt_number, write_csv};
+use super::{Table, csv_bytes, opt, opt_number};
 use crate::error::Result;
 
 /// The columns without resampling.
@@ -61,12 +61,16 @@ pub struct SeriesRow {
 
 /// Writes `series.csv`; `with_resampling` adds the resampled columns.
 pub fn write(path: &Path, rows: &[SeriesRow], with_resampling: bool) -> Result<()> {
+    crate::error::write_file(path, to_csv(rows, with_resampling)?)
+}
+
+/// The bytes [`write`] writes.
+pub fn to_csv(rows: &[SeriesRow], with_resampling: bool) -> Result<Vec<u8>> {
     let mut header = HEADER.to_vec();
     if with_resampling {
         header.extend(RESAMPLED);
     }
-    write_csv(
-        path,
+    csv_bytes(
         &header,
         rows.iter().map(|r| {
             let mut f = vec![
@@ -95,7 +99,12 @@ pub fn write(path: &Path, rows: &[SeriesRow], with_resampling: bool) -> Result<(
 
 /// Reads a `series.csv`.
 pub fn read(path: &Path) -> Result<Vec<SeriesRow>> {
-    let t = Table::read(path)?;
+    from_table(Table::read(path)?)
+}
+
+/// [`read`] on a table already read ([`Table::parse`](crate::formats::Table::parse) reads
+/// one from bytes).
+pub fn from_table(t: Table) -> Result<Vec<SeriesRow>> {
     let c: Vec<usize> = HEADER.iter().map(|n| t.column(n)).collect::<Result<_>>()?;
     let r: Option<Vec<usize>> = RESAMPLED.iter().map(|n| t.optional_column(n)).collect();
     t.rows

@@ -64,7 +64,12 @@ pub struct CurvePoint {
 
 /// Reads a fluorescence table.
 pub fn read_curves(path: &Path) -> Result<Vec<CurvePoint>> {
-    let t = Table::read(path)?;
+    curves_from_table(Table::read(path)?)
+}
+
+/// [`read_curves`] on a table already read ([`Table::parse`](crate::formats::Table::parse) reads
+/// one from bytes).
+pub fn curves_from_table(t: Table) -> Result<Vec<CurvePoint>> {
     let cp = first_column(&t, &["ppfd", "par"]).ok_or_else(|| {
         t.error(
             1,
@@ -122,7 +127,12 @@ pub struct Capture {
 
 /// Reads a capture-times table, keyed by left image.
 pub fn read_times(path: &Path) -> Result<BTreeMap<String, Capture>> {
-    let t = Table::read(path)?;
+    times_from_table(Table::read(path)?)
+}
+
+/// [`read_times`] on a table already read ([`Table::parse`](crate::formats::Table::parse) reads
+/// one from bytes).
+pub fn times_from_table(t: Table) -> Result<BTreeMap<String, Capture>> {
     let (cl, ct) = (t.column("left")?, t.column("time")?);
     let (cp, ctr, cb, cs) = (
         t.optional_column("plot"),
@@ -219,7 +229,12 @@ pub struct LightTable {
 
 /// Reads a light table.
 pub fn read_ppfd(path: &Path) -> Result<LightTable> {
-    let t = Table::read(path)?;
+    ppfd_from_table(Table::read(path)?)
+}
+
+/// [`read_ppfd`] on a table already read ([`Table::parse`](crate::formats::Table::parse) reads
+/// one from bytes).
+pub fn ppfd_from_table(t: Table) -> Result<LightTable> {
     let ct = t.column("time")?;
     let (ch, cn, cf, cg) = (
         t.optional_column("ppfd_dir_horizontal"),
@@ -271,7 +286,7 @@ pub fn read_ppfd(path: &Path) -> Result<LightTable> {
     }
     rows.sort_by(|a, b| a.0.unix_s.total_cmp(&b.0.unix_s));
     Ok(LightTable {
-        path: path.to_path_buf(),
+        path: t.path.clone(),
         rows,
     })
 }

@@ -20,13 +20,17 @@
 //! [`Image::unknown_to_nan`](crate::Image::unknown_to_nan) for phyllo's NaN convention.
 
 use std::fs::File;
-use std::io::{BufRead, BufReader, BufWriter, Read, Seek, Write};
+use std::io::{BufRead, BufReader, Read, Seek};
 use std::path::Path;
 
 use image::ImageDecoder;
 
 use crate::error::{ImageError, Result};
 use crate::image::{GrayF32, Image};
+
+mod encode;
+
+pub use encode::{encode, encode_png, write};
 
 /// Limits checked before any pixel buffer is allocated.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -192,7 +196,7 @@ impl DynImage {
     }
 }
 
-fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> ImageError + '_ {
+pub(crate) fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> ImageError + '_ {
     move |source| ImageError::Io {
         path: path.to_path_buf(),
         source,
@@ -753,206 +757,39 @@ impl GrayF32 {
     }
 }
 
-fn create(path: &Path) -> Result<BufWriter<File>> {
-    File::create(path).map(BufWriter::new).map_err(io_err(path))
-}
-
-fn encode_err(path: &Path, format: Format, reason: impl ToString) -> ImageError {
-    ImageError::Encode {
-        path: path.to_path_buf(),
-        format: format.name(),
-        reason: reason.to_string(),
-    }
-}
-
-fn finish(path: &Path, mut w: BufWriter<File>) -> Result<()> {
-    w.flush().map_err(io_err(path))?;
-    w.into_inner()
-        .map_err(|e| io_err(path)(e.into_error()))?
-        .sync_all()
-        .map_err(io_err(path))
-}
-
-/// An 8-bit gray or RGB image encoded as PNG in memory (the bytes [`write`] writes to a
-/// `.png` file); `name` names the image in errors.
-pub fn encode_png(image: &DynImage, name: &Path) -> Result<Vec<u8>> {
-    let (w, h) = image.size();
-    let (bytes, color): (Vec<u8>, image::ExtendedColorType) = match image {
-        DynImage::GrayU8(i) => (i.as_slice().to_vec(), image::ExtendedColorType::L8),
-        DynImage::RgbU8(i) => (
-            i.as_slice().iter().flatten().copied().collect(),
-            image::ExtendedColorType::Rgb8,
-        ),
-        other => {
-            return Err(encode_err(
-                name,
-                Format::Png,
-                format!(
-                    "{} images are encoded in memory only as 8-bit",
-                    other.pixel_type()
-                ),
-            ));
-        }
-    };
-    let cannot = || encode_err(name, Format::Png, "the image is too large");
-    let (w, h) = (
-        u32::try_from(w).map_err(|_| cannot())?,
-        u32::try_from(h).map_err(|_| cannot())?,
-    );
-    let mut out = Vec::new();
-    image::ImageEncoder::write_image(
-        image::codecs::png::PngEncoder::new(&mut out),
-        &bytes,
-        w,
-        h,
-        color,
-    )
-    .map_err(|e| encode_err(name, Format::Png, e))?;
-    Ok(out)
-}
-
-/// Writes an image in the format named by the extension of `path`.
-///
-/// Fails with [`ImageError::Encode`] when the format cannot hold the pixel type (f32 as PNG:
-/// convert it first, e.g. with `phyllo convert`, which colour-maps float maps).
-pub fn write(path: impl AsRef<Path>, image: &DynImage) -> Result<()> {
-    let path = path.as_ref();
-    let Some(format) = Format::from_extension(path) else {
-        return Err(ImageError::Unsupported {
-            path: path.to_path_buf(),
-            reason: "unknown extension (use .png, .jpg, .tif, .pgm or .pfm)".into(),
-        });
-    };
-    let cannot = || {
-        encode_err(
-            path,
-            format,
-            format!("{} images cannot be stored in {format}", image.pixel_type()),
+/// Reads a whole file, refusing one larger than `max_bytes` (checked from its size before
+/// anything is read, and again while reading, for files that grow or have no size).
+pub fn read_file_limited(path: &Path, max_bytes: u64) -> std::io::Result<Vec<u8>> {
+    let file = File::open(path)?;
+    let too_large = |len: u64| {
+        std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!("the file holds {len} bytes or more, over the {max_bytes} this reader accepts"),
         )
     };
-    match format {
-        Format::Png | Format::Jpeg => {
-            let (w, h) = image.size();
-            let (bytes, color): (Vec<u8>, image::ExtendedColorType) = match image {
-                DynImage::GrayU8(i) => (i.as_slice().to_vec(), image::ExtendedColorType::L8),
-                DynImage::RgbU8(i) => (
-                    i.as_slice().iter().flatten().copied().collect(),
-                    image::ExtendedColorType::Rgb8,
-                ),
-                DynImage::GrayU16(i) if format == Format::Png => (
-                    i.as_slice().iter().flat_map(|v| v.to_ne_bytes()).collect(),
-                    image::ExtendedColorType::L16,
-                ),
-                DynImage::RgbU16(i) if format == Format::Png => (
-                    i.as_slice()
-                        .iter()
-                        .flatten()
-                        .flat_map(|v| v.to_ne_bytes())
-                        .collect(),
-                    image::ExtendedColorType::Rgb16,
-                ),
-                _ => return Err(cannot()),
-            };
-            let (w, h) = (
-                u32::try_from(w).map_err(|_| cannot())?,
-                u32::try_from(h).map_err(|_| cannot())?,
-            );
-            let mut out = create(path)?;
-            let res = if format == Format::Png {
-                // The image crate takes 16-bit samples in native byte order.
-                image::ImageEncoder::write_image(
-                    image::codecs::png::PngEncoder::new(&mut out),
-                    &bytes,
-                    w,
-                    h,
-                    color,
-                )
-            } else {
-                image::ImageEncoder::write_image(
-                    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, 95),
-                    &bytes,
-                    w,
-                    h,
-                    color,
-                )
-            };
-            res.map_err(|e| encode_err(path, format, e))?;
-            finish(path, out)
-        }
-        Format::Tiff => write_tiff(path, image),
-        Format::Pgm => {
-            let (w, h) = image.size();
-            let mut out = create(path)?;
-            match image {
-                DynImage::GrayU8(i) => {
-                    write!(out, "P5\n{w} {h}\n255\n").map_err(io_err(path))?;
-                    out.write_all(i.as_slice()).map_err(io_err(path))?;
-                }
-                DynImage::GrayU16(i) => {
-                    write!(out, "P5\n{w} {h}\n65535\n").map_err(io_err(path))?;
-                    let bytes: Vec<u8> =
-                        i.as_slice().iter().flat_map(|v| v.to_be_bytes()).collect();
-                    out.write_all(&bytes).map_err(io_err(path))?;
-                }
-                _ => return Err(cannot()),
-            }
-            finish(path, out)
-        }
-        Format::Pfm => {
-            let (w, h) = image.size();
-            let (magic, rows): (&str, Vec<Vec<f32>>) = match image {
-                DynImage::GrayF32(i) => ("Pf", i.rows().map(<[f32]>::to_vec).collect()),
-                DynImage::RgbF32(i) => (
-                    "PF",
-                    i.rows()
-                        .map(|r| r.iter().flatten().copied().collect())
-                        .collect(),
-                ),
-                _ => return Err(cannot()),
-            };
-            let mut out = create(path)?;
-            write!(out, "{magic}\n{w} {h}\n-1\n").map_err(io_err(path))?;
-            for row in rows.iter().rev() {
-                let bytes: Vec<u8> = row.iter().flat_map(|v| v.to_le_bytes()).collect();
-                out.write_all(&bytes).map_err(io_err(path))?;
-            }
-            finish(path, out)
-        }
+    let declared = file.metadata()?.len();
+    if declared > max_bytes {
+        return Err(too_large(declared));
     }
+    let mut bytes = Vec::with_capacity(usize::try_from(declared).unwrap_or(0));
+    file.take(max_bytes.saturating_add(1))
+        .read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > max_bytes {
+        return Err(too_large(bytes.len() as u64));
+    }
+    Ok(bytes)
 }
 
-fn write_tiff(path: &Path, image: &DynImage) -> Result<()> {
-    use tiff::encoder::{TiffEncoder, colortype as ct};
-    let ee = |e: tiff::TiffError| encode_err(path, Format::Tiff, e);
-    let (w, h) = image.size();
-    let (w, h) = (
-        u32::try_from(w).map_err(|_| encode_err(path, Format::Tiff, "width too large"))?,
-        u32::try_from(h).map_err(|_| encode_err(path, Format::Tiff, "height too large"))?,
-    );
-    let mut out = create(path)?;
-    {
-        let mut enc = TiffEncoder::new(&mut out).map_err(ee)?;
-        match image {
-            DynImage::GrayU8(i) => enc.write_image::<ct::Gray8>(w, h, i.as_slice()),
-            DynImage::GrayU16(i) => enc.write_image::<ct::Gray16>(w, h, i.as_slice()),
-            DynImage::GrayF32(i) => enc.write_image::<ct::Gray32Float>(w, h, i.as_slice()),
-            DynImage::RgbU8(i) => enc.write_image::<ct::RGB8>(
-                w,
-                h,
-                &i.as_slice().iter().flatten().copied().collect::<Vec<_>>(),
+/// [`read_file_limited`] for text: the bytes must be UTF-8 (the error says at which byte they
+/// are not).
+pub fn read_text_limited(path: &Path, max_bytes: u64) -> std::io::Result<String> {
+    String::from_utf8(read_file_limited(path, max_bytes)?).map_err(|e| {
+        std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!(
+                "not UTF-8 text (invalid byte at offset {})",
+                e.utf8_error().valid_up_to()
             ),
-            DynImage::RgbU16(i) => enc.write_image::<ct::RGB16>(
-                w,
-                h,
-                &i.as_slice().iter().flatten().copied().collect::<Vec<_>>(),
-            ),
-            DynImage::RgbF32(i) => enc.write_image::<ct::RGB32Float>(
-                w,
-                h,
-                &i.as_slice().iter().flatten().copied().collect::<Vec<_>>(),
-            ),
-        }
-        .map_err(ee)?;
-    }
-    finish(path, out)
+        )
+    })
 }
