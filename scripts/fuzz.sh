@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Fuzzes phyllo's parsers with libFuzzer (stable toolchain: the coverage flags of
-# `cargo fuzz build -s none`, no sanitizer; memory is bounded by the binaries' counting
-# allocator, fuzz/src/lib.rs, and by -rss_limit_mb).
+# `cargo fuzz build -s none`, no sanitizer; debug assertions and overflow checks in phyllo's
+# crates, fuzz/Cargo.toml; memory is bounded by the binaries' counting allocator,
+# fuzz/src/lib.rs, and by -rss_limit_mb).
 #
 #   scripts/fuzz.sh list                 the targets
 #   scripts/fuzz.sh TARGET SECONDS [libFuzzer options...]
@@ -24,7 +25,7 @@ targets() { sed -n 's/^name = "\([a-z0-9_]*\)"$/\1/p' fuzz/Cargo.toml | grep -v 
 build() {
     RUSTFLAGS="-Cpasses=sancov-module -Cllvm-args=-sanitizer-coverage-level=4 \
 -Cllvm-args=-sanitizer-coverage-inline-8bit-counters -Cllvm-args=-sanitizer-coverage-pc-table \
--Cllvm-args=-sanitizer-coverage-trace-compares --cfg fuzzing -Cdebug-assertions -Coverflow-checks" \
+-Cllvm-args=-sanitizer-coverage-trace-compares --cfg fuzzing" \
         cargo build --release --locked --manifest-path fuzz/Cargo.toml --target "$host" "$@" >&2
 }
 

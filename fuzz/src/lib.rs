@@ -6,10 +6,13 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// The most the Rust side of a fuzz binary may hold at once: 256 MiB, the bound the
-/// broken-file corpus is held to as well. The targets decode images of at most 4 megapixels
-/// (48 MiB as RGB f32) and inputs of at most 64 KiB.
-pub const LIMIT_BYTES: usize = 256 << 20;
+/// The most the Rust side of a fuzz binary may hold at once, reserved or written: 320 MiB.
+/// The targets decode images of at most 4 megapixels (48 MiB as RGB f32) from inputs of at
+/// most 64 KiB; the `tiff` crate may reserve (not touch) up to its default 256 MiB decoding
+/// buffer for a tag's declared count while it opens a BigTIFF, before phyllo's limits apply
+/// (phyllo checks classic TIFF headers first: `check_tiff_ifd`). Resident memory, what the
+/// broken-file corpus measures, stays far lower.
+pub const LIMIT_BYTES: usize = 320 << 20;
 
 static LIVE: AtomicUsize = AtomicUsize::new(0);
 
@@ -20,7 +23,7 @@ fn grow(by: usize) {
     let live = LIVE.fetch_add(by, Ordering::Relaxed) + by;
     if live > LIMIT_BYTES {
         // No allocation here: write a fixed message and abort.
-        let msg = b"phyllo-fuzz: over the 256 MiB allocation limit\n";
+        let msg = b"phyllo-fuzz: over the 320 MiB allocation limit\n";
         let _ = std::io::Write::write_all(&mut std::io::stderr(), msg);
         std::process::abort();
     }

@@ -169,7 +169,9 @@ fn read_xml(path: &Path, text: &str) -> Result<BTreeMap<String, Node>> {
         let Some(tag_end) = after.find('>') else {
             break;
         };
-        let Some(close_at) = after.find(&close) else {
+        // The closing tag is looked for after the opening one ends (the fuzz target
+        // rig_opencv found `<M1 a="</M1>">`, whose closing tag comes first).
+        let Some(close_at) = after[tag_end..].find(&close).map(|k| tag_end + k) else {
             break;
         };
         let attrs = &after[..tag_end];

@@ -142,8 +142,8 @@ fn tables() -> Res {
         "csv_layout",
         "plate",
         "plate,well,treatment,genotype,leaf,position,replicate\n\
-         P1,A1,control,Col-0,1,top,1\nP1,A2,drought,\"Col-0, mutant\",2,bottom,1\n# a comment\n\
-         P2,B1,control,Ler,,top,2\n",
+         P1,A1,control,Col-0,1,base,1\nP1,A2,drought,\"Col-0, mutant\",2,tip,1\n# a comment\n\
+         P2,B1,control,Ler,,middle,2\n",
     )?;
     put(
         "csv_captures",

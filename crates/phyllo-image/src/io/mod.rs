@@ -297,6 +297,10 @@ pub fn read_mask(path: impl AsRef<Path>) -> Result<crate::Mask> {
 
 /// Walks the JPEG marker segments (ITU-T T.81 Annex B) and checks that the entropy-coded
 /// data ends in an EOI marker.
+/// The widest and tallest JPEG read (65535 less the 7 its decoder adds when it counts
+/// 8-pixel blocks).
+const MAX_JPEG_SIDE: u16 = u16::MAX - 7;
+
 fn check_jpeg_structure(bytes: &[u8]) -> std::result::Result<(), String> {
     let truncated = || "truncated: the file ends before its end-of-image marker".to_string();
     let mut i = 2; // after SOI
@@ -320,6 +324,22 @@ fn check_jpeg_structure(bytes: &[u8]) -> std::result::Result<(), String> {
                             return Err(format!(
                                 "marker segment 0x{m:02X} has invalid length {len}"
                             ));
+                        }
+                        // Start of frame (SOF0–SOF15 but DHT, JPG, DAC): P, Y, X. zune-jpeg
+                        // rounds sizes up to whole 8-pixel blocks in 16-bit arithmetic, which
+                        // overflows above 65528 (found by the fuzz target image_jpeg).
+                        if matches!(m, 0xC0..=0xCF)
+                            && !matches!(m, 0xC4 | 0xC8 | 0xCC)
+                            && let Some(sof) = bytes.get(i + 2..i + 7)
+                        {
+                            let height = u16::from_be_bytes([sof[1], sof[2]]);
+                            let width = u16::from_be_bytes([sof[3], sof[4]]);
+                            if width > MAX_JPEG_SIDE || height > MAX_JPEG_SIDE {
+                                return Err(format!(
+                                    "a frame of {width} x {height} pixels: JPEG images wider \
+                                     or taller than {MAX_JPEG_SIDE} are not read"
+                                ));
+                            }
                         }
                         i += len;
                         if i > bytes.len() {
@@ -424,6 +444,102 @@ fn rgb<T: Copy>(v: Vec<T>) -> Vec<[T; 3]> {
     v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
 }
 
+/// The most values a tag of the first IFD may hold (4 Mi: strip offsets of 4 Mi rows).
+const MAX_TIFF_TAG_VALUES: u64 = 1 << 22;
+
+/// Checks the first IFD of a TIFF (TIFF 6.0 §2, BigTIFF) before the decoder reads it: every
+/// tag's values must fit in the file, and no tag may hold more than [`MAX_TIFF_TAG_VALUES`].
+/// The `tiff` decoder reserves memory for a tag's declared count while it opens the file,
+/// before its limits apply, so a forged count in a 100-byte file cost 256 MiB (found by the
+/// fuzz target image_tiff). Leaves the reader at the start.
+fn check_tiff_ifd<R: Read + Seek>(r: &mut R) -> std::result::Result<(), String> {
+    let io = |e: std::io::Error| e.to_string();
+    let len = r.seek(std::io::SeekFrom::End(0)).map_err(io)?;
+    r.seek(std::io::SeekFrom::Start(0)).map_err(io)?;
+    let mut head = [0u8; 16];
+    let got = r.read(&mut head).map_err(io)?;
+    let little = head[0] == b'I';
+    let u16_at = |b: &[u8]| {
+        let a = [b[0], b[1]];
+        if little {
+            u16::from_le_bytes(a)
+        } else {
+            u16::from_be_bytes(a)
+        }
+    };
+    let u32_at = |b: &[u8]| {
+        let a = [b[0], b[1], b[2], b[3]];
+        if little {
+            u32::from_le_bytes(a)
+        } else {
+            u32::from_be_bytes(a)
+        }
+    };
+    let u64_at = |b: &[u8]| {
+        let mut a = [0u8; 8];
+        a.copy_from_slice(&b[..8]);
+        if little {
+            u64::from_le_bytes(a)
+        } else {
+            u64::from_be_bytes(a)
+        }
+    };
+    let truncated = || "truncated: the file ends inside its header".to_string();
+    if got < 8 {
+        return Err(truncated());
+    }
+    let big = u16_at(&head[2..]) == 43;
+    let (ifd, entry_len, count_len) = if big {
+        if got < 16 {
+            return Err(truncated());
+        }
+        (u64_at(&head[8..]), 20u64, 8u64)
+    } else {
+        (u64::from(u32_at(&head[4..])), 12, 2)
+    };
+    if ifd.saturating_add(count_len) > len {
+        return Err(format!(
+            "the first IFD at byte {ifd} lies outside the file of {len} bytes"
+        ));
+    }
+    r.seek(std::io::SeekFrom::Start(ifd)).map_err(io)?;
+    let mut b = [0u8; 8];
+    r.read_exact(&mut b[..count_len as usize]).map_err(io)?;
+    let entries = if big {
+        u64_at(&b)
+    } else {
+        u64::from(u16_at(&b))
+    };
+    if entries.saturating_mul(entry_len) > len - ifd - count_len {
+        return Err(format!(
+            "the first IFD declares {entries} entries, more than the file holds"
+        ));
+    }
+    let mut e = [0u8; 20];
+    for _ in 0..entries {
+        r.read_exact(&mut e[..entry_len as usize]).map_err(io)?;
+        let (tag, ty) = (u16_at(&e), u16_at(&e[2..]));
+        let count = if big {
+            u64_at(&e[4..])
+        } else {
+            u64::from(u32_at(&e[4..]))
+        };
+        let size: u64 = match ty {
+            3 | 8 => 2,
+            4 | 9 | 11 | 13 => 4,
+            5 | 10 | 12 | 16 | 17 | 18 => 8,
+            _ => 1,
+        };
+        if count > MAX_TIFF_TAG_VALUES || count.saturating_mul(size) > len {
+            return Err(format!(
+                "tag {tag} declares {count} values, more than the file of {len} bytes can hold"
+            ));
+        }
+    }
+    r.seek(std::io::SeekFrom::Start(0)).map_err(io)?;
+    Ok(())
+}
+
 fn read_tiff<R: Read + Seek>(path: &Path, reader: R, limits: &ReadLimits) -> Result<DynImage> {
     use tiff::ColorType as C;
     use tiff::decoder::DecodingResult as D;
@@ -431,6 +547,8 @@ fn read_tiff<R: Read + Seek>(path: &Path, reader: R, limits: &ReadLimits) -> Res
     let mut tl = tiff::decoder::Limits::default();
     tl.decoding_buffer_size =
         usize::try_from(limits.max_pixels.saturating_mul(12)).unwrap_or(usize::MAX);
+    let mut reader = reader;
+    check_tiff_ifd(&mut reader).map_err(|reason| decode_err(path, Format::Tiff, reason))?;
     let mut dec = tiff::decoder::Decoder::new(reader)
         .map_err(de)?
         .with_limits(tl);

@@ -15,11 +15,16 @@ fn pairs(t: Table) -> Result<(Table, Rows)> {
     if t.header.len() < 2 {
         return Err(t.error(1, "expected two columns: left and a value"));
     }
-    let rows = t
+    let rows: Rows = t
         .rows
         .iter()
         .map(|(line, f)| (*line, f[0].clone(), f[1].clone()))
         .collect();
+    // An empty key names no pair (and would be written as a blank line, which readers skip:
+    // found by the fuzz target csv_groups).
+    if let Some((line, _, _)) = rows.iter().find(|(_, k, _)| k.is_empty()) {
+        return Err(t.error(*line, "the left image name is empty"));
+    }
     Ok((t, rows))
 }
 

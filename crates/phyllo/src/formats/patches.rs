@@ -223,6 +223,18 @@ pub fn from_table(t: Table) -> Result<Vec<PatchRecord>> {
             }
             _ => None,
         };
+        let (area_mm2, zenith_deg): (f64, f64) = (t.number(line, f, ca)?, t.number(line, f, cz)?);
+        // A kept patch enters the distributions: it needs a zenith angle and an area.
+        if kept && !(area_mm2.is_finite() && area_mm2 >= 0.0 && (0.0..=180.0).contains(&zenith_deg))
+        {
+            return Err(t.error(
+                line,
+                format!(
+                    "a kept patch needs a zenith angle from 0 to 180° and an area of 0 mm² or \
+                     more, not {zenith_deg}° and {area_mm2} mm²"
+                ),
+            ));
+        }
         out.push(PatchRecord {
             left: f[cl].clone(),
             right: text(col("right")),
@@ -233,8 +245,8 @@ pub fn from_table(t: Table) -> Result<Vec<PatchRecord>> {
             region: f[cg].clone(),
             pixels: count(col("pixels"))?,
             pixels_with_points: count(col("pixels_with_points"))?,
-            area_mm2: t.number(line, f, ca)?,
-            zenith_deg: t.number(line, f, cz)?,
+            area_mm2,
+            zenith_deg,
             azimuth_deg: opt_number(&t, line, f, caz)?,
             variance_mm2: num(col("variance_mm2"))?.unwrap_or(f64::NAN),
             rms_mm: num(col("rms_mm"))?.unwrap_or(f64::NAN),
