@@ -197,13 +197,37 @@ where
         source: Box::new(e),
     };
     w.write_record(header).map_err(bad)?;
+    // Rows whose first field starts with `#` would read back as comment lines (the fuzz
+    // target csv_groups found keys lost that way): their first field is quoted.
+    let mut comment_like = Vec::new();
     for r in rows {
+        if r.first().is_some_and(|f| {
+            String::from_utf8_lossy(f.as_ref())
+                .trim_start()
+                .starts_with('#')
+        }) {
+            w.flush().map_err(|e| bad(e.into()))?;
+            comment_like.push(w.get_ref().len());
+        }
         w.write_record(&r).map_err(bad)?;
     }
-    w.into_inner().map_err(|e| Error::Encode {
+    let mut out = w.into_inner().map_err(|e| Error::Encode {
         what: "a CSV table".into(),
         source: e.to_string().into(),
-    })
+    })?;
+    for &start in comment_like.iter().rev() {
+        if out.get(start) == Some(&b'"') {
+            continue; // quoted already
+        }
+        // Unquoted, so the field holds no comma, quote or line break.
+        let end = out[start..]
+            .iter()
+            .position(|&b| matches!(b, b',' | b'\n' | b'\r'))
+            .map_or(out.len(), |k| start + k);
+        out.insert(end, b'"');
+        out.insert(start, b'"');
+    }
+    Ok(out)
 }
 
 /// `v` with `digits` decimals, or an empty field.
