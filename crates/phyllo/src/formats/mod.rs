@@ -62,8 +62,10 @@ impl Table {
     pub fn parse(bytes: &[u8], path: &Path) -> Result<Self> {
         // Comment lines (`#` after optional blanks) become empty lines, which the reader
         // skips, so that byte offsets and line numbers stay those of the file.
+        // A line inside a quoted field is not a comment (the fuzz target csv_times found
+        // such a line blanked).
         let mut text = bytes.to_vec();
-        let mut start = 0;
+        let (mut start, mut in_quotes) = (0, false);
         while start < text.len() {
             let end = text[start..]
                 .iter()
@@ -72,8 +74,10 @@ impl Table {
             let first = text[start..end]
                 .iter()
                 .position(|b| !b.is_ascii_whitespace());
-            if first.is_some_and(|k| text[start + k] == b'#') {
+            if !in_quotes && first.is_some_and(|k| text[start + k] == b'#') {
                 text[start..end].fill(b' ');
+            } else {
+                in_quotes = quoted_after(&text[start..end], in_quotes);
             }
             start = end + 1;
         }
@@ -160,6 +164,34 @@ impl Table {
             )
         })
     }
+}
+
+/// Whether a quoted field is still open after `line`, given whether one was open before it
+/// (RFC 4180 as the `csv` crate reads it: a quote opens a field only at its start, `""` inside
+/// a quoted field is a quote).
+fn quoted_after(line: &[u8], mut in_quotes: bool) -> bool {
+    let (mut i, mut field_start) = (0, !in_quotes);
+    while i < line.len() {
+        let b = line[i];
+        if in_quotes {
+            if b == b'"' {
+                if line.get(i + 1) == Some(&b'"') {
+                    i += 1;
+                } else {
+                    in_quotes = false;
+                }
+            }
+        } else if b == b',' {
+            field_start = true;
+            i += 1;
+            continue;
+        } else if field_start && b == b'"' {
+            in_quotes = true;
+        }
+        field_start = false;
+        i += 1;
+    }
+    in_quotes
 }
 
 fn csv_error(path: &Path, e: &csv::Error, bytes: &[u8]) -> Error {
