@@ -540,14 +540,13 @@ fn check_tiff_ifd<R: Read + Seek>(r: &mut R) -> std::result::Result<(), String> 
     Ok(())
 }
 
-fn read_tiff<R: Read + Seek>(path: &Path, reader: R, limits: &ReadLimits) -> Result<DynImage> {
+fn read_tiff<R: Read + Seek>(path: &Path, mut reader: R, limits: &ReadLimits) -> Result<DynImage> {
     use tiff::ColorType as C;
     use tiff::decoder::DecodingResult as D;
     let de = |e: tiff::TiffError| decode_err(path, Format::Tiff, e);
     let mut tl = tiff::decoder::Limits::default();
     tl.decoding_buffer_size =
         usize::try_from(limits.max_pixels.saturating_mul(12)).unwrap_or(usize::MAX);
-    let mut reader = reader;
     check_tiff_ifd(&mut reader).map_err(|reason| decode_err(path, Format::Tiff, reason))?;
     let mut dec = tiff::decoder::Decoder::new(reader)
         .map_err(de)?
