@@ -117,13 +117,22 @@ fn sigkill_500(backend: Backend, name: &str) {
     let p = db.open();
     let mut watchdog = db.spawn("watchdog", &["--interval-s", "0.1"], "watchdog.log");
     let mut rng = Rng(0x5eed_2009);
-    let (mut kills, mut lives) = (0, 0);
+    let (mut kills, mut lives, mut at_once) = (0, 0, 0);
     let t0 = Instant::now();
     while kills < 500 {
         assert!(
             t0.elapsed() < Duration::from_secs(400),
             "only {kills} kills in 400 s"
         );
+        // The kill comes at a random point in the job, up to 30 ms in; once a quarter of the
+        // observations is left, at once, so that the campaign outlasts the 500 kills however
+        // fast the jobs run (a life of 30 ms may finish short jobs before it is killed).
+        let unfinished = db.count(
+            &p,
+            "SELECT COUNT(*) FROM observation WHERE status NOT IN ('measured', 'invalid')",
+            &[],
+        ) as usize;
+        let late = unfinished * 4 < observations;
         let node = format!("k{lives}");
         lives += 1;
         let mut w = db.spawn("worker", &["--node", &node], "worker.log");
@@ -138,12 +147,14 @@ fn sigkill_500(backend: Backend, name: &str) {
         while holding(&p) == 0 && started.elapsed() < Duration::from_secs(20) {
             std::thread::sleep(Duration::from_millis(2));
         }
-        std::thread::sleep(Duration::from_millis(rng.below(30)));
+        let pause_ms = rng.below(30);
+        std::thread::sleep(Duration::from_millis(if late { 0 } else { pause_ms }));
         w.kill().unwrap();
         w.wait().unwrap();
         // Mid-job: the killed worker still held a job.
         if holding(&p) > 0 {
             kills += 1;
+            at_once += usize::from(late);
         }
         let left = db.count(
             &p,
@@ -172,7 +183,8 @@ fn sigkill_500(backend: Backend, name: &str) {
     let (rescued, rejected) = assert_complete(&db, observations);
     assert_same_files(&reference, &export(&db, "export"));
     eprintln!(
-        "{name}: {kills} SIGKILLs mid-job in {lives} worker lives over {observations} observations; \
+        "{name}: {kills} SIGKILLs mid-job ({at_once} as soon as the job was claimed) in {lives} \
+         worker lives over {observations} observations; \
          {rescued} leases rescued, {rejected} late writes rejected; nothing lost or duplicated; \
          export equals phyllo discs ({:.0} s)",
         t0.elapsed().as_secs_f64()
