@@ -452,6 +452,11 @@ pub struct MosaicArgs {
     /// Height-map cell size (mm). Default 100.
     #[arg(long, default_value_t = 100.0)]
     pub cell_mm: f64,
+    /// Keep every view's points where views overlap. By default the views are cut to
+    /// non-overlapping regions, each surface point kept from the view that sees it closest to
+    /// its axis (the dissertation's Fig. 5c,d), so the cloud has no doubled layers.
+    #[arg(long)]
+    pub keep_overlaps: bool,
 }
 
 /// `phyllo bench flow`.

@@ -278,6 +278,8 @@ fn mosaic(a: &MosaicArgs, json: bool) -> Result<()> {
     let config = MosaicConfig {
         mesh_blocks: a.mesh.as_ref().map(|_| a.blocks),
         height_map_cell_mm: a.height_map.as_ref().map(|_| a.cell_mm),
+        keep_overlaps: a.keep_overlaps,
+        ..MosaicConfig::default()
     };
     let outputs = MosaicOutputs {
         cloud: a.output.clone(),

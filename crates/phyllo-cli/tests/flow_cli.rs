@@ -255,14 +255,35 @@ fn mosaic_of_views_from_a_views_file() {
     assert_eq!(summary["mesh_vertices"].as_u64(), Some(16));
     assert_eq!(summary["mesh_faces"].as_u64(), Some(18));
     let c = ply::read(Path::new(&cloud)).unwrap();
-    assert!(
-        c.points_mm.len() > 4 * 80 * 60 * 9 / 10,
-        "{}",
-        c.points_mm.len()
-    );
+    // The four views overlap: the cut keeps each view's region once.
+    let record = &summary["record"]["cut"];
+    let dropped =
+        record["dropped_overlap"].as_u64().unwrap() + record["dropped_seam"].as_u64().unwrap();
+    assert!(dropped > 4 * 80 * 60 / 10, "{record}");
+    let total: u64 = summary["record"]["views"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v[2].as_u64().unwrap())
+        .sum();
+    assert!(total > 4 * 80 * 60 * 9 / 10, "{total}");
+    assert_eq!(c.points_mm.len() as u64 + dropped, total);
     for p in &c.points_mm {
         assert!(p[2].abs() < 1.0, "point {p:?} off the ground");
     }
+    // --keep-overlaps keeps every point.
+    let all = s(&dir.join("all.ply"));
+    ok(&phyllo(&[
+        "mosaic",
+        &s(&views),
+        "-o",
+        &all,
+        "--keep-overlaps",
+    ]));
+    assert_eq!(
+        ply::read(Path::new(&all)).unwrap().points_mm.len() as u64,
+        total
+    );
     let h = io::read_pfm(&hm).unwrap();
     assert!(
         h.as_slice()

@@ -13,8 +13,12 @@
 //!
 //! with `C₀` the level camera looking north.
 
+mod cut;
+
 use nalgebra::{Isometry3, Matrix3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use phyllo_image::{GrayF32, Image};
+
+pub use cut::{Cut, CutParams, cut};
 
 /// The geometry of a pan/tilt head.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -144,11 +148,24 @@ impl MosaicView {
 /// The confident points of every view in the world frame (mm), and each point's distance
 /// from its view's camera (mm).
 pub fn merge(head: &PanTiltHead, views: &[MosaicView]) -> (Vec<[f32; 3]>, Vec<f32>) {
+    merge_kept(head, views, None)
+}
+
+/// [`merge`] of the points a [`Cut`] keeps (all of them for `None`).
+pub fn merge_kept(
+    head: &PanTiltHead,
+    views: &[MosaicView],
+    cut: Option<&Cut>,
+) -> (Vec<[f32; 3]>, Vec<f32>) {
     let mut points = Vec::new();
     let mut ranges = Vec::new();
-    for v in views {
+    for (i, v) in views.iter().enumerate() {
         let pose = head.world_from_camera(v.pan_deg, v.tilt_deg);
-        for p in &v.points_mm {
+        let keep = cut.and_then(|c| c.keep.get(i));
+        for (k, p) in v.points_mm.iter().enumerate() {
+            if keep.is_some_and(|flags| !flags.get(k).copied().unwrap_or(true)) {
+                continue;
+            }
             let c = Point3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
             let w = pose * c;
             points.push([w.x as f32, w.y as f32, w.z as f32]);

@@ -35,7 +35,7 @@
 use std::path::{Path, PathBuf};
 
 use phyllo_camera::Intrinsics;
-use phyllo_geometry::mosaic::{self, HeightMap, Mesh, MosaicView, PanTiltHead};
+use phyllo_geometry::mosaic::{self, CutParams, HeightMap, Mesh, MosaicView, PanTiltHead};
 use phyllo_geometry::ply::PointCloud;
 use serde::{Deserialize, Serialize};
 
@@ -245,10 +245,29 @@ pub struct MosaicRecord {
     pub views: Vec<(String, String, usize)>,
     /// Points in the mosaic.
     pub points: usize,
+    /// The cut of the overlaps (`None`: every view's points kept, `keep_overlaps`).
+    pub cut: Option<CutRecord>,
     /// Blocks per view side of the mesh.
     pub blocks: Option<usize>,
     /// Height-map cell (mm).
     pub cell_mm: Option<f64>,
+}
+
+/// What the cut of the overlaps did, and with which parameters.
+#[derive(Clone, Debug, Serialize)]
+pub struct CutRecord {
+    /// Points dropped because another view sees their surface closer to its axis.
+    pub dropped_overlap: usize,
+    /// Points dropped at the region borders.
+    pub dropped_seam: usize,
+    /// Views whose projection could not be fitted to their points (cut by the seam pass only).
+    pub unfitted_views: usize,
+    /// Kept points per view, in the views file's order.
+    pub kept_per_view: Vec<usize>,
+    /// The same-surface tolerance used (fraction of the range).
+    pub same_surface_tolerance: f64,
+    /// The seam separation used (pixel footprints).
+    pub seam_separation_px: f64,
 }
 
 /// The views of a views file as points in their camera frames, with each file's SHA-256.
@@ -282,7 +301,7 @@ pub fn load_views(views: &Views) -> Result<Vec<(MosaicView, String)>, Error> {
 }
 
 /// The settings of the mosaic workflow.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MosaicConfig {
     /// Build the block-mean mesh with this many blocks per view side (the dissertation's
@@ -290,6 +309,29 @@ pub struct MosaicConfig {
     pub mesh_blocks: Option<usize>,
     /// Build a height map of the outer canopy with cells of this size (mm); none by default.
     pub height_map_cell_mm: Option<f64>,
+    /// Keep every view's points where views overlap (doubled layers). By default the views
+    /// are cut to non-overlapping regions, each surface point kept from the view that sees it
+    /// closest to its axis (the dissertation's Fig. 5c,d; [`mosaic::cut`]).
+    pub keep_overlaps: bool,
+    /// The cut's same-surface test: a better-placed view's point counts as the same surface
+    /// when its range differs by at most this fraction (dimensionless). Default 0.02.
+    pub same_surface_tolerance: f64,
+    /// The cut's smallest distance between points of different views, in pixel footprints
+    /// (`range / f`). Default 1.
+    pub seam_separation_px: f64,
+}
+
+impl Default for MosaicConfig {
+    fn default() -> Self {
+        let cut = CutParams::default();
+        Self {
+            mesh_blocks: None,
+            height_map_cell_mm: None,
+            keep_overlaps: false,
+            same_surface_tolerance: cut.same_surface_tolerance,
+            seam_separation_px: cut.seam_separation_px,
+        }
+    }
 }
 
 impl Settings for MosaicConfig {
@@ -306,6 +348,17 @@ impl Settings for MosaicConfig {
                 "height_map_cell_mm",
                 format!("{c}: must be finite and > 0"),
             ));
+        }
+        for (name, v, max) in [
+            ("same_surface_tolerance", self.same_surface_tolerance, 1.0),
+            ("seam_separation_px", self.seam_separation_px, 100.0),
+        ] {
+            if !(v.is_finite() && v > 0.0 && v <= max) {
+                return Err(Error::config(
+                    name,
+                    format!("{v}: must be finite, > 0 and at most {max}"),
+                ));
+            }
         }
         Ok(())
     }
@@ -327,7 +380,7 @@ impl Workflow for Mosaic {
     ) -> Result<MosaicRun, Error> {
         config.validate()?;
         progress.stage("views", 1);
-        let run = run(views, config.mesh_blocks, config.height_map_cell_mm)
+        let run = run(views, config)
             .map_err(|e| e.during(format!("the mosaic of {}", views.display())))?;
         progress.advance(1);
         Ok(run)
@@ -335,20 +388,18 @@ impl Workflow for Mosaic {
 }
 
 /// Runs the pipeline on a views file.
-pub fn run(
-    views_path: &Path,
-    blocks: Option<usize>,
-    cell_mm: Option<f64>,
-) -> Result<MosaicRun, Error> {
+pub fn run(views_path: &Path, config: &MosaicConfig) -> Result<MosaicRun, Error> {
     let views = read_views(views_path)?;
-    MosaicConfig {
-        mesh_blocks: blocks,
-        height_map_cell_mm: cell_mm,
-    }
-    .validate()?;
+    config.validate()?;
+    let (blocks, cell_mm) = (config.mesh_blocks, config.height_map_cell_mm);
     let loaded = load_views(&views)?;
     let list: Vec<MosaicView> = loaded.iter().map(|(v, _)| v.clone()).collect();
-    let (points, _) = mosaic::merge(&views.head, &list);
+    let params = CutParams {
+        same_surface_tolerance: config.same_surface_tolerance,
+        seam_separation_px: config.seam_separation_px,
+    };
+    let cut = (!config.keep_overlaps).then(|| mosaic::cut(&views.head, &list, &params));
+    let (points, _) = mosaic::merge_kept(&views.head, &list, cut.as_ref());
     let mesh = blocks.map(|k| mosaic::grid_mesh(&views.head, &list, k));
     let height_map = match cell_mm {
         Some(c) => Some(mosaic::height_map(&points, c).ok_or_else(|| {
@@ -376,13 +427,29 @@ pub fn run(
             })
             .collect(),
         points: points.len(),
+        cut: cut.as_ref().map(|c| CutRecord {
+            dropped_overlap: c.dropped_overlap,
+            dropped_seam: c.dropped_seam,
+            unfitted_views: c.unfitted_views,
+            kept_per_view: c
+                .keep
+                .iter()
+                .map(|k| k.iter().filter(|k| **k).count())
+                .collect(),
+            same_surface_tolerance: params.same_surface_tolerance,
+            seam_separation_px: params.seam_separation_px,
+        }),
         blocks,
         cell_mm,
     };
     let cloud = PointCloud {
         points_mm: points,
         comments: vec![
-            "phyllo mosaic: confident points of all views".into(),
+            if cut.is_some() {
+                "phyllo mosaic: confident points of all views, overlaps cut".into()
+            } else {
+                "phyllo mosaic: confident points of all views, overlaps kept".into()
+            },
             "frame: world (x east, y north, z up); unit: mm".into(),
         ],
         ..PointCloud::default()
@@ -472,8 +539,15 @@ impl Report for MosaicRun {
     }
 
     fn text(&self, _: &MosaicOutputs, written: &[PathBuf]) -> String {
+        let cut = match &self.record.cut {
+            Some(c) => format!(
+                " ({} dropped where a view sees the surface better, {} at the seams)",
+                c.dropped_overlap, c.dropped_seam
+            ),
+            None => " (overlaps kept)".into(),
+        };
         format!(
-            "{} views, {} points in the world frame; wrote {}",
+            "{} views, {} points in the world frame{cut}; wrote {}",
             self.record.views.len(),
             self.record.points,
             display_paths(written).join(", ")

@@ -1,6 +1,8 @@
 //! A mosaic of 3 × 3 pan/tilt views of a known surface (a textured ground plane 3 m below the
 //! head), each reconstructed by small-baseline flow from 5 rendered frames: every confident
-//! point must land within 0.5 % of its viewing distance of the true surface (issue 7).
+//! point must land within 0.5 % of its viewing distance of the true surface (issue 7); cut to
+//! non-overlapping regions (the seed's Fig. 5c,d), no two points of different views lie closer
+//! than the sampling distance and the cut cloud covers what the views covered (issue 24).
 
 #![allow(
     clippy::unwrap_used,
@@ -11,7 +13,11 @@
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use phyllo::camera::{Camera, Distortion, Intrinsics};
 use phyllo::flow::{FlowParams, estimate_flow, support_point_map};
-use phyllo::geometry::mosaic::{MosaicView, PanTiltHead, grid_mesh, height_map, merge};
+use std::collections::HashMap;
+
+use phyllo::geometry::mosaic::{
+    CutParams, MosaicView, PanTiltHead, cut, grid_mesh, height_map, merge, merge_kept,
+};
 use phyllo::image::GrayF32;
 use phyllo::synth::render::{RenderSettings, View, render};
 use phyllo::synth::scene::{Kind, Light, Object, Scene};
@@ -118,4 +124,111 @@ fn mosaic_of_nine_views_lands_on_the_ground() {
     for z in hm.z_mm.as_slice().iter().filter(|z| z.is_finite()) {
         assert!(z.abs() < 40.0, "{z}");
     }
+
+    // The cut: each view keeps its own region.
+    let c = cut(&head, &views, &CutParams::default());
+    let (kept, kept_ranges) = merge_kept(&head, &views, Some(&c));
+    assert_eq!(kept.len(), c.kept());
+    let owners = |keep: Option<&Vec<Vec<bool>>>| -> Vec<usize> {
+        views
+            .iter()
+            .enumerate()
+            .flat_map(|(i, v)| {
+                let n = keep.map_or(v.points_mm.len(), |k| k[i].iter().filter(|k| **k).count());
+                std::iter::repeat_n(i, n)
+            })
+            .collect()
+    };
+    let before = close_pairs(&points, &ranges, &owners(None));
+    let after = close_pairs(&kept, &kept_ranges, &owners(Some(&c.keep)));
+    // Coverage: each dropped point has a kept point within two sampling distances.
+    let flags: Vec<bool> = c.keep.iter().flatten().copied().collect();
+    let dropped: Vec<([f32; 3], f32)> = points
+        .iter()
+        .zip(&ranges)
+        .zip(&flags)
+        .filter(|(_, k)| !**k)
+        .map(|((p, r), _)| (*p, *r))
+        .collect();
+    let holes = uncovered(&dropped, &kept, 2.0);
+    eprintln!(
+        "cut: {} of {} points kept ({} dropped in other views' regions, {} at the seams); \
+         points of different views closer than the sampling distance: {before} before, {after} \
+         after; dropped points without a kept point within two sampling distances: {holes} of {}",
+        kept.len(),
+        points.len(),
+        c.dropped_overlap,
+        c.dropped_seam,
+        dropped.len()
+    );
+    assert!(
+        before > 10_000,
+        "the views do not overlap: {before} close pairs"
+    );
+    assert_eq!(after, 0, "doubled points remain");
+    assert_eq!(holes, 0, "the cut left holes");
+    assert!(kept.len() < points.len() * 3 / 4, "{} kept", kept.len());
+}
+
+/// Points of `dropped` (with their ranges) without a point of `kept` within `factor` pixel
+/// footprints (range / f).
+fn uncovered(dropped: &[([f32; 3], f32)], kept: &[[f32; 3]], factor: f64) -> usize {
+    let cell = dropped
+        .iter()
+        .map(|(_, r)| factor * f64::from(*r) / F_PX)
+        .fold(0.0f64, f64::max);
+    let key = |p: &[f32; 3]| p.map(|c| (f64::from(c) / cell).floor() as i64);
+    let mut grid: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
+    for (i, p) in kept.iter().enumerate() {
+        grid.entry(key(p)).or_default().push(i);
+    }
+    dropped
+        .iter()
+        .filter(|(p, r)| {
+            let limit = factor * f64::from(*r) / F_PX;
+            let k = key(p);
+            !(0..27).any(|d| {
+                let c = [k[0] + d % 3 - 1, k[1] + d / 3 % 3 - 1, k[2] + d / 9 - 1];
+                grid.get(&c).into_iter().flatten().any(|&j| {
+                    let q = &kept[j];
+                    (0..3)
+                        .map(|e| (f64::from(p[e]) - f64::from(q[e])).powi(2))
+                        .sum::<f64>()
+                        < limit * limit
+                })
+            })
+        })
+        .count()
+}
+
+/// Points of different views closer than the sampling distance: the larger of the two points'
+/// pixel footprints (range / f).
+fn close_pairs(points: &[[f32; 3]], ranges: &[f32], owner: &[usize]) -> usize {
+    let footprint: Vec<f64> = ranges.iter().map(|r| f64::from(*r) / F_PX).collect();
+    let cell = footprint.iter().copied().fold(0.0f64, f64::max);
+    let key = |p: &[f32; 3]| p.map(|c| (f64::from(c) / cell).floor() as i64);
+    let mut grid: HashMap<[i64; 3], Vec<usize>> = HashMap::new();
+    for (i, p) in points.iter().enumerate() {
+        grid.entry(key(p)).or_default().push(i);
+    }
+    let mut pairs = 0;
+    for (i, p) in points.iter().enumerate() {
+        let k = key(p);
+        for d in 0..27 {
+            let c = [k[0] + d % 3 - 1, k[1] + d / 3 % 3 - 1, k[2] + d / 9 - 1];
+            for &j in grid.get(&c).into_iter().flatten() {
+                if j > i && owner[j] != owner[i] {
+                    let q = &points[j];
+                    let d2: f64 = (0..3)
+                        .map(|e| (f64::from(p[e]) - f64::from(q[e])).powi(2))
+                        .sum();
+                    let limit = footprint[i].max(footprint[j]);
+                    if d2 < limit * limit {
+                        pairs += 1;
+                    }
+                }
+            }
+        }
+    }
+    pairs
 }
