@@ -314,8 +314,16 @@ fn dashboard_on_a_postgres_campaign_in_headless_chromium() {
     assert_eq!(b.text(&el), "active");
     let toggle = b.find("#toggle-acquisition");
     b.click(&toggle);
-    let el = b.find("#acquisition-state");
-    assert_eq!(b.text(&el), "paused");
+    // The form posts and the page comes back; the click need not wait for it.
+    common::screen::wait_for(
+        Duration::from_secs(10),
+        "the page to show acquisition paused",
+        || {
+            b.script(
+                "const e = document.querySelector('#acquisition-state'); return e ? e.textContent : '';",
+            ) == "paused"
+        },
+    );
     assert_eq!(p.core("acquisition").unwrap().as_deref(), Some("paused"));
     // The live counters arrive by server-sent events.
     let live = b.find("[data-live='acquisition']");
@@ -480,6 +488,8 @@ fn dashboard_on_a_postgres_campaign_in_headless_chromium() {
         );
     }
 
+    brapi(&srv.base, &out.join("export"));
+
     // The database disappears: pages and the API say so, the server keeps running.
     p.block_on(async {
         let admin = phyllo_screen::db::Db::connect(
@@ -503,4 +513,221 @@ fn dashboard_on_a_postgres_campaign_in_headless_chromium() {
     drop(srv);
     drop(p);
     drop(db);
+}
+
+/// BrAPI v2 on the campaign: the study, its plants as observation units and their
+/// observations equal the export's; every response valid against the BrAPI specification's
+/// OpenAPI document (the project's YAML joined by scripts/brapi-spec.py), checked by
+/// schemathesis; BrAPI.js, the Breeding API's JavaScript client, reads the same observations.
+fn brapi(base: &str, export: &std::path::Path) {
+    let api = |path: &str| get(&format!("{base}/brapi/v2{path}"), &[]);
+    let info = api("/serverinfo").json();
+    let services: Vec<&str> = info["result"]["calls"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["service"].as_str().unwrap())
+        .collect();
+    assert!(services.contains(&"observations"), "{services:?}");
+    let studies = api("/studies").json();
+    let names: Vec<&str> = studies["result"]["data"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["studyDbId"].as_str().unwrap())
+        .collect();
+    assert!(names.contains(&"demo"), "{names:?}");
+    assert_eq!(studies["metadata"]["pagination"]["totalCount"], names.len());
+    assert_eq!(api("/studies/demo").json()["result"]["studyName"], "demo");
+    // The export's plants, values and growth rates.
+    let exported = phyllo::formats::observations::read(&export.join("observations.csv")).unwrap();
+    let growth = phyllo::formats::growth::read(&export.join("growth.csv")).unwrap();
+    let plants: std::collections::BTreeSet<&str> = exported
+        .iter()
+        .map(|o| o.plant_id.as_str())
+        .filter(|p| !p.is_empty())
+        .collect();
+    let units = api("/observationunits?studyDbId=demo").json();
+    let units = units["result"]["data"].as_array().unwrap();
+    assert_eq!(units.len(), plants.len());
+    let unit_of: std::collections::HashMap<String, String> = units
+        .iter()
+        .map(|u| {
+            (
+                u["observationUnitName"].as_str().unwrap().to_string(),
+                u["observationUnitDbId"].as_str().unwrap().to_string(),
+            )
+        })
+        .collect();
+    let mut expected: Vec<(String, String, String)> = Vec::new();
+    for o in exported.iter().filter(|o| o.is_valid()) {
+        for (var, v, digits) in [("A2D_mm2", o.a2d_mm2, 4), ("A3D_mm2", o.a3d_mm2, 4)] {
+            if let Some(v) = v {
+                expected.push((
+                    unit_of[&o.plant_id].clone(),
+                    var.into(),
+                    format!("{v:.digits$}"),
+                ));
+            }
+        }
+    }
+    for g in &growth {
+        for (var, v) in [
+            ("RGR_A2D_percent_per_h", g.rgr_a2d_percent_per_h),
+            ("RGR_A3D_percent_per_h", g.rgr_a3d_percent_per_h),
+        ] {
+            if v.is_finite() {
+                expected.push((unit_of[&g.plant_id].clone(), var.into(), format!("{v:.4}")));
+            }
+        }
+    }
+    expected.sort();
+    assert!(expected.len() > 200, "{} observations", expected.len());
+    let listed = api("/observations?studyDbId=demo&pageSize=10000").json();
+    let mut got: Vec<(String, String, String)> = listed["result"]["data"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|o| {
+            (
+                o["observationUnitDbId"].as_str().unwrap().to_string(),
+                o["observationVariableDbId"].as_str().unwrap().to_string(),
+                o["value"].as_str().unwrap().to_string(),
+            )
+        })
+        .collect();
+    got.sort();
+    let differ: Vec<_> = got
+        .iter()
+        .zip(&expected)
+        .filter(|(a, b)| a != b)
+        .take(3)
+        .collect();
+    assert!(
+        got == expected,
+        "BrAPI observations differ from the export: {} vs {}; first {differ:?}",
+        got.len(),
+        expected.len()
+    );
+    // One observation by its id, a unit by its id, a page, filters, errors.
+    let first = &listed["result"]["data"][0];
+    let one = api(&format!(
+        "/observations/{}",
+        first["observationDbId"].as_str().unwrap()
+    ))
+    .json();
+    assert_eq!(&one["result"], first);
+    let unit = api(&format!(
+        "/observationunits/{}",
+        units[0]["observationUnitDbId"].as_str().unwrap()
+    ))
+    .json();
+    assert_eq!(&unit["result"], &units[0]);
+    let page =
+        api("/observations?studyDbId=demo&pageSize=7&page=2&observationVariableDbId=A3D_mm2")
+            .json();
+    let m = &page["metadata"]["pagination"];
+    let n_a3d = expected.iter().filter(|e| e.1 == "A3D_mm2").count();
+    assert_eq!(m["totalCount"], n_a3d);
+    assert_eq!(m["totalPages"], n_a3d.div_ceil(7));
+    assert_eq!(page["result"]["data"].as_array().unwrap().len(), 7);
+    assert_eq!(
+        api("/observations?seasonDbId=2009").json()["result"]["data"],
+        json!([])
+    );
+    for (path, code) in [
+        ("/observations?page=-1", 400),
+        ("/observations?pageSize=0", 400),
+        ("/studies?active=perhaps", 400),
+        ("/studies/nope", 404),
+        ("/observationunits/0", 404),
+        ("/observations/9-A3D_mm2-77", 404),
+        ("/observations/x", 404),
+        ("/variables/height", 404),
+    ] {
+        let a = api(path);
+        assert_eq!(a.status, code, "{path}");
+        assert!(
+            a.json().as_str().unwrap().starts_with("ERROR - "),
+            "{path}: {}",
+            a.text()
+        );
+    }
+    assert_eq!(
+        api("/variables").json()["result"]["data"]
+            .as_array()
+            .unwrap()
+            .len(),
+        6
+    );
+
+    // Every response against the BrAPI specification. Its GET /observationunits/{id} lists
+    // no 404 (every other single-item GET does), so that operation is checked without the
+    // documented-status check; an unknown unit is still 404.
+    let spec = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data/brapi/brapi-v2-subset.json");
+    let st = phyllo_testutil::peer_python()
+        .parent()
+        .unwrap()
+        .join("schemathesis");
+    let all = "not_a_server_error,status_code_conformance,content_type_conformance,\
+               response_schema_conformance";
+    let unit_checks = "not_a_server_error,content_type_conformance,response_schema_conformance";
+    for (select, checks) in [("--exclude-path", all), ("--include-path", unit_checks)] {
+        let o = Command::new(&st)
+            .args([
+                "run",
+                &s(&spec),
+                "--url",
+                &format!("{base}/brapi/v2"),
+                "--checks",
+                checks,
+                "--max-examples",
+                "25",
+                "--seed",
+                "1",
+                "--workers",
+                "1",
+                select,
+                "/observationunits/{observationUnitDbId}",
+            ])
+            .output()
+            .unwrap();
+        assert!(
+            o.status.success(),
+            "BrAPI responses fail the specification:\n{}",
+            String::from_utf8_lossy(&o.stdout)
+        );
+    }
+
+    // BrAPI.js reads the same units and observations, 97 per page.
+    let client = phyllo_testutil::brapi_client_modules();
+    let o = Command::new("node")
+        .arg(phyllo_testutil::peer_script("brapi_read.js"))
+        .args([&format!("{base}/brapi/v2"), "demo", "97"])
+        .env("NODE_PATH", &client)
+        .output()
+        .unwrap_or_else(|e| panic!("run node: {e} (scripts/peers/brapi-client.sh needs it)"));
+    assert!(
+        o.status.success(),
+        "BrAPI.js failed (scripts/peers/brapi-client.sh installs it into {}):\n{}",
+        client.display(),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let read: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(read["units"].as_array().unwrap().len(), plants.len());
+    let mut by_client: Vec<(String, String, String)> = read["observations"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| {
+            (
+                t[0].as_str().unwrap().to_string(),
+                t[1].as_str().unwrap().to_string(),
+                t[2].as_str().unwrap().to_string(),
+            )
+        })
+        .collect();
+    by_client.sort();
+    assert!(by_client == expected, "BrAPI.js read other observations");
 }

@@ -42,6 +42,14 @@ pub fn peer_python() -> PathBuf {
     p
 }
 
+/// The `node_modules` folder of BrAPI.js (`scripts/peers/brapi-client.sh` installs it):
+/// `$PHYLLO_BRAPI_CLIENT/node_modules`, default `target/brapi-client/node_modules`.
+pub fn brapi_client_modules() -> PathBuf {
+    std::env::var_os("PHYLLO_BRAPI_CLIENT")
+        .map_or_else(|| root().join("target/brapi-client"), PathBuf::from)
+        .join("node_modules")
+}
+
 /// A script of `scripts/peers/`.
 pub fn peer_script(name: &str) -> PathBuf {
     root().join("scripts/peers").join(name)

@@ -210,7 +210,8 @@ fn same_origin(headers: &HeaderMap) -> std::result::Result<(), String> {
 /// in the request for the pages.
 pub async fn guard(State(state): State<Arc<AppState>>, mut req: Request, next: Next) -> Response {
     let path = req.uri().path().to_string();
-    let api = path.starts_with("/api/");
+    let brapi = path.starts_with("/brapi/");
+    let api = path.starts_with("/api/") || brapi;
     let public = path.starts_with("/static/") || path == "/login";
     let headers = req.headers();
     let from_bearer = bearer(headers);
@@ -242,6 +243,18 @@ pub async fn guard(State(state): State<Arc<AppState>>, mut req: Request, next: N
     let role = match (role, public) {
         (Some(r), _) => r,
         (None, true) => Role::Viewer,
+        (None, false) if brapi => {
+            // BrAPI's 401 is a JSON string.
+            let body = serde_json::Value::String(
+                "ERROR - this server needs a token: send Authorization: Bearer TOKEN".into(),
+            );
+            return (
+                axum::http::StatusCode::UNAUTHORIZED,
+                [(axum::http::header::CONTENT_TYPE, "application/json")],
+                body.to_string(),
+            )
+                .into_response();
+        }
         (None, false) if api => {
             return DashError::Unauthorized(
                 "this dashboard needs a token: send Authorization: Bearer TOKEN".into(),

@@ -226,6 +226,9 @@ pub fn paths(plant: &str) -> Vec<String> {
         &format!("/api/campaigns/bench/plants/{plant}"),
         "/api/jobs",
         "/api/runtime",
+        "/brapi/v2/studies",
+        "/brapi/v2/observationunits?studyDbId=bench",
+        "/brapi/v2/observations?studyDbId=bench&pageSize=1000",
     ]
     .iter()
     .map(|s| s.to_string())

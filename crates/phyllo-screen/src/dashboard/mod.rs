@@ -13,11 +13,13 @@
 //! so; the server keeps running and recovers when the database returns.
 //!
 //! Modules: [`data`] (what each page shows, read from the database), [`auth`] (tokens, roles,
-//! cross-site checks), `pages` and `plate` (the HTML), `api` (JSON, CSV, events, the OpenAPI document).
+//! cross-site checks), `pages` and `plate` (the HTML), `api` (JSON, CSV, events, the OpenAPI document),
+//! `brapi` (BrAPI v2 under `/brapi/v2`: studies, observation units, variables, observations).
 
 mod api;
 pub mod auth;
 pub mod bench;
+mod brapi;
 pub mod data;
 mod openapi;
 mod pages;
@@ -171,6 +173,7 @@ pub fn router(state: Arc<AppState>) -> Router {
     Router::new()
         .merge(pages::routes())
         .nest("/api", api::routes())
+        .nest("/brapi/v2", brapi::routes())
         .layer(axum::middleware::from_fn_with_state(auth, auth::guard))
         .with_state(state)
 }
