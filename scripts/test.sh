@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # The test command of README.md: installs the peers the reference tests compare against
-# (a Python venv with numpy, scipy, OpenCV; once) and BrAPI.js (npm; the dashboard's BrAPI
-# client), starts PostgreSQL when it is down (the
-# screening platform's tests use it), installs Debian's Chromium and ChromeDriver when missing
-# (the dashboard's browser tests), and runs every test of the workspace.
+# (a Python venv with numpy, scipy, OpenCV; once) and BrAPI.js (npm; the dashboard test's
+# BrAPI client), starts PostgreSQL when it is down (the screening platform's tests use it),
+# installs Debian's Chromium and ChromeDriver when missing (the dashboard's browser tests),
+# and runs every test of the workspace.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/peers/setup.sh
