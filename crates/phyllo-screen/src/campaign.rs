@@ -440,6 +440,12 @@ pub async fn observations(db: &Db, campaign: &CampaignRow) -> Result<Vec<Observa
             &[campaign.id.into()],
         )
         .await?;
+    // The discs of each observation, in disc order (one pass; the query sorts them).
+    let mut by_observation: std::collections::HashMap<i64, Vec<&crate::db::Row>> =
+        std::collections::HashMap::new();
+    for d in &discs {
+        by_observation.entry(d.i(0)).or_default().push(d);
+    }
     let mut out = Vec::new();
     for r in &rows {
         let id = r.i(0);
@@ -460,7 +466,7 @@ pub async fn observations(db: &Db, campaign: &CampaignRow) -> Result<Vec<Observa
             status: String::new(),
             input_sha256: (r.s(5), r.s(6)),
         };
-        let mine: Vec<_> = discs.iter().filter(|d| d.i(0) == id).collect();
+        let mine = by_observation.remove(&id).unwrap_or_default();
         if mine.is_empty() {
             out.push(Observation {
                 status: "INVALID: no disc found in the first image".into(),

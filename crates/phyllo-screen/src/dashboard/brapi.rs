@@ -183,12 +183,17 @@ impl Query {
     /// The list response of `data` (all matching items), paged.
     fn respond(&self, data: Vec<Value>) -> Response {
         let total = data.len();
-        let pages = total.div_ceil(self.page_size);
         let page: Vec<Value> = data
             .into_iter()
             .skip(self.page.saturating_mul(self.page_size))
             .take(self.page_size)
             .collect();
+        self.respond_page(page, total)
+    }
+
+    /// The list response of one page of `total` matching items.
+    fn respond_page(&self, page: Vec<Value>, total: usize) -> Response {
+        let pages = total.div_ceil(self.page_size);
         ok(json!({
             "metadata": metadata(json!({
                 "currentPage": self.page,
@@ -629,104 +634,154 @@ async fn unit(State(s): St, Path(id): Path<String>) -> Res {
     Ok(single(unit_json(&c, &wells_of(&c), &u)))
 }
 
-/// The observations of a campaign (of one plant, or all), each with its plant's unit id and
-/// variable id.
-async fn campaign_observations(
-    s: &AppState,
-    c: &CampaignRow,
-    created_us: i64,
-    only: Option<&str>,
-) -> std::result::Result<Vec<(String, &'static str, Value)>, BrapiError> {
-    let ids: HashMap<String, i64> = plants(s, c)
+/// One observation before it is written as JSON.
+struct Obs {
+    unit: String,
+    key: String,
+    var: &'static Variable,
+    time_h: f64,
+    value: f64,
+    capture: Option<String>,
+}
+
+impl Obs {
+    fn id(&self) -> String {
+        let t_s = (self.time_h * 3600.0).round() as i64;
+        format!("{}-{}-{t_s}", self.unit, self.var.id)
+    }
+
+    fn json(&self, c: &CampaignRow, created_us: i64) -> Value {
+        let digits = self.var.decimals as usize;
+        let time_h = self.time_h;
+        let capture = self
+            .capture
+            .as_deref()
+            .unwrap_or("midpoint of two captures");
+        json!({
+            "observationDbId": self.id(),
+            "observationUnitDbId": self.unit,
+            "observationUnitName": self.key,
+            "observationVariableDbId": self.var.id,
+            "observationVariableName": self.var.id,
+            "studyDbId": c.name,
+            "observationTimeStamp": rfc3339(created_us as f64 / 1e6 + time_h * 3600.0),
+            "value": format!("{:.digits$}", self.value),
+            "collector": "phyllo",
+            "additionalInfo": { "time_h": format!("{time_h}"), "capture": capture },
+        })
+    }
+}
+
+fn var(id: &str) -> &'static Variable {
+    VARIABLES
+        .iter()
+        .find(|v| v.id == id)
+        .unwrap_or(&VARIABLES[0])
+}
+
+/// A campaign's observations and growth, with its plants' unit ids.
+struct Measured {
+    obs: Vec<phyllo::formats::observations::Observation>,
+    growth: Vec<phyllo::formats::growth::Growth>,
+    units: HashMap<String, i64>,
+}
+
+async fn measured(s: &AppState, c: &CampaignRow) -> std::result::Result<Measured, BrapiError> {
+    let units = plants(s, c)
         .await?
         .into_iter()
         .map(|u| (u.key, u.db_id))
         .collect();
     let obs = campaign::observations(&s.db, c).await?;
     let growth = phyllo::campaign::growth_rates(&obs, c.profile.running_mean_h());
-    let t0 = created_us as f64 / 1e6;
-    let mut out = Vec::new();
-    let mut push =
-        |key: &str, var: &'static str, time_h: f64, value: f64, capture: Option<&str>| {
-            let Some(unit) = ids.get(key) else { return };
-            let unit = unit.to_string();
-            if only.is_some_and(|o| o != unit) {
-                return;
+    Ok(Measured { obs, growth, units })
+}
+
+impl Measured {
+    /// Every observation (of one unit, or all): the areas of each valid disc in capture
+    /// order, then the growth rates.
+    fn list(&self, only: Option<&str>) -> Vec<Obs> {
+        let make = |key: &'_ str, id: &str, time_h: f64, value: f64, capture: Option<&'_ str>| {
+            let unit = self.units.get(key)?.to_string();
+            if only.is_some_and(|o| o != unit) || !value.is_finite() {
+                return None;
             }
-            let t_s = (time_h * 3600.0).round() as i64;
-            let digits = VARIABLES
-                .iter()
-                .find(|v| v.id == var)
-                .map_or(4, |v| v.decimals as usize);
-            let info = match capture {
-                Some(cap) => json!({ "time_h": format!("{time_h}"), "capture": cap }),
-                None => {
-                    json!({ "time_h": format!("{time_h}"), "capture": "midpoint of two captures" })
-                }
-            };
-            let item = json!({
-                "observationDbId": format!("{unit}-{var}-{t_s}"),
-                "observationUnitDbId": unit,
-                "observationUnitName": key,
-                "observationVariableDbId": var,
-                "observationVariableName": var,
-                "studyDbId": c.name,
-                "observationTimeStamp": rfc3339(t0 + time_h * 3600.0),
-                "value": format!("{value:.digits$}"),
-                "collector": "phyllo",
-                "additionalInfo": info,
-            });
-            out.push((unit, var, item));
+            Some((
+                unit,
+                id.to_string(),
+                time_h,
+                value,
+                capture.map(str::to_string),
+                key.to_string(),
+            ))
         };
-    for o in obs.iter().filter(|o| o.is_valid()) {
-        if let Some(a) = o.a2d_mm2 {
-            push(&o.plant_id, "A2D_mm2", o.time_h, a, Some(&o.capture));
+        let mut raw = Vec::new();
+        for o in self.obs.iter().filter(|o| o.is_valid()) {
+            let cap = Some(o.capture.as_str());
+            raw.extend(
+                o.a2d_mm2
+                    .and_then(|a| make(&o.plant_id, "A2D_mm2", o.time_h, a, cap)),
+            );
+            raw.extend(
+                o.a3d_mm2
+                    .and_then(|a| make(&o.plant_id, "A3D_mm2", o.time_h, a, cap)),
+            );
         }
-        if let Some(a) = o.a3d_mm2 {
-            push(&o.plant_id, "A3D_mm2", o.time_h, a, Some(&o.capture));
-        }
-    }
-    for g in &growth {
-        if g.rgr_a2d_percent_per_h.is_finite() {
-            push(
+        for g in &self.growth {
+            let (a, b) = (g.rgr_a2d_percent_per_h, g.rgr_a3d_percent_per_h);
+            raw.extend(make(
                 &g.plant_id,
                 "RGR_A2D_percent_per_h",
                 g.time_h,
-                g.rgr_a2d_percent_per_h,
+                a,
                 None,
-            );
-        }
-        if g.rgr_a3d_percent_per_h.is_finite() {
-            push(
+            ));
+            raw.extend(make(
                 &g.plant_id,
                 "RGR_A3D_percent_per_h",
                 g.time_h,
-                g.rgr_a3d_percent_per_h,
+                b,
                 None,
-            );
+            ));
         }
+        raw.into_iter()
+            .map(|(unit, id, time_h, value, capture, key)| Obs {
+                unit,
+                key,
+                var: var(&id),
+                time_h,
+                value,
+                capture,
+            })
+            .collect()
     }
-    Ok(out)
 }
 
 async fn observations(State(s): St, RawQuery(q): RawQuery) -> Res {
     let q = Query::parse(q.as_deref())?;
-    let mut data = Vec::new();
+    let mut total = 0;
+    let mut page = Vec::new();
+    let skip = q.page.saturating_mul(q.page_size);
     if !q.asks_for_absent() {
         for (c, created) in selected(&s, &q).await? {
+            let m = measured(&s, &c).await?;
             let only = q.filters.get("observationUnitDbId").map(String::as_str);
-            for (_, var, item) in campaign_observations(&s, &c, created, only).await? {
-                let id = item["observationDbId"].as_str().unwrap_or_default();
-                if q.matches("observationVariableDbId", var)
-                    && q.matches("observationVariableName", var)
-                    && q.matches("observationDbId", id)
+            for o in m.list(only) {
+                if q.matches("observationVariableDbId", o.var.id)
+                    && q.matches("observationVariableName", o.var.id)
+                    && q.filters
+                        .get("observationDbId")
+                        .is_none_or(|id| *id == o.id())
                 {
-                    data.push(item);
+                    if total >= skip && page.len() < q.page_size {
+                        page.push(o.json(&c, created));
+                    }
+                    total += 1;
                 }
             }
         }
     }
-    Ok(q.respond(data))
+    Ok(q.respond_page(page, total))
 }
 
 async fn observation(State(s): St, Path(id): Path<String>) -> Res {
@@ -738,11 +793,11 @@ async fn observation(State(s): St, Path(id): Path<String>) -> Res {
             e
         }
     })?;
-    campaign_observations(&s, &c, created, Some(unit))
-        .await?
+    let m = measured(&s, &c).await?;
+    m.list(Some(unit))
         .into_iter()
-        .find(|(_, _, item)| item["observationDbId"] == id.as_str())
-        .map(|(_, _, item)| single(item))
+        .find(|o| o.id() == id)
+        .map(|o| single(o.json(&c, created)))
         .ok_or_else(|| not_found("observation", &id))
 }
 
