@@ -331,6 +331,9 @@ pub struct LeafAngles {
     pub points: Image<[f32; 3]>,
     /// One row per segment.
     pub rows: Vec<PatchRow>,
+    /// The orientation of each manual region with a base and a tip, by region id (`None`
+    /// where its plane or an end could not be found).
+    pub orientations: Vec<(String, Option<crate::orientation::Orientation>)>,
     /// Seconds per stage: rectify, match, segment, planes.
     pub timings_s: [f64; 4],
     /// The disparities searched (px).
@@ -645,6 +648,7 @@ mod tests {
             labels,
             points,
             rows,
+            orientations: Vec::new(),
             timings_s: [0.0; 4],
             disparities: phyllo_stereo::matcher::DisparitySpan::new(0, 1),
         };

@@ -395,6 +395,7 @@ pub fn analyze_pair_masked(
         )
     })?;
     let mut rows = patch_table(&patches, &frame, &config.filters, size);
+    let mut orientations = Vec::new();
     if let Some(r) = regions {
         // Manual regions are the user's choice: keep them whatever their size.
         for row in &mut rows {
@@ -404,6 +405,36 @@ pub fn analyze_pair_masked(
                 row.kept = true;
             }
         }
+        // The leaflets whose midvein is given.
+        for (k, region) in r.iter().enumerate() {
+            let (Some(b), Some(t)) = (region.base, region.tip) else {
+                continue;
+            };
+            let label = k as u32 + 1;
+            let plane = patches
+                .iter()
+                .find(|p| p.id == label)
+                .and_then(|p| p.plane.as_ref());
+            let ends = (
+                pair.to_rectified_px(b[0], b[1]),
+                pair.to_rectified_px(t[0], t[1]),
+            );
+            let orientation = match (plane, ends) {
+                (Some(plane), (Some(bp), Some(tp))) => crate::orientation::orientation(
+                    &points,
+                    &labels,
+                    label,
+                    plane,
+                    bp,
+                    tp,
+                    (rc.f_px, rc.cx_px, rc.cy_px),
+                    &frame,
+                    &ransac,
+                ),
+                _ => None,
+            };
+            orientations.push((region.id.clone(), orientation));
+        }
     }
     let t4 = Instant::now();
     Ok(LeafAngles {
@@ -412,6 +443,7 @@ pub fn analyze_pair_masked(
         labels,
         points,
         rows,
+        orientations,
         timings_s: [
             (t1 - t0).as_secs_f64(),
             (t2 - t1).as_secs_f64(),
@@ -483,6 +515,9 @@ pub struct PairResult {
     pub overlay: RgbU8,
     /// The labelled point cloud, when the input asked to keep it.
     pub cloud: Option<PointCloud>,
+    /// The orientation of each region with a base and a tip (`None`: its plane or an end
+    /// could not be found), by region id.
+    pub orientations: Vec<(String, Option<crate::orientation::Orientation>)>,
 }
 
 /// What the workflow gives.
@@ -539,6 +574,8 @@ impl Workflow for LeafAngleWorkflow {
                             .iter()
                             .map(|p| [scale(p[0]), scale(p[1])])
                             .collect(),
+                        base: r.base.map(|p| [scale(p[0]), scale(p[1])]),
+                        tip: r.tip.map(|p| [scale(p[0]), scale(p[1])]),
                         ..r
                     })
                     .collect::<Vec<_>>()
@@ -611,6 +648,7 @@ impl Workflow for LeafAngleWorkflow {
                 timings_s: res.timings_s,
                 overlay: overlay(&res),
                 cloud: input.keep_points.then(|| res.cloud()),
+                orientations: res.orientations.clone(),
             });
             progress.advance(1);
         }
@@ -624,6 +662,20 @@ impl Workflow for LeafAngleWorkflow {
 }
 
 impl LeafAngleReport {
+    /// The rows of `orientations.csv` ([`crate::orientation::csv_rows`]), every pair's.
+    pub fn orientation_rows(&self) -> Vec<Vec<String>> {
+        self.pairs
+            .iter()
+            .flat_map(|p| {
+                crate::orientation::csv_rows(
+                    &p.left.display().to_string(),
+                    &p.right.display().to_string(),
+                    &p.orientations,
+                )
+            })
+            .collect()
+    }
+
     /// Every pair's patches, in order.
     pub fn records(&self) -> Vec<PatchRecord> {
         self.pairs.iter().flat_map(|p| p.records.clone()).collect()
@@ -643,6 +695,14 @@ impl LeafAngleReport {
                         p.records.iter().filter(|r| r.kept).count().into(),
                     );
                     m.insert("disparities".into(), p.disparities.to_string().into());
+                    if !p.orientations.is_empty() {
+                        let list: Vec<serde_json::Value> = p
+                            .orientations
+                            .iter()
+                            .map(|(id, o)| serde_json::json!({ "region": id, "orientation": o }))
+                            .collect();
+                        m.insert("orientations".into(), list.into());
+                    }
                     m.insert("timings_s".into(), json(&p.timings_s));
                 }
                 v
@@ -683,6 +743,15 @@ impl Report for LeafAngleReport {
         let csv = o.dir.join("patches.csv");
         patches::write(&csv, &self.records())?;
         written.push(csv);
+        if self.pairs.iter().any(|p| !p.orientations.is_empty()) {
+            let csv = o.dir.join("orientations.csv");
+            crate::formats::write_csv(
+                &csv,
+                crate::orientation::CSV_COLUMNS,
+                self.orientation_rows(),
+            )?;
+            written.push(csv);
+        }
         let summary = o.dir.join("summary.json");
         files::write_json(&summary, &self.summary_json())?;
         written.push(summary);

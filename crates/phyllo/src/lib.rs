@@ -95,6 +95,7 @@ pub mod leaf;
 pub mod leaf_angles;
 pub mod light;
 pub mod mosaic;
+pub mod orientation;
 pub mod plot;
 pub mod preview;
 pub mod progress;
