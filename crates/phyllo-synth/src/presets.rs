@@ -8,7 +8,7 @@
 //! | `leaflet-pairs` | the seed's §5.1 Fig. 3 set-up: a horizontal reference plate and a leaflet at zenith 0°–80°, seen by a converging stereo rig (b = 130 mm, 7.6°) from 20°–70° below horizontal |
 //! | `canopy` | 12 soybean-like plants (3 trifoliate leaves each) on soil, leaflet zenith ~ N(45°, 15°) clipped to [0°, 85°], azimuth uniform, parallel stereo rig (b = 200 mm) |
 //! | `drought` | two canopies: `control` with zenith ~ N(65.5°, 10°) and `drought` with steeper leaflets ~ N(75°, 7°) (the seed's medians, §5.1) |
-//! | `leaf-movement` | a leaflet every 15 min from 00:00 to 10:00 whose zenith oscillates 50° ± 15° with a 4 h period that shortens to 70 min after sunrise at 06:00 (§5.1) |
+//! | `leaf-movement` | a leaflet every 15 min from 00:00 to 10:00, drooping from its base: its midvein's signed inclination is −(50° ± 15°), with a 4 h period that shortens to 70 min after sunrise at 06:00 (§5.1) |
 //! | `cylinder-target` | the seed's disc-area calibration target (§5.4): paper discs glued onto a cylinder of radius 8.25 mm at inclinations −36°..+36°, seen from above by the plate's stage camera |
 //! | `plate` | a 24-well plate seen from above by a camera on a stage (b = 20 mm): leaf discs floating at a sinking water level, growing with a diel RGR (2.0 %/h by day, 0.8 %/h by night) and bending as they grow, every 1.5 h for 72 h (§5.4) |
 
@@ -437,11 +437,40 @@ fn leaflet_shot(
     zenith_deg: f64,
     elevation_deg: f64,
 ) -> Result<Shot> {
-    let mut objects = reference_plate(seed);
     let centre = Point3::new(0.0, 0.0, 120.0);
     // Leaflet facing the cameras (south, azimuth 180°), midrib east–west, centred.
     let pose = Isometry3::from_parts(centre.coords.into(), orient(zenith_deg, 180.0, 0.0))
         * Isometry3::translation(-40.0, 0.0, 0.0);
+    leaflet_shot_posed(seed, cam, name, pose, elevation_deg)
+}
+
+/// Where the `leaf-movement` leaflet's midvein starts: its base stays there while the
+/// leaflet droops and rises (world frame, mm).
+pub const LEAF_MOVEMENT_BASE_MM: [f64; 3] = [0.0, 20.0, 140.0];
+
+/// The `leaf-movement` leaflet's pose at a zenith: its midvein runs south (towards the
+/// cameras) from [`LEAF_MOVEMENT_BASE_MM`], tipped down by `zenith_deg`, so its signed
+/// midvein inclination is `−zenith_deg` and its normal faces south at that zenith. The
+/// outline's base is the object origin, its tip `(80, 0)`.
+pub fn leaf_movement_pose(zenith_deg: f64) -> Isometry3<f64> {
+    let [x, y, z] = LEAF_MOVEMENT_BASE_MM;
+    // Object +x (the midvein) to the south, then tipped down about the east–west axis.
+    let south = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), -std::f64::consts::FRAC_PI_2);
+    let droop = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), zenith_deg.to_radians());
+    Isometry3::from_parts(Translation3::new(x, y, z), droop * south)
+}
+
+/// A leaflet at `pose` above the reference plate, seen by the seed's converging rig from
+/// `elevation_deg` below horizontal.
+fn leaflet_shot_posed(
+    seed: u64,
+    cam: Camera,
+    name: String,
+    pose: Isometry3<f64>,
+    elevation_deg: f64,
+) -> Result<Shot> {
+    let mut objects = reference_plate(seed);
+    let centre = Point3::new(0.0, 0.0, 120.0);
     objects.push(object(
         3,
         "leaflet".into(),
@@ -508,7 +537,8 @@ pub fn leaf_movement_zenith_deg(hours: f64) -> f64 {
     50.0 + 15.0 * (std::f64::consts::TAU * phase).sin()
 }
 
-/// A leaflet filmed every 15 min from 00:00 to 10:00 (41 stereo pairs).
+/// A leaflet filmed every 15 min from 00:00 to 10:00 (41 stereo pairs), drooping from its
+/// base ([`leaf_movement_pose`]): its midvein's signed inclination is `−zenith`.
 pub fn leaf_movement(seed: u64) -> Result<Vec<Shot>> {
     let cam = Camera::new(
         640,
@@ -520,11 +550,11 @@ pub fn leaf_movement(seed: u64) -> Result<Vec<Shot>> {
         .map(|k| {
             let minutes = 15 * k;
             let zenith = leaf_movement_zenith_deg(f64::from(minutes) / 60.0);
-            leaflet_shot(
+            leaflet_shot_posed(
                 seed,
                 cam,
                 format!("t_{:02}h{:02}", minutes / 60, minutes % 60),
-                zenith,
+                leaf_movement_pose(zenith),
                 45.0,
             )
         })

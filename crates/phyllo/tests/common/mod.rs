@@ -9,18 +9,27 @@ use phyllo::image::{GrayF32, Image};
 use phyllo::stereo_match::matcher::{DisparitySpan, MatchParams, match_pair};
 use phyllo::stereo_match::triangulate::Rectified;
 use phyllo::synth::output::Shot;
-use phyllo::synth::render::{RenderSettings, render};
+use phyllo::synth::render::{Render, RenderSettings, render};
 use phyllo::synth::scene::Kind;
 
 /// (measured, true) dihedral angle between the shot's reference plate and its leaflet (°).
 pub fn plate_leaf_dihedral(shot: &Shot, settings: &RenderSettings) -> (f64, f64) {
-    let rig = shot.stereo.unwrap();
-    let views: Vec<_> = shot
+    let (l, r) = render_pair(shot, settings);
+    plate_leaf_dihedral_of(shot, &l, &r)
+}
+
+/// The shot's left and right views rendered.
+pub fn render_pair(shot: &Shot, settings: &RenderSettings) -> (Render, Render) {
+    let mut views = shot
         .views
         .iter()
-        .map(|(_, v)| render(&shot.scene, v, settings))
-        .collect();
-    let (l, r) = (&views[0], &views[1]);
+        .map(|(_, v)| render(&shot.scene, v, settings));
+    (views.next().unwrap(), views.next().unwrap())
+}
+
+/// [`plate_leaf_dihedral`] of rendered views.
+pub fn plate_leaf_dihedral_of(shot: &Shot, l: &Render, r: &Render) -> (f64, f64) {
+    let rig = shot.stereo.unwrap();
     let rect = rectify(&rig, Keep::ValidOnly).unwrap();
     let lg: GrayF32 = l.gray.map(f32::from);
     let rg: GrayF32 = r.gray.map(f32::from);
