@@ -488,7 +488,7 @@ fn dashboard_on_a_postgres_campaign_in_headless_chromium() {
         );
     }
 
-    brapi(&srv.base, &out.join("export"));
+    brapi(&srv.base, &out.join("export"), &p);
 
     // The database disappears: pages and the API say so, the server keeps running.
     p.block_on(async {
@@ -519,7 +519,7 @@ fn dashboard_on_a_postgres_campaign_in_headless_chromium() {
 /// observations equal the export's; every response valid against the BrAPI specification's
 /// OpenAPI document (the project's YAML joined by scripts/brapi-spec.py), checked by
 /// schemathesis; BrAPI.js, the Breeding API's JavaScript client, reads the same observations.
-fn brapi(base: &str, export: &std::path::Path) {
+fn brapi(base: &str, export: &std::path::Path, p: &phyllo_screen::Platform) {
     let api = |path: &str| get(&format!("{base}/brapi/v2{path}"), &[]);
     let info = api("/serverinfo").json();
     let services: Vec<&str> = info["result"]["calls"]
@@ -730,4 +730,27 @@ fn brapi(base: &str, export: &std::path::Path) {
         .collect();
     by_client.sort();
     assert!(by_client == expected, "BrAPI.js read other observations");
+
+    // The server keeps a campaign's measurements between requests; a re-measured disc is
+    // seen at the next one.
+    let unit = &expected[0].0;
+    let path = format!("/observations?observationUnitDbId={unit}&observationVariableDbId=A3D_mm2");
+    let before = api(&path).json()["result"]["data"][0]["value"]
+        .as_str()
+        .unwrap()
+        .parse::<f64>()
+        .unwrap();
+    p.block_on(p.db().exec(
+        "UPDATE plant_observation SET a3d_mm2 = a3d_mm2 + 1.0 WHERE id = (SELECT MIN(po.id) FROM \
+         plant_observation po JOIN observation o ON o.id = po.observation_id \
+         WHERE po.plant_id = $1 AND po.a3d_mm2 IS NOT NULL AND o.status = 'measured')",
+        &[unit.parse::<i64>().unwrap().into()],
+    ))
+    .unwrap();
+    let after = api(&path).json()["result"]["data"][0]["value"]
+        .as_str()
+        .unwrap()
+        .parse::<f64>()
+        .unwrap();
+    assert!((after - before - 1.0).abs() < 1e-3, "{before} → {after}");
 }

@@ -680,13 +680,50 @@ fn var(id: &str) -> &'static Variable {
 }
 
 /// A campaign's observations and growth, with its plants' unit ids.
-struct Measured {
+pub struct Measured {
     obs: Vec<phyllo::formats::observations::Observation>,
     growth: Vec<phyllo::formats::growth::Growth>,
     units: HashMap<String, i64>,
 }
 
-async fn measured(s: &AppState, c: &CampaignRow) -> std::result::Result<Measured, BrapiError> {
+/// What a campaign's measurements were read at: its discs' count, largest id, the sum of their
+/// areas (in units of 10⁻⁴ mm², as integers: a sum of floats depends on the order in which a
+/// parallel scan adds them) and of their status lengths. A new, re-measured or re-judged disc
+/// changes it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct Version(i64, i64, i64, i64);
+
+/// The campaigns' measurements as last read, with the version they were read at: a client
+/// paging through a large campaign's observations reads the campaign once, not once per page.
+#[derive(Default)]
+pub struct Cache(tokio::sync::Mutex<HashMap<i64, (Version, Arc<Measured>)>>);
+
+/// Campaigns the cache holds at most.
+const CACHED_CAMPAIGNS: usize = 4;
+
+async fn version(s: &AppState, c: &CampaignRow) -> std::result::Result<Version, BrapiError> {
+    let rows =
+        s.db.rows(
+            "SELECT COUNT(*), COALESCE(MAX(po.id), 0), \
+             CAST(COALESCE(SUM(CAST(ROUND((COALESCE(po.a2d_mm2, 0.0) + COALESCE(po.a3d_mm2, 0.0)) \
+             * 10000.0) AS BIGINT)), 0) AS BIGINT), \
+             COALESCE(SUM(LENGTH(po.status)), 0) \
+             FROM plant_observation po JOIN observation o ON o.id = po.observation_id \
+             WHERE o.campaign_id = $1 AND o.status IN ('measured', 'invalid')",
+            &[c.id.into()],
+        )
+        .await?;
+    let r = &rows[0];
+    Ok(Version(r.i(0), r.i(1), r.i(2), r.i(3)))
+}
+
+async fn measured(s: &AppState, c: &CampaignRow) -> std::result::Result<Arc<Measured>, BrapiError> {
+    let now = version(s, c).await?;
+    if let Some((v, m)) = s.brapi.0.lock().await.get(&c.id)
+        && *v == now
+    {
+        return Ok(m.clone());
+    }
     let units = plants(s, c)
         .await?
         .into_iter()
@@ -694,7 +731,16 @@ async fn measured(s: &AppState, c: &CampaignRow) -> std::result::Result<Measured
         .collect();
     let obs = campaign::observations(&s.db, c).await?;
     let growth = phyllo::campaign::growth_rates(&obs, c.profile.running_mean_h());
-    Ok(Measured { obs, growth, units })
+    let m = Arc::new(Measured { obs, growth, units });
+    let mut cache = s.brapi.0.lock().await;
+    if cache.len() >= CACHED_CAMPAIGNS && !cache.contains_key(&c.id) {
+        let evict = cache.keys().next().copied();
+        if let Some(k) = evict {
+            cache.remove(&k);
+        }
+    }
+    cache.insert(c.id, (now, m.clone()));
+    Ok(m)
 }
 
 impl Measured {

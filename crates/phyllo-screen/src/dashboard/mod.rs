@@ -19,7 +19,7 @@
 mod api;
 pub mod auth;
 pub mod bench;
-mod brapi;
+pub mod brapi;
 pub mod data;
 mod openapi;
 mod pages;
@@ -151,6 +151,8 @@ pub struct AppState {
     /// The latest live counters and when they were read: every event stream shares one
     /// reading per tick, however many pages are open.
     pub live: tokio::sync::Mutex<Option<(std::time::Instant, data::Live)>>,
+    /// The BrAPI observations' campaigns as last read.
+    pub brapi: brapi::Cache,
 }
 
 impl AppState {
@@ -163,6 +165,7 @@ impl AppState {
             auth,
             stopping: AtomicBool::new(false),
             live: tokio::sync::Mutex::new(None),
+            brapi: brapi::Cache::default(),
         }
     }
 }
