@@ -296,7 +296,18 @@ fn leaf_angles_of_a_manual_region_against_a_reference_board() {
             view.camera.project(&(cam_from_world * w).coords).unwrap()
         })
         .collect();
-    let rois = serde_json::json!([{"id": "leaflet-1", "polygon": px.iter().map(|p| [p.0, p.1]).collect::<Vec<_>>()}]);
+    // The midvein's ends, where a user would click them: the outline's base and tip.
+    let end = |x: f64| {
+        let w = leaf.world_from_object * nalgebra::Point3::new(x, 0.0, 0.0);
+        let (u, v) = view.camera.project(&(cam_from_world * w).coords).unwrap();
+        [u, v]
+    };
+    let rois = serde_json::json!([{
+        "id": "leaflet-1",
+        "polygon": px.iter().map(|p| [p.0, p.1]).collect::<Vec<_>>(),
+        "base": end(0.0),
+        "tip": end(80.0),
+    }]);
     std::fs::write(dir.join("rois.json"), rois.to_string()).unwrap();
     // A rectangle of the reference board away from the leaflet: a band across its lower part.
     let labels = io::read(sd.join("left_labels.png")).unwrap().to_gray_f32();
@@ -360,6 +371,21 @@ fn leaf_angles_of_a_manual_region_against_a_reference_board() {
         (zenith - 60.0).abs() < 1.0,
         "zenith {zenith} (true 60°): {csv}"
     );
+    // The leaflet's midvein runs level to the east; the leaflet faces south at 60°, so its
+    // left (north) half is raised by 60° about the midvein.
+    let table = std::fs::read_to_string(dir.join("out/orientations.csv")).unwrap();
+    let lines: Vec<&str> = table.lines().collect();
+    assert_eq!(lines.len(), 2, "{table}");
+    assert!(lines[0].starts_with("left,right,region,midvein_length_mm,midvein_inclination_deg"));
+    let f: Vec<&str> = lines[1].split(',').collect();
+    assert_eq!(f[2], "leaflet-1");
+    let num = |k: usize| f[k].parse::<f64>().unwrap();
+    assert!((num(3) - 80.0).abs() < 2.0, "length: {table}");
+    assert!(num(4).abs() < 1.0, "inclination: {table}");
+    assert!((num(5) - 90.0).abs() < 2.0, "bearing: {table}");
+    assert!((num(6) - 60.0).abs() < 1.5, "roll: {table}");
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["pairs"][0]["orientations"][0]["region"], "leaflet-1");
     // Without --disparities the range comes from a coarse search (or from a depth range and
     // the rig), and the angles are those of the right range.
     for (range, out) in [(None, "out_auto"), (Some("depth:800:1400"), "out_depth")] {
