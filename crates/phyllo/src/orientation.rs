@@ -163,7 +163,7 @@ pub fn orientation(
             180.0 + angle
         })
     };
-    let mut n = upward(trimmed_normal(&region).unwrap_or(plane.normal));
+    let n = upward(trimmed_normal(&region).unwrap_or(plane.normal));
     let mut t = n.cross(&m_hat).try_normalize(1e-12)?;
     let (mut left, mut right) = split(&t);
     let mut halves = (half_normal(&left), half_normal(&right));
@@ -177,12 +177,11 @@ pub fn orientation(
         && let Some(b) = (nl + nr).try_normalize(1e-9)
         && let Some(tb) = b.cross(&m_hat).try_normalize(1e-12)
     {
-        (n, t) = (b, tb);
+        t = tb;
         (left, right) = split(&t);
         halves = (half_normal(&left), half_normal(&right));
         dihedral = dihedral_of(halves, &t);
     }
-    let _ = n;
     let (east, north) = (frame.east(), frame.north);
     let (me, mn) = (m_hat.dot(&east), m_hat.dot(&north));
     let azimuth = (me.hypot(mn) > 1e-9).then(|| me.atan2(mn).to_degrees().rem_euclid(360.0));

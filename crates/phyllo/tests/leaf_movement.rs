@@ -14,10 +14,9 @@
 
 mod common;
 
-use nalgebra::{Point3, Vector3};
+use nalgebra::Point3;
 use phyllo::analysis::series::dominant_period;
 use phyllo::formats::rois::Region;
-use phyllo::leaf_angles::{LeafAngleConfig, North, Reference, analyze_pair};
 use phyllo::synth::output::Shot;
 use phyllo::synth::presets::{leaf_movement_pose, leaf_movement_zenith_deg};
 use phyllo::synth::render::{Render, RenderSettings};
@@ -43,24 +42,7 @@ fn signed_inclination(shot: &Shot, zenith: f64, l: &Render, r: &Render) -> f64 {
         base: Some(px([0.0, 0.0])),
         tip: Some(px([80.0, 0.0])),
     };
-    let to_cam = |v: Vector3<f64>| {
-        let c = cam_from_world.rotation * v;
-        [c.x, c.y, c.z]
-    };
-    let config = LeafAngleConfig {
-        reference: Some(Reference::Normal(to_cam(Vector3::z()))),
-        north: Some(North::Vector(to_cam(Vector3::y()))),
-        ..LeafAngleConfig::default()
-    };
-    let res = analyze_pair(
-        &l.rgb,
-        &r.rgb,
-        shot.stereo.as_ref().unwrap(),
-        Some(&[region]),
-        &config,
-    )
-    .unwrap();
-    res.orientations[0].1.unwrap().midvein_inclination_deg
+    common::region_orientation(shot, l, r, region).midvein_inclination_deg
 }
 
 #[test]

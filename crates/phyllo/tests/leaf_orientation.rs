@@ -12,9 +12,10 @@
     reason = "test code: a failed unwrap is a failed test; the figures go to the test log"
 )]
 
+mod common;
+
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
 use phyllo::formats::rois::Region;
-use phyllo::leaf_angles::{LeafAngleConfig, North, Reference, analyze_pair};
 use phyllo::orientation::Orientation;
 use phyllo::synth::output::Shot;
 use phyllo::synth::render::{RenderSettings, render};
@@ -125,25 +126,7 @@ fn measure(
         base: Some(px(&poses[0], [0.0, 0.0])),
         tip: Some(px(&poses[0], [LENGTH_MM, 0.0])),
     };
-    let to_cam = |v: Vector3<f64>| {
-        let c = cam_from_world.rotation * v;
-        [c.x, c.y, c.z]
-    };
-    let config = LeafAngleConfig {
-        reference: Some(Reference::Normal(to_cam(Vector3::z()))),
-        north: Some(North::Vector(to_cam(Vector3::y()))),
-        ..LeafAngleConfig::default()
-    };
-    let res = analyze_pair(
-        &l.rgb,
-        &r.rgb,
-        shot.stereo.as_ref().unwrap(),
-        Some(&[region]),
-        &config,
-    )
-    .unwrap();
-    assert_eq!(res.orientations.len(), 1);
-    res.orientations[0].1.unwrap()
+    common::region_orientation(shot, &l, &r, region)
 }
 
 #[test]

@@ -510,7 +510,19 @@ fn unit_json(c: &CampaignRow, wells: &layout::Layout, u: &Unit) -> Value {
         .filter(|w| !w.genotype.is_empty())
         .map(|w| Value::String(w.genotype.clone()))
         .unwrap_or(Value::Null);
-    let coords = !row.is_empty() && !col.is_empty();
+    let mut position = json!({
+        "observationLevel": { "levelName": "plant", "levelOrder": 2, "levelCode": u.key },
+        "observationLevelRelationships": [
+            { "levelName": "plate", "levelOrder": 0, "levelCode": u.plate },
+            { "levelName": "well", "levelOrder": 1, "levelCode": format!("{}:{}", u.plate, u.well) },
+        ],
+    });
+    if !row.is_empty() && !col.is_empty() {
+        position["positionCoordinateX"] = json!(col);
+        position["positionCoordinateXType"] = json!("GRID_COL");
+        position["positionCoordinateY"] = json!(row);
+        position["positionCoordinateYType"] = json!("GRID_ROW");
+    }
     object(vec![
         ("observationUnitDbId", json!(u.db_id.to_string())),
         ("observationUnitName", json!(u.key)),
@@ -518,46 +530,7 @@ fn unit_json(c: &CampaignRow, wells: &layout::Layout, u: &Unit) -> Value {
         ("studyName", json!(c.name)),
         ("germplasmName", germplasm),
         ("treatments", treatments),
-        (
-            "observationUnitPosition",
-            object(vec![
-                (
-                    "observationLevel",
-                    json!({ "levelName": "plant", "levelOrder": 2, "levelCode": u.key }),
-                ),
-                (
-                    "observationLevelRelationships",
-                    json!([
-                        { "levelName": "plate", "levelOrder": 0, "levelCode": u.plate },
-                        { "levelName": "well", "levelOrder": 1, "levelCode": format!("{}:{}", u.plate, u.well) },
-                    ]),
-                ),
-                (
-                    "positionCoordinateX",
-                    if coords { json!(col) } else { Value::Null },
-                ),
-                (
-                    "positionCoordinateXType",
-                    if coords {
-                        json!("GRID_COL")
-                    } else {
-                        Value::Null
-                    },
-                ),
-                (
-                    "positionCoordinateY",
-                    if coords { json!(row) } else { Value::Null },
-                ),
-                (
-                    "positionCoordinateYType",
-                    if coords {
-                        json!("GRID_ROW")
-                    } else {
-                        Value::Null
-                    },
-                ),
-            ]),
-        ),
+        ("observationUnitPosition", position),
     ])
 }
 
@@ -747,59 +720,36 @@ impl Measured {
     /// Every observation (of one unit, or all): the areas of each valid disc in capture
     /// order, then the growth rates.
     fn list(&self, only: Option<&str>) -> Vec<Obs> {
-        let make = |key: &'_ str, id: &str, time_h: f64, value: f64, capture: Option<&'_ str>| {
+        let make = |key: &str, id: &str, time_h: f64, value: f64, capture: Option<&str>| {
             let unit = self.units.get(key)?.to_string();
             if only.is_some_and(|o| o != unit) || !value.is_finite() {
                 return None;
             }
-            Some((
+            Some(Obs {
                 unit,
-                id.to_string(),
+                key: key.to_string(),
+                var: var(id),
                 time_h,
                 value,
-                capture.map(str::to_string),
-                key.to_string(),
-            ))
+                capture: capture.map(str::to_string),
+            })
         };
-        let mut raw = Vec::new();
+        let mut out = Vec::new();
         for o in self.obs.iter().filter(|o| o.is_valid()) {
             let cap = Some(o.capture.as_str());
-            raw.extend(
-                o.a2d_mm2
-                    .and_then(|a| make(&o.plant_id, "A2D_mm2", o.time_h, a, cap)),
-            );
-            raw.extend(
-                o.a3d_mm2
-                    .and_then(|a| make(&o.plant_id, "A3D_mm2", o.time_h, a, cap)),
-            );
+            for (id, area) in [("A2D_mm2", o.a2d_mm2), ("A3D_mm2", o.a3d_mm2)] {
+                out.extend(area.and_then(|a| make(&o.plant_id, id, o.time_h, a, cap)));
+            }
         }
         for g in &self.growth {
-            let (a, b) = (g.rgr_a2d_percent_per_h, g.rgr_a3d_percent_per_h);
-            raw.extend(make(
-                &g.plant_id,
-                "RGR_A2D_percent_per_h",
-                g.time_h,
-                a,
-                None,
-            ));
-            raw.extend(make(
-                &g.plant_id,
-                "RGR_A3D_percent_per_h",
-                g.time_h,
-                b,
-                None,
-            ));
+            for (id, rgr) in [
+                ("RGR_A2D_percent_per_h", g.rgr_a2d_percent_per_h),
+                ("RGR_A3D_percent_per_h", g.rgr_a3d_percent_per_h),
+            ] {
+                out.extend(make(&g.plant_id, id, g.time_h, rgr, None));
+            }
         }
-        raw.into_iter()
-            .map(|(unit, id, time_h, value, capture, key)| Obs {
-                unit,
-                key,
-                var: var(&id),
-                time_h,
-                value,
-                capture,
-            })
-            .collect()
+        out
     }
 }
 

@@ -3,9 +3,13 @@
 
 #![allow(clippy::unwrap_used, dead_code, reason = "test helpers")]
 
+use nalgebra::Vector3;
 use phyllo::camera::rectify::{Keep, rectify};
+use phyllo::formats::rois::Region;
 use phyllo::geometry::plane::{RansacParams, dihedral_deg};
 use phyllo::image::{GrayF32, Image};
+use phyllo::leaf_angles::{LeafAngleConfig, North, Reference, analyze_pair};
+use phyllo::orientation::Orientation;
 use phyllo::stereo_match::matcher::{DisparitySpan, MatchParams, match_pair};
 use phyllo::stereo_match::triangulate::Rectified;
 use phyllo::synth::output::Shot;
@@ -83,4 +87,30 @@ pub fn plate_leaf_dihedral_of(shot: &Shot, l: &Render, r: &Render) -> (f64, f64)
         &(plate.world_from_object.rotation * nalgebra::Vector3::z()),
     );
     (measured, truth)
+}
+
+/// The orientation that `phyllo leaf-angles` gives `region` (its base and tip set) in the
+/// shot's rendered pair, with the reference plane and north taken from the truth (world up
+/// and north in the left camera's frame).
+pub fn region_orientation(shot: &Shot, l: &Render, r: &Render, region: Region) -> Orientation {
+    let cam_from_world = shot.views[0].1.world_from_camera.inverse();
+    let to_cam = |v: Vector3<f64>| {
+        let c = cam_from_world.rotation * v;
+        [c.x, c.y, c.z]
+    };
+    let config = LeafAngleConfig {
+        reference: Some(Reference::Normal(to_cam(Vector3::z()))),
+        north: Some(North::Vector(to_cam(Vector3::y()))),
+        ..LeafAngleConfig::default()
+    };
+    let res = analyze_pair(
+        &l.rgb,
+        &r.rgb,
+        shot.stereo.as_ref().unwrap(),
+        Some(&[region]),
+        &config,
+    )
+    .unwrap();
+    assert_eq!(res.orientations.len(), 1);
+    res.orientations[0].1.unwrap()
 }
