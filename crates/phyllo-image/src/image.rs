@@ -266,6 +266,32 @@ pub struct ImageView<'a, T> {
 }
 
 impl<'a, T: Pixel> ImageView<'a, T> {
+    /// A view of a caller's buffer: `height` rows of `width` pixels, row `y` starting at
+    /// `y × stride` (`stride ≥ width`; the last row needs only `width` pixels). Nothing is
+    /// copied.
+    pub fn from_slice(data: &'a [T], width: usize, height: usize, stride: usize) -> Result<Self> {
+        let needed = match height {
+            _ if width == 0 || height == 0 => Some(0),
+            _ => (height - 1)
+                .checked_mul(stride)
+                .and_then(|n| n.checked_add(width)),
+        };
+        match needed {
+            Some(n) if stride >= width && n <= data.len() => Ok(Self {
+                data: &data[..n],
+                width,
+                height,
+                stride: if width == 0 { 0 } else { stride },
+            }),
+            _ => Err(ImageError::BufferLength {
+                width,
+                height,
+                expected: needed.unwrap_or(usize::MAX).max(width.saturating_mul(height)),
+                found: data.len(),
+            }),
+        }
+    }
+
     /// Width in pixels.
     pub fn width(&self) -> usize {
         self.width

@@ -46,6 +46,9 @@ pub enum StereoError {
         /// "left" or "right".
         image: &'static str,
     },
+    /// The caller asked the match to stop ([`match_views`](crate::matcher::match_views)).
+    #[error("the match was cancelled")]
+    Cancelled,
     /// An image filter refused its input (after the checks above, an internal error).
     #[error(transparent)]
     Image(#[from] phyllo_image::ImageError),

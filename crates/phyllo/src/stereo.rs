@@ -17,7 +17,7 @@ use phyllo_camera::rectify::{self, Keep, Rectification};
 use phyllo_camera::rigfile::{self, Rig};
 use phyllo_geometry::ply::PointCloud;
 use phyllo_image::io::DynImage;
-use phyllo_image::{GrayF32, RgbU8};
+use phyllo_image::{GrayF32, ImageView, RgbU8};
 use phyllo_stereo::matcher::{
     Criterion, Disparity, DisparitySpan, MatchParams, ParseValueError, Window, match_pair,
 };
@@ -406,7 +406,9 @@ impl StereoPair {
                     ((fb / near_mm - doffs) * 1.15) as i32 + 8,
                 ))
             }
-            DisparityRange::Auto => coarse_span(&self.left_gray, &self.right_gray, window),
+            DisparityRange::Auto => {
+                coarse_span(self.left_gray.as_view(), self.right_gray.as_view(), window)
+            }
         }
     }
 
@@ -432,16 +434,27 @@ impl StereoPair {
 /// over disparities −w/8 ..= w/2 of the small image; the 2nd to 98th percentile of the valid
 /// disparities, scaled back, widened by 10 % of the span and two coarse pixels on each side,
 /// and cut to what the full image allows.
-pub fn coarse_span(left: &GrayF32, right: &GrayF32, window: Window) -> Result<DisparitySpan> {
-    let (w, h) = left.size();
+pub fn coarse_span(
+    left: ImageView<'_, f32>,
+    right: ImageView<'_, f32>,
+    window: Window,
+) -> Result<DisparitySpan> {
+    let (w, h) = (left.width(), left.height());
+    if (right.width(), right.height()) != (w, h) {
+        return Err(phyllo_stereo::StereoError::SizeMismatch {
+            left: (w, h),
+            right: (right.width(), right.height()),
+        }
+        .into());
+    }
     let k = if w >= 400 { 4 } else { 2 };
-    let shrink = |img: &GrayF32| {
+    let shrink = |img: ImageView<'_, f32>| {
         let (cw, ch) = (w / k, h / k);
         GrayF32::from_fn(cw, ch, |x, y| {
             let mut s = 0.0f32;
             for dy in 0..k {
                 for dx in 0..k {
-                    s += img[(k * x + dx, k * y + dy)];
+                    s += img.row(k * y + dy)[k * x + dx];
                 }
             }
             s / (k * k) as f32

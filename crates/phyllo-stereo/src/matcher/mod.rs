@@ -29,7 +29,7 @@
 //! for SAD second/best, where "second" is the best score at least 2 disparities from the
 //! peak: 1 means ambiguous, larger is more distinct.
 
-use phyllo_image::{GrayF32, Image};
+use phyllo_image::{GrayF32, Image, ImageView};
 use rayon::prelude::*;
 
 use crate::error::{Result, StereoError};
@@ -202,30 +202,45 @@ pub fn match_pair_with(
     params: &MatchParams,
     kernel: Kernel,
 ) -> Result<Disparity> {
+    match_views(left.as_view(), right.as_view(), params, kernel, &|| false)
+}
+
+/// [`match_pair_with`] on borrowed images (a caller's buffer, read in place: the Python
+/// package matches NumPy arrays without copying them), asking `cancelled` before each band
+/// of rows: when it answers true, the match stops with [`StereoError::Cancelled`]. The maps
+/// are those of [`match_pair_with`], bit for bit.
+pub fn match_views(
+    left: ImageView<'_, f32>,
+    right: ImageView<'_, f32>,
+    params: &MatchParams,
+    kernel: Kernel,
+    cancelled: &(dyn Fn() -> bool + Sync),
+) -> Result<Disparity> {
     if params.truncate_border_windows && params.criterion == Criterion::C2 {
-        if left.size() != right.size() {
-            return Err(StereoError::SizeMismatch {
-                left: left.size(),
-                right: right.size(),
-            });
-        }
-        let (w, h) = left.size();
-        params.validate(w, h)?;
         // Zero rows above and below, read in place (not copied): every row's pixels are
         // matched, with the windows of the top and bottom m rows cut to the image.
-        return match_interior(left, right, params, params.window.half_height(), kernel);
+        return match_interior(
+            left,
+            right,
+            params,
+            params.window.half_height(),
+            kernel,
+            cancelled,
+        );
     }
     if params.criterion == Criterion::Zncc {
         // ZNCC ignores an offset per image; removing each image's mean first keeps the
         // window sums small, so that Σ L·R − Σ L·Σ R / N does not cancel in f32.
-        let centre = |img: &GrayF32| {
+        let centre = |img: ImageView<'_, f32>| {
+            let img = img.to_image();
             let mean =
                 img.as_slice().iter().map(|&v| f64::from(v)).sum::<f64>() / img.len().max(1) as f64;
             img.map(|v| (f64::from(v) - mean) as f32)
         };
-        return match_interior(&centre(left), &centre(right), params, 0, kernel);
+        let (l, r) = (centre(left), centre(right));
+        return match_interior(l.as_view(), r.as_view(), params, 0, kernel, cancelled);
     }
-    match_interior(left, right, params, 0, kernel)
+    match_interior(left, right, params, 0, kernel, cancelled)
 }
 
 /// The rows of one band by default: about [`BAND_ROWS`], all bands of equal height (the last
@@ -246,7 +261,7 @@ const BAND_ROWS: usize = 64;
 /// An image seen with `py` zero rows above and below it, without a copy.
 #[derive(Clone, Copy)]
 struct Padded<'a> {
-    img: &'a GrayF32,
+    img: ImageView<'a, f32>,
     py: usize,
     /// A row of zeros, as wide as the image.
     zeros: &'a [f32],
@@ -269,26 +284,27 @@ impl<'a> Padded<'a> {
 /// [`match_pair`] on the pair with `py` zero rows above and below (read in place), for the
 /// pixels whose window lies inside the padded images; the maps have the unpadded size.
 fn match_interior(
-    left: &GrayF32,
-    right: &GrayF32,
+    left: ImageView<'_, f32>,
+    right: ImageView<'_, f32>,
     params: &MatchParams,
     py: usize,
     kernel: Kernel,
+    cancelled: &(dyn Fn() -> bool + Sync),
 ) -> Result<Disparity> {
-    if left.size() != right.size() {
+    let size = |v: &ImageView<'_, f32>| (v.width(), v.height());
+    if size(&left) != size(&right) {
         return Err(StereoError::SizeMismatch {
-            left: left.size(),
-            right: right.size(),
+            left: size(&left),
+            right: size(&right),
         });
     }
-    let (w, h) = left.size();
+    let (w, h) = size(&left);
     params.validate(w, h)?;
     for (what, img) in [("left", left), ("right", right)] {
-        if img
-            .as_slice()
-            .par_chunks(1 << 16)
+        if (0..h)
+            .into_par_iter()
             // A fold rather than `any`, so that it vectorises.
-            .any(|c| !c.iter().fold(true, |ok, v| ok & v.is_finite()))
+            .any(|y| !img.row(y).iter().fold(true, |ok, v| ok & v.is_finite()))
         {
             return Err(StereoError::NonFinite { image: what });
         }
@@ -333,14 +349,18 @@ fn match_interior(
         .zip(peak.as_mut_slice().par_chunks_mut(band * w))
         .zip(peak_ratio.as_mut_slice().par_chunks_mut(band * w))
         .enumerate()
-        .for_each(|(bidx, ((d_out, p_out), r_out))| {
+        .try_for_each(|(bidx, ((d_out, p_out), r_out))| {
+            if cancelled() {
+                return Err(StereoError::Cancelled);
+            }
             // Rows y0..y1 of the padded images.
             let y0 = bidx * band + py;
             let y1 = (y0 + band).min(h + py);
             match_band(
                 left, right, params, kernel, lay, m, y0, y1, d_out, p_out, r_out,
             );
-        });
+            Ok(())
+        })?;
     Ok(Disparity {
         disparity,
         peak,
