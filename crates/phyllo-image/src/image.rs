@@ -286,7 +286,9 @@ impl<'a, T: Pixel> ImageView<'a, T> {
             _ => Err(ImageError::BufferLength {
                 width,
                 height,
-                expected: needed.unwrap_or(usize::MAX).max(width.saturating_mul(height)),
+                expected: needed
+                    .unwrap_or(usize::MAX)
+                    .max(width.saturating_mul(height)),
                 found: data.len(),
             }),
         }

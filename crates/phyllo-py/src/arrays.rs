@@ -6,8 +6,7 @@
 
 use numpy::ndarray::{Array2, Array3};
 use numpy::{
-    IntoPyArray, PyArrayDescrMethods, PyReadonlyArray2, PyUntypedArray,
-    PyUntypedArrayMethods,
+    IntoPyArray, PyArrayDescrMethods, PyReadonlyArray2, PyUntypedArray, PyUntypedArrayMethods,
 };
 use phyllo::image::io::DynImage;
 use phyllo::image::{GrayF32, Image, ImageView, Pixel};
@@ -118,21 +117,30 @@ where
             Err(errors::input(
                 py,
                 what,
-                format!("an image is shaped (H, W) or (H, W, 3); this array is {dtype} of shape {shape:?}"),
+                format!(
+                    "an image is shaped (H, W) or (H, W, 3); this array is {dtype} of shape {shape:?}"
+                ),
             ))
         }
     }
 }
 
 /// Any accepted array as a phyllo image (a copy; `float64` narrowed to `float32`).
-pub(crate) fn py_to_image(py: Python<'_>, what: &str, obj: &Bound<'_, PyAny>) -> PyResult<DynImage> {
+pub(crate) fn py_to_image(
+    py: Python<'_>,
+    what: &str,
+    obj: &Bound<'_, PyAny>,
+) -> PyResult<DynImage> {
     let Ok(any) = obj.cast::<PyUntypedArray>() else {
         return Err(errors::input(
             py,
             what,
             format!(
                 "expected a NumPy array, got {}",
-                obj.get_type().name().map(|n| n.to_string()).unwrap_or_default()
+                obj.get_type()
+                    .name()
+                    .map(|n| n.to_string())
+                    .unwrap_or_default()
             ),
         ));
     };
@@ -151,7 +159,9 @@ pub(crate) fn py_to_image(py: Python<'_>, what: &str, obj: &Bound<'_, PyAny>) ->
         Err(errors::input(
             py,
             what,
-            format!("dtype {dtype} (shape {shape:?}) is not an image type: use uint8, uint16, float32 or float64"),
+            format!(
+                "dtype {dtype} (shape {shape:?}) is not an image type: use uint8, uint16, float32 or float64"
+            ),
         ))
     }
 }
@@ -186,9 +196,9 @@ impl<'py> Gray<'py> {
             Self::Owned(img) => Ok(img.as_view()),
             Self::Borrowed(a) => {
                 let (h, w) = a.as_array().dim();
-                let data = a.as_slice().map_err(|e| {
-                    pyo3::exceptions::PyValueError::new_err(e.to_string())
-                })?;
+                let data = a
+                    .as_slice()
+                    .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?;
                 ImageView::from_slice(data, w, h, w)
                     .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))
             }

@@ -93,7 +93,7 @@ fn read_image(py: Python<'_>, path: PathBuf) -> PyResult<Bound<'_, PyAny>> {
 fn write_image(py: Python<'_>, path: PathBuf, image: &Bound<'_, PyAny>) -> PyResult<()> {
     let img = arrays::py_to_image(py, "image", image)?;
     run::detached(py, None, |_| {
-        Ok(phyllo::image::io::write(&path, &img).map_err(phyllo::Error::from)?)
+        phyllo::image::io::write(&path, &img).map_err(phyllo::Error::from)
     })
 }
 
@@ -117,7 +117,10 @@ fn disparity<'py>(
     progress: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let config: MatchConfig = parse_config_match(py, config)?;
-    let (l, r) = (Gray::from_py(py, "left", left)?, Gray::from_py(py, "right", right)?);
+    let (l, r) = (
+        Gray::from_py(py, "left", left)?,
+        Gray::from_py(py, "right", right)?,
+    );
     let (lv, rv) = (l.view()?, r.view()?);
     let (result, span) = run::detached(py, progress, |p| {
         p.stage("match", 1);

@@ -101,7 +101,7 @@ pub(crate) fn detached<T: Send>(
                     let now = tracker.snapshot();
                     if last.as_ref() != Some(&now) && !now.0.is_empty() {
                         match cb.call1(now.clone()) {
-                            Ok(r) if r.is(&pyo3::types::PyBool::new(py, false)) => {
+                            Ok(r) if r.is(pyo3::types::PyBool::new(py, false)) => {
                                 tracker.cancel.store(true, Ordering::Relaxed);
                             }
                             Ok(_) => {}

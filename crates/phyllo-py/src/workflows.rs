@@ -33,7 +33,7 @@ fn parse_input<T: DeserializeOwned>(py: Python<'_>, json: &str) -> PyResult<T> {
 
 fn run_one<W>(
     py: Python<'_>,
-    input: &str,
+    input: W::Input,
     config: &str,
     outputs: &<W::Report as Report>::Outputs,
     progress: Option<&Bound<'_, PyAny>>,
@@ -44,7 +44,6 @@ where
     W::Config: Sync,
     <W::Report as Report>::Outputs: Sync,
 {
-    let input: W::Input = parse_input(py, input)?;
     let config: W::Config = parse_config(py, config)?;
     run::detached(py, progress, |p| {
         let report = W::run(&input, &config, p)?;
@@ -81,9 +80,9 @@ pub(crate) fn run_workflow(
                 rig: file("rig", "rig.toml"),
                 draw: opt("draw").map(|d| o.join(d)),
             };
-            run_one::<Calibrate>(py, input, config, &outputs, progress)
+            run_one::<Calibrate>(py, parse_input(py, input)?, config, &outputs, progress)
         }
-        "rectify" => run_one::<Rectify>(py, input, config, o, progress),
+        "rectify" => run_one::<Rectify>(py, parse_input(py, input)?, config, o, progress),
         "stereo" => {
             let triangulate = options.get("triangulate") == Some(&serde_json::Value::Bool(true));
             let outputs = StereoOutputs {
@@ -94,7 +93,7 @@ pub(crate) fn run_workflow(
                 points: triangulate.then(|| o.join("points.ply")),
                 depth: triangulate.then(|| o.join("depth.pfm")),
             };
-            run_one::<Stereo>(py, input, config, &outputs, progress)
+            run_one::<Stereo>(py, parse_input(py, input)?, config, &outputs, progress)
         }
         "leaf-angles" => {
             let outputs = LeafAngleOutputs {
@@ -102,9 +101,11 @@ pub(crate) fn run_workflow(
                 points: options.get("points") == Some(&serde_json::Value::Bool(true)),
                 timings: false,
             };
-            run_one::<LeafAngleWorkflow>(py, input, config, &outputs, progress)
+            run_one::<LeafAngleWorkflow>(py, parse_input(py, input)?, config, &outputs, progress)
         }
-        "analyze" => run_one::<phyllo::analyze::Analyze>(py, input, config, o, progress),
+        "analyze" => {
+            run_one::<phyllo::analyze::Analyze>(py, parse_input(py, input)?, config, o, progress)
+        }
         "flow-depth" => {
             let outputs = FlowOutputs {
                 depth: o.join("depth.pfm"),
@@ -113,7 +114,7 @@ pub(crate) fn run_workflow(
                 classes: Some(o.join("classes.png")),
                 points: Some(o.join("points.ply")),
             };
-            run_one::<FlowDepth>(py, input, config, &outputs, progress)
+            run_one::<FlowDepth>(py, parse_input(py, input)?, config, &outputs, progress)
         }
         "mosaic" => {
             let outputs = MosaicOutputs {
@@ -121,17 +122,23 @@ pub(crate) fn run_workflow(
                 mesh: Some(o.join("mesh.ply")),
                 height_map: Some(o.join("height.pfm")),
             };
-            run_one::<Mosaic>(py, input, config, &outputs, progress)
+            run_one::<Mosaic>(py, parse_input(py, input)?, config, &outputs, progress)
         }
-        "discs" => run_one::<DiscCampaign>(py, input, config, o, progress),
-        "synth" => run_one::<Synth>(py, input, config, o, progress),
+        "discs" => {
+            let input: phyllo::campaign::CampaignInput = parse_input(py, input)?;
+            for w in &input.rgr_windows {
+                w.validate().map_err(|e| errors::to_py(py, &e))?;
+            }
+            run_one::<DiscCampaign>(py, input, config, o, progress)
+        }
+        "synth" => run_one::<Synth>(py, parse_input(py, input)?, config, o, progress),
         "light-fit" => {
             let outputs = LightFitOutputs { dir: o.clone() };
-            run_one::<LightFit>(py, input, config, &outputs, progress)
+            run_one::<LightFit>(py, parse_input(py, input)?, config, &outputs, progress)
         }
         "light-canopy" => {
             let outputs = LightCanopyOutputs { dir: o.clone() };
-            run_one::<LightCanopy>(py, input, config, &outputs, progress)
+            run_one::<LightCanopy>(py, parse_input(py, input)?, config, &outputs, progress)
         }
         other => Err(errors::input(
             py,
@@ -186,7 +193,10 @@ pub(crate) fn defaults(py: Python<'_>, name: &str) -> PyResult<String> {
 }
 
 /// One pair's discs as `{"discs": [dict, …], "invalid": str | None}`.
-pub(crate) fn pair_to_py<'py>(py: Python<'py>, m: &PairMeasurement) -> PyResult<Bound<'py, PyDict>> {
+pub(crate) fn pair_to_py<'py>(
+    py: Python<'py>,
+    m: &PairMeasurement,
+) -> PyResult<Bound<'py, PyDict>> {
     let discs = PyList::empty(py);
     for (i, d) in m.discs.iter().enumerate() {
         let row = PyDict::new(py);

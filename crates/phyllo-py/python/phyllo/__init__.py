@@ -377,6 +377,9 @@ def leaf_angles(
         "rig": os.fspath(rig),
         "pairs": [[os.fspath(a), os.fspath(b)] for a, b in pairs],
         "rois": None if rois is None else os.fspath(rois),
+        "config_file": None,
+        "keep_points": False,
+        "exclude_mask": None,
     }
     with tempfile.TemporaryDirectory(prefix="phyllo-mask-") as tmp:
         if mask is not None:
@@ -445,18 +448,32 @@ def discs(
     *,
     out: Optional[PathLike] = None,
     rgr_windows: Sequence[Tuple[float, float]] = (),
+    rgr_window_tolerance_h: float = 1.0,
+    separate_sd: bool = False,
+    crops: bool = False,
     config: Optional[Mapping[str, Any]] = None,
     progress: Optional[Progress] = None,
     **settings: Any,
 ) -> Result:
     """A leaf-disc campaign (``phyllo discs``, §5.4): ``tables["observations"]`` (A2D, A3D per
     disc and time), ``tables["growth"]`` (RGR) and the treatment statistics in ``summary``.
-    ``rgr_windows``: ``[(0, 24), (0, 48)]`` for the RGR of A3D per plant over those hours."""
+    ``rgr_windows``: ``[(0, 24), (0, 48)]`` for the RGR of A3D per replicate over those hours
+    (the dissertation's main statistic) and its treatment comparison, with the observations
+    used no farther than ``rgr_window_tolerance_h`` from each end and the pairwise t tests on
+    the SD pooled over all groups (R's ``pairwise.t.test`` default) unless ``separate_sd``.
+    ``crops``: write each disc's ROI crop and mask into ``out/crops``."""
     inputs = {
         "captures": os.fspath(captures),
         "layout": os.fspath(layout),
-        "rgr_windows": [f"{a:g}:{b:g}" for a, b in rgr_windows],
+        "crops": os.fspath(Path(out) / "crops") if crops and out is not None else None,
+        "rgr_windows": [
+            {"from_h": float(a), "to_h": float(b), "tolerance_h": float(rgr_window_tolerance_h),
+             "pooled_sd": not separate_sd}
+            for a, b in rgr_windows
+        ],
     }
+    if crops and out is None:
+        raise InputError("crops: give out, the folder the crops go into")
     return _workflow("discs", inputs, config, settings, out, progress)
 
 

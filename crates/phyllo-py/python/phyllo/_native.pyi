@@ -5,6 +5,19 @@ from typing import Any, Callable, Dict, List, Optional, Tuple
 
 import numpy as np
 
+__all__ = [
+    "__version__",
+    "read_image",
+    "write_image",
+    "gray",
+    "disparity",
+    "stereo",
+    "measure_disc_pair",
+    "_input_address",
+    "run_workflow",
+    "defaults",
+]
+
 __version__: str
 
 _Progress = Optional[Callable[[str, int, int], Optional[bool]]]
