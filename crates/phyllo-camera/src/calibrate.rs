@@ -20,7 +20,7 @@ use crate::error::{CameraError, Result};
 use crate::lm::{self, Problem};
 use crate::model::{Camera, Distortion, Intrinsics};
 use crate::stereo::StereoRig;
-use crate::zhang;
+use crate::{residuals, zhang};
 
 /// Which parameters the calibration refines.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -110,6 +110,9 @@ pub struct ViewFit {
     pub rms_px: f64,
     /// True if the view's error is an outlier among the views.
     pub outlier: bool,
+    /// The smooth part of its residuals over the board ([`residuals::board_pattern`]): a
+    /// large share says the board is bent or its corners biased.
+    pub pattern: Option<residuals::BoardPattern>,
 }
 
 /// The result of [`calibrate_camera`].
@@ -408,6 +411,7 @@ pub fn calibrate_camera(
             camera_from_board: pose_from_vec(&sol.params[N_INTR + 6 * b..N_INTR + 6 * b + 6]),
             rms_px: view_rms[b],
             outlier: outliers[b],
+            pattern: residuals::board_pattern(&object, &sol.residuals[b]),
         })
         .collect();
     let warnings = geometry_warnings(&views_out);

@@ -38,6 +38,7 @@ pub mod middlebury;
 mod model;
 pub mod opencv_storage;
 pub mod rectify;
+pub mod residuals;
 pub mod rigfile;
 mod stereo;
 pub mod zhang;

@@ -7,7 +7,8 @@
 
 #![allow(
     clippy::unwrap_used,
-    reason = "test code: a failed unwrap is a failed test"
+    clippy::print_stderr,
+    reason = "test code: a failed unwrap is a failed test; the figures go to the test log"
 )]
 
 use nalgebra::{Isometry3, Point3, Translation3, UnitQuaternion, Vector3};
@@ -281,5 +282,59 @@ fn skew_is_estimated_when_asked() {
         "{} vs {}",
         without.rms_px,
         with.rms_px
+    );
+}
+
+/// What the residuals say: flat boards leave noise; a board bent by 2 mm over its 240 mm leaves
+/// a smooth field over the board in (nearly) every view.
+#[test]
+fn a_bent_board_leaves_a_smooth_field_over_it() {
+    use phyllo_camera::residuals::BENT_SHARE;
+    let truth = rig();
+    let board = Board::new(17, 12, 15.0).unwrap();
+    let mut rng = Rng::new(7);
+    let views = poses(&truth, &board, 12, &mut rng);
+    let opts = CalibrateOptions {
+        drop_outliers: false,
+        ..CalibrateOptions::default()
+    };
+    let (w, h) = (240.0, 165.0);
+    let project = |sag_mm: f64, rng: &mut Rng| -> Vec<BoardCorners> {
+        views
+            .iter()
+            .map(|pose| BoardCorners {
+                image_px: board
+                    .object_points_mm()
+                    .iter()
+                    .map(|o| {
+                        let (u, v) = (2.0 * o[0] / w - 1.0, 2.0 * o[1] / h - 1.0);
+                        let p = pose * Point3::new(o[0], o[1], sag_mm * (1.0 - u * u - v * v));
+                        let (x, y) = truth.left.project(&p.coords).unwrap();
+                        [x + 0.1 * rng.normal(), y + 0.1 * rng.normal()]
+                    })
+                    .collect(),
+            })
+            .collect()
+    };
+    let mut noise = Rng::new(11);
+    let flat =
+        calibrate::calibrate_camera(&board, &project(0.0, &mut noise), 640, 480, &opts).unwrap();
+    let shares = |c: &calibrate::Calibration| -> Vec<f64> {
+        c.views.iter().map(|v| v.pattern.unwrap().share).collect()
+    };
+    assert!(
+        shares(&flat).iter().all(|s| *s < 0.15),
+        "{:?}",
+        shares(&flat)
+    );
+    let bent =
+        calibrate::calibrate_camera(&board, &project(2.0, &mut noise), 640, 480, &opts).unwrap();
+    let flagged = shares(&bent).iter().filter(|s| **s >= BENT_SHARE).count();
+    assert!(flagged >= 10, "{:?}", shares(&bent));
+    eprintln!(
+        "RMS flat {:.3} bent {:.3} px; bent views {flagged} of {}",
+        flat.rms_px,
+        bent.rms_px,
+        views.len()
     );
 }

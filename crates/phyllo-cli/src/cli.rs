@@ -162,6 +162,12 @@ pub struct AnalyzeArgs {
     /// CSV `left,hours`: the capture time of each pair (hours). Enables the time series.
     #[arg(long)]
     pub times: Option<PathBuf>,
+    /// orientations.csv files of `phyllo leaf-angles` (leaflets given a base and a tip): their
+    /// signed midvein inclination, roll and dihedral, with --times their series and periods.
+    /// An orientations.csv beside a patches.csv given is read without this. May be given
+    /// more than once.
+    #[arg(long)]
+    pub orientations: Vec<PathBuf>,
     /// Running-mean window of the MTA series (hours). Default 1 (the dissertation's).
     #[arg(long, default_value_t = 1.0)]
     pub window_h: f64,

@@ -238,6 +238,7 @@ fn analyze(a: &AnalyzeArgs, json: bool) -> Result<()> {
         tables: a.tables.clone(),
         groups: a.groups.clone(),
         times: a.times.clone(),
+        orientations: a.orientations.clone(),
     };
     execute::<Analyze>(&input, &config, &a.output, json)
 }

@@ -691,6 +691,26 @@ fn analyze_groups_and_time_series() {
     }
     std::fs::write(dir.join("series.csv"), &csv).unwrap();
     std::fs::write(dir.join("times.csv"), &times).unwrap();
+    // The leaflet's orientation as leaf-angles writes it beside its patches (found there),
+    // drooping by its zenith; and a second leaflet in a table given by --orientations.
+    let mut orient = phyllo::orientation::CSV_COLUMNS.join(",") + "\n";
+    let mut other = orient.clone();
+    let (mut sum, mut lowest) = (0.0, f64::MAX);
+    for k in 0..=40 {
+        let h = f64::from(k) * 0.25;
+        let z = phyllo::synth::presets::leaf_movement_zenith_deg(h);
+        let signed: f64 = format!("{:.2}", -z).parse().unwrap();
+        sum += signed;
+        lowest = lowest.min(signed);
+        orient +=
+            &format!("t{k:02}.png,r.png,leaf-1,80.00,{signed:.2},90.00,2.00,181.00,900,880\n");
+        if k % 2 == 0 {
+            other += &format!("t{k:02}.png,r.png,leaf-2,75.00,-30.00,,,,,\n");
+        }
+    }
+    std::fs::write(dir.join("orientations.csv"), &orient).unwrap();
+    std::fs::create_dir_all(dir.join("more")).unwrap();
+    std::fs::write(dir.join("more/leaf2.csv"), &other).unwrap();
     let o = phyllo(&[
         "--json",
         "analyze",
@@ -699,6 +719,8 @@ fn analyze_groups_and_time_series() {
         &s(&dir.join("times.csv")),
         "--split-h",
         "6",
+        "--orientations",
+        &s(&dir.join("more/leaf2.csv")),
         "-o",
         &s(&dir.join("report2")),
     ]);
@@ -711,6 +733,62 @@ fn analyze_groups_and_time_series() {
         (before - 4.0).abs() < 0.4 && (after - 70.0 / 60.0).abs() < 0.117,
         "{r}"
     );
+    assert_eq!(v["orientation_tables"].as_array().unwrap().len(), 2, "{v}");
+    let leaf1 = &v["orientations"][0];
+    let num = |o: &serde_json::Value, k: &str| o[k].as_f64().unwrap();
+    assert_eq!(leaf1["region"], "leaf-1");
+    assert_eq!(leaf1["pairs"], 41);
+    assert!((num(leaf1, "midvein_inclination_mean_deg") - sum / 41.0).abs() < 1e-9);
+    assert_eq!(num(leaf1, "midvein_inclination_min_deg"), lowest);
+    assert_eq!(num(leaf1, "roll_mean_deg"), 2.0);
+    assert_eq!(num(leaf1, "dihedral_mean_deg"), 181.0);
+    // The signed series oscillates as the zenith does: the same periods.
+    let (b, a) = (
+        num(leaf1, "period_before_split_h"),
+        num(leaf1, "period_after_split_h"),
+    );
+    assert!(
+        (b - 4.0).abs() < 0.4 && (a - 70.0 / 60.0).abs() < 0.117,
+        "{leaf1}"
+    );
+    let leaf2 = &v["orientations"][1];
+    assert_eq!(
+        (leaf2["region"].as_str(), leaf2["pairs"].as_u64()),
+        (Some("leaf-2"), Some(21))
+    );
+    assert!(leaf2["roll_mean_deg"].is_null());
+    let series = std::fs::read_to_string(dir.join("report2/orientation_series.csv")).unwrap();
+    assert_eq!(series.lines().count(), 1 + 41 + 21, "{series}");
+    assert!(
+        series.starts_with("region,left,hours,midvein_inclination_deg,roll_deg,dihedral_deg\n")
+    );
+    assert!(
+        series
+            .lines()
+            .nth(1)
+            .unwrap()
+            .starts_with("leaf-1,t00.png,0,"),
+        "{series}"
+    );
+    let svg = std::fs::read_to_string(dir.join("report2/orientation.svg")).unwrap();
+    assert!(svg.contains("leaf-1") && svg.contains("leaf-2") && svg.contains("polyline"));
+    // A bad orientation table is named with its line.
+    std::fs::write(
+        dir.join("more/bad.csv"),
+        "left,region,midvein_inclination_deg\nt00.png,a,x\n",
+    )
+    .unwrap();
+    let o = phyllo(&[
+        "analyze",
+        &s(&dir.join("series.csv")),
+        "--orientations",
+        &s(&dir.join("more/bad.csv")),
+        "-o",
+        &s(&dir.join("report3")),
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("bad.csv: line 2") && e.contains("'x'"), "{e}");
     assert!(dir.join("report2/series.csv").is_file());
     let mta_svg = std::fs::read_to_string(dir.join("report2/mta.svg")).unwrap();
     assert!(mta_svg.contains("polyline") && mta_svg.contains("polygon"));

@@ -113,6 +113,22 @@ def test_analyze_equals_the_command(angles, cli, tmp_path):
         assert got[key] == want[key], key
     assert got["groups"][0]["patches"] > 20
     files_equal(tmp_path / "cli", tmp_path / "py", ["zenith.svg", "azimuth.svg"])
+    # A leaflet's orientation table, with capture times: its series and summary.
+    left = py.documents["summary"]["tables"][0]
+    patches_left = phyllo.read_csv(base / "py" / "patches.csv")["left"][0]
+    orient = tmp_path / "leaflet.csv"
+    orient.write_text("left,region,midvein_inclination_deg,roll_deg\n"
+                      f"{patches_left},leaf-1,-52.5,3.0\n")
+    times = tmp_path / "times.csv"
+    times.write_text(f"left,hours\n{patches_left},1.5\n")
+    cli("analyze", base / "cli" / "patches.csv", "--orientations", orient, "--times", times,
+        "-o", tmp_path / "cli_o")
+    o = phyllo.analyze([base / "py" / "patches.csv"], orientations=[orient], times=times,
+                       out=tmp_path / "py_o")
+    assert o.summary["orientations"][0]["midvein_inclination_mean_deg"] == -52.5
+    assert o.tables["orientation_series"]["hours"] == [1.5]
+    assert left.endswith("patches.csv")
+    files_equal(tmp_path / "cli_o", tmp_path / "py_o", ["orientation_series.csv", "series.csv"])
 
 
 def test_flow_depth_equals_the_command(cli, tmp_path):

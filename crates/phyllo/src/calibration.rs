@@ -51,6 +51,13 @@ pub struct ImageRecord {
     /// True if the board was found but the view was left out of the camera's calibration
     /// as an outlier.
     pub left_out: bool,
+    /// The share of the view's residuals that a smooth field over the board explains (0–1;
+    /// about 6 / corners for corner noise).
+    pub residual_pattern_share: Option<f64>,
+    /// The RMS of that field (px).
+    pub residual_pattern_rms_px: Option<f64>,
+    /// The field reads as a bent board: a share of 0.5 or more and an RMS of 0.5 px or more.
+    pub looks_bent: bool,
 }
 
 /// One calibrated camera in the report.
@@ -277,9 +284,18 @@ pub fn calibrate_images(input: &CalibrationInput) -> Result<(Rig, CalibrationRep
         // Name each view left out, with its RMS in the calibration of all views.
         let mut notes = Vec::new();
         for &k in &dropped {
+            let why = match first.views[k].pattern {
+                Some(p) if looks_bent(p) => format!(
+                    "{:.0} % of its residuals are a smooth field over the board (RMS {:.2} px): \
+                     the board looks bent",
+                    100.0 * p.share,
+                    p.rms_px
+                ),
+                _ => "a bent or mis-detected board?".to_string(),
+            };
             notes.push(format!(
-                "{} left out: its RMS {:.3} px was an outlier among the views (RMS of all {} views {:.3} px); \
-                 a bent or mis-detected board? (--keep-outliers keeps it)",
+                "{} left out: its RMS {:.3} px was an outlier among the views (RMS of all {} views \
+                 {:.3} px); {why} (--keep-outliers keeps it)",
                 set[used[k]].path.display(),
                 first.views[k].rms_px,
                 views.len(),
@@ -297,6 +313,9 @@ pub fn calibrate_images(input: &CalibrationInput) -> Result<(Rig, CalibrationRep
             .filter(|k| !dropped.contains(k))
             .map(|k| used[k])
             .collect();
+        notes.extend(residual_notes(&c, |i| {
+            set[used[i]].path.display().to_string()
+        }));
         Ok((c, used, notes))
     };
     let (cl, used_l, notes_l) = mono(&left, "left camera")?;
@@ -320,6 +339,9 @@ pub fn calibrate_images(input: &CalibrationInput) -> Result<(Rig, CalibrationRep
                     rms_px: fit.map(|f| f.rms_px),
                     outlier: fit.is_some_and(|f| f.outlier),
                     left_out: cal.is_some() && d.corners.is_ok() && fit.is_none(),
+                    residual_pattern_share: fit.and_then(|f| f.pattern).map(|p| p.share),
+                    residual_pattern_rms_px: fit.and_then(|f| f.pattern).map(|p| p.rms_px),
+                    looks_bent: fit.and_then(|f| f.pattern).is_some_and(looks_bent),
                 }
             })
             .collect()
@@ -607,6 +629,33 @@ pub struct CalibrationOutputs {
     pub draw: Option<PathBuf>,
 }
 
+/// The views kept whose residuals follow their board (`phyllo_camera::residuals`): a bent
+/// board, or biased corners, each named by `name(view)`.
+fn residual_notes(c: &calibrate::Calibration, name: impl Fn(usize) -> String) -> Vec<String> {
+    c.views
+        .iter()
+        .enumerate()
+        .filter_map(|(i, v)| v.pattern.filter(|p| looks_bent(*p)).map(|p| (i, v, p)))
+        .map(|(i, v, p)| {
+            format!(
+                "{}: its residuals follow the board ({:.0} % of them a smooth field over it, RMS \
+                 {:.2} px of the view's {:.2} px): the board looks bent, or its corners are \
+                 biased; use a flat, rigid board",
+                name(i),
+                100.0 * p.share,
+                p.rms_px,
+                v.rms_px
+            )
+        })
+        .collect()
+}
+
+/// Whether a view's residual field reads as a bent board.
+fn looks_bent(p: phyllo_camera::residuals::BoardPattern) -> bool {
+    p.share >= phyllo_camera::residuals::BENT_SHARE
+        && p.rms_px >= phyllo_camera::residuals::BENT_RMS_PX
+}
+
 /// Refuses a rig file name whose format phyllo cannot write (before any work is done).
 pub fn check_rig_path(path: &Path) -> Result<()> {
     match path
@@ -756,7 +805,15 @@ fn camera_text(out: &mut String, name: &str, c: &CameraReport, images: &[ImageRe
             }
             (None, Some(rms)) => {
                 let flag = if im.outlier { "  OUTLIER" } else { "" };
-                let _ = writeln!(out, "  {}  RMS {rms:.3} px{flag}", im.path);
+                let bent = if im.looks_bent {
+                    format!(
+                        "  BENT? ({:.0} % of its residuals follow the board)",
+                        100.0 * im.residual_pattern_share.unwrap_or(0.0)
+                    )
+                } else {
+                    String::new()
+                };
+                let _ = writeln!(out, "  {}  RMS {rms:.3} px{flag}{bent}", im.path);
             }
             (None, None) if im.left_out => {
                 let _ = writeln!(

@@ -398,17 +398,22 @@ def analyze(
     *,
     groups: Optional[PathLike] = None,
     times: Optional[PathLike] = None,
+    orientations: Sequence[PathLike] = (),
     out: Optional[PathLike] = None,
     config: Optional[Mapping[str, Any]] = None,
     progress: Optional[Progress] = None,
     **settings: Any,
 ) -> Result:
     """Leaf-angle tables → group distributions, KS tests, time series and periods
-    (``phyllo analyze``)."""
+    (``phyllo analyze``). ``orientations``: ``orientations.csv`` tables of leaflets given a
+    base and a tip (one beside a ``patches.csv`` is read anyway): ``summary["orientations"]``
+    and, with ``times``, ``tables["orientation_series"]``. ``split_h`` (e.g. sunrise) splits
+    the periods into one before and one after."""
     inputs = {
         "tables": _paths(tables),
         "groups": None if groups is None else os.fspath(groups),
         "times": None if times is None else os.fspath(times),
+        "orientations": _paths(orientations) if orientations else [],
     }
     return _workflow("analyze", inputs, config, settings, out, progress)
 

@@ -8,6 +8,7 @@
 //! | [`growth`] | `growth.csv`: RGR per plant between captures | disc campaign | (tables) |
 //! | [`layout`] | plate layout CSV: treatment, genotype, leaf per well | (the user, the platform) | disc campaign |
 //! | [`captures`] | captures CSV: one stereo pair per capture, plate and well | (the user, acquisition) | disc campaign |
+//! | [`orientations`] | `orientations.csv`: a leaflet's midvein inclination, roll and dihedral per pair | leaf angles ([`crate::orientation`]) | analyze |
 //! | [`keyed`] | `left,group` and `left,hours` tables | (the user) | analyze |
 //! | [`series`] | `series.csv`: MTA per group and time | analyze | (tables) |
 //! | [`rois`] | ROI JSON: manual leaf regions as polygons | (the user) | leaf angles |
@@ -21,6 +22,7 @@ pub mod growth;
 pub mod keyed;
 pub mod layout;
 pub mod observations;
+pub mod orientations;
 pub mod patches;
 pub mod rois;
 pub mod series;

@@ -2,7 +2,9 @@
 //! Kolmogorov–Smirnov tests between groups, and time series — the MTA of each group with a
 //! running mean and the FWHM, and the angles and oscillation periods of tracked manual
 //! regions (Biskup 2009, §5.1) — optionally with the Monte-Carlo resampling of patches to a
-//! fixed leaf area per capture (§5.3).
+//! fixed leaf area per capture (§5.3); and the leaflets' orientation from `orientations.csv`
+//! (signed midvein inclination, roll, dihedral; with times their series and the periods of the
+//! inclination before and after a split time: [`OrientationSummary`]).
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::PathBuf;
@@ -16,12 +18,17 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::files::{write_json, write_text};
 use crate::formats::keyed;
+use crate::formats::orientations as formats_orientations;
 use crate::formats::patches::{self, PatchRecord};
 use crate::formats::series::{self, ResampledPoint, SeriesRow};
 use crate::formats::write_csv;
 use crate::plot::{HeatPanel, Series, bar_plot, heat_map, time_plot};
 use crate::progress::{Progress, checkpoint};
 use crate::workflow::{Report, Settings, Workflow, json};
+
+mod orientations;
+
+pub use orientations::{OrientationPoint, OrientationSummary};
 
 /// The Monte-Carlo resampling (Biskup 2009, §5.3): patches drawn at random up to `share` ×
 /// `ground_mm2` of leaf area per capture, `runs` times, so that captures with more
@@ -117,6 +124,24 @@ pub struct AnalyzeInput {
     pub groups: Option<PathBuf>,
     /// `left,hours` table: the capture time of each pair; enables the time series.
     pub times: Option<PathBuf>,
+    /// `orientations.csv` tables of the leaf-angle workflow (leaflets with a base and a tip).
+    /// An `orientations.csv` beside a `patches.csv` of [`AnalyzeInput::tables`] is read too.
+    #[serde(default)]
+    pub orientations: Vec<PathBuf>,
+}
+
+impl AnalyzeInput {
+    /// The orientation tables: those given, then those beside the patch tables, each once.
+    pub fn orientation_tables(&self) -> Vec<PathBuf> {
+        let mut out = self.orientations.clone();
+        for t in &self.tables {
+            let beside = t.with_file_name("orientations.csv");
+            if beside.is_file() && !out.contains(&beside) {
+                out.push(beside);
+            }
+        }
+        out
+    }
 }
 
 /// The workflow.
@@ -222,6 +247,12 @@ pub struct AnalyzeReport {
     /// With times: the normalized, area-weighted zenith distribution in 10° classes on
     /// [0°, 90°] per group and time (the dissertation's Fig. 6a), `zenith_by_time.csv`.
     pub zenith_by_time: Vec<ZenithAtTime>,
+    /// The orientation tables read.
+    pub orientation_tables: Vec<PathBuf>,
+    /// Per leaflet region with a base and a tip: its orientation over the pairs.
+    pub orientations: Vec<OrientationSummary>,
+    /// With times: each region's orientation per capture time (`orientation_series.csv`).
+    pub orientation_series: Vec<OrientationPoint>,
     /// The SVG plots by file name (`zenith.svg`, `azimuth.svg`, with times `mta.svg`).
     pub plots: Vec<(&'static str, String)>,
 }
@@ -296,6 +327,11 @@ impl Workflow for Analyze {
             .map(keyed::read_groups)
             .transpose()?;
         let times = input.times.as_deref().map(keyed::read_times).transpose()?;
+        let orientation_tables = input.orientation_tables();
+        let mut orientation_rows = Vec::new();
+        for t in &orientation_tables {
+            orientation_rows.extend(formats_orientations::read(t)?);
+        }
         let group_of = |left: &str| {
             groups.as_ref().map_or("all".to_string(), |g| {
                 g.get(left).cloned().unwrap_or_else(|| "ungrouped".into())
@@ -409,8 +445,24 @@ impl Workflow for Analyze {
                 ));
             }
         }
+        let (orientations, orientation_series, orientation_plot) =
+            orientations::summarize(&orientation_rows, times.as_ref(), config.split_h);
+        if !orientation_plot.is_empty() {
+            plots.push((
+                "orientation.svg",
+                time_plot(
+                    "Signed midvein inclination of the tracked leaflets",
+                    "midvein inclination (°)",
+                    &orientation_plot,
+                    &[],
+                ),
+            ));
+        }
         Ok(AnalyzeReport {
             tables: input.tables.clone(),
+            orientation_tables,
+            orientations,
+            orientation_series,
             config: *config,
             groups: summaries,
             ks_tests: ks,
@@ -502,6 +554,18 @@ fn time_series(
     (out, plot, zenith)
 }
 
+/// The dominant period (h) of a series of (time, value) points sorted by time, from at least
+/// 6 points: the Lomb–Scargle periodogram between 2.5 sampling steps and the series' span.
+pub(crate) fn series_period(p: &[(f64, f64)]) -> Option<f64> {
+    if p.len() < 6 {
+        return None;
+    }
+    let (t, z): (Vec<f64>, Vec<f64>) = p.iter().copied().unzip();
+    let span = t[t.len() - 1] - t[0];
+    let step = span / (t.len() - 1) as f64;
+    dominant_period(&t, &z, 2.5 * step, span)
+}
+
 /// Tracked manual regions: their zenith over time and dominant periods (before and after the
 /// split time when given).
 fn tracked_regions(
@@ -518,15 +582,6 @@ fn tracked_regions(
                 .push((h, r.zenith_deg));
         }
     }
-    let period = |p: &[(f64, f64)]| -> Option<f64> {
-        if p.len() < 6 {
-            return None;
-        }
-        let (t, z): (Vec<f64>, Vec<f64>) = p.iter().copied().unzip();
-        let span = t[t.len() - 1] - t[0];
-        let step = span / (t.len() - 1) as f64;
-        dominant_period(&t, &z, 2.5 * step, span)
-    };
     by_region
         .into_iter()
         .map(|(region, mut pts)| {
@@ -535,14 +590,14 @@ fn tracked_regions(
                 Some(s) => {
                     let b: Vec<(f64, f64)> = pts.iter().copied().filter(|p| p.0 <= s).collect();
                     let a: Vec<(f64, f64)> = pts.iter().copied().filter(|p| p.0 > s).collect();
-                    (period(&b), period(&a))
+                    (series_period(&b), series_period(&a))
                 }
                 None => (None, None),
             };
             TrackedRegion {
                 region: region.to_string(),
                 points: pts.len(),
-                period_h: period(&pts),
+                period_h: series_period(&pts),
                 period_before_split_h: before,
                 period_after_split_h: after,
             }
@@ -559,6 +614,12 @@ impl AnalyzeReport {
             "groups": json(&self.groups),
             "ks_tests": json(&self.ks_tests),
             "tracked_regions": json(&self.tracked_regions),
+            "orientation_tables": self
+                .orientation_tables
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>(),
+            "orientations": json(&self.orientations),
             "zenith_by_time": json(&self.zenith_by_time),
             "window_h": self.config.window_h,
             "resampling": r.map(|g| serde_json::json!({
@@ -602,6 +663,15 @@ impl Report for AnalyzeReport {
                     f.extend(z.share_10deg.iter().map(|v| format!("{v:.5}")));
                     f
                 }),
+            )?;
+            written.push(p);
+        }
+        if !self.orientation_series.is_empty() {
+            let p = dir.join("orientation_series.csv");
+            write_csv(
+                &p,
+                orientations::SERIES_COLUMNS,
+                orientations::series_rows(&self.orientation_series),
             )?;
             written.push(p);
         }
@@ -663,6 +733,23 @@ impl Report for AnalyzeReport {
                 f(r.period_h),
                 f(r.period_before_split_h),
                 f(r.period_after_split_h)
+            );
+        }
+        for o in &self.orientations {
+            let f = |v: Option<f64>| v.map_or("n/a".into(), |h| format!("{h:.2} h"));
+            let _ = writeln!(
+                t,
+                "leaflet {}: {} pairs, midvein inclination {} ({} to {}), roll {}, period {}, \
+                 before {}, after {}",
+                o.region,
+                o.pairs,
+                deg(o.midvein_inclination_mean_deg),
+                deg(o.midvein_inclination_min_deg),
+                deg(o.midvein_inclination_max_deg),
+                deg(o.roll_mean_deg),
+                f(o.period_h),
+                f(o.period_before_split_h),
+                f(o.period_after_split_h)
             );
         }
         let _ = write!(t, "wrote {}", dir.join("summary.json").display());
