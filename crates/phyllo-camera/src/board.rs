@@ -158,6 +158,22 @@ pub fn detect(
     board: &Board,
     options: &DetectOptions,
 ) -> Result<BoardCorners, NotFound> {
+    let mut found = detect_refined(image, board, options, &[options.refine_radius_px])?;
+    Ok(found.swap_remove(0))
+}
+
+/// [`detect`] once, with the corners refined at each of `radii` (`None`: the detector's own
+/// positions), in that order: `calibrate` picks the radius whose corners the camera model
+/// fits best ([`DetectOptions::refine_radius_px`] is not used).
+pub fn detect_refined(
+    image: &GrayU8,
+    board: &Board,
+    options: &DetectOptions,
+    radii: &[Option<usize>],
+) -> Result<Vec<BoardCorners>, NotFound> {
+    if radii.is_empty() {
+        return Err(not_found("no refinement radius given"));
+    }
     let (w, h) = image.size();
     if w < 16 || h < 16 {
         return Err(not_found(format!(
@@ -167,12 +183,12 @@ pub fn detect(
     // The detection runs on its own thread so that the caller never waits longer than the
     // time bound, whatever the image holds.
     let image = image.clone();
-    let (board, refine) = (*board, options.refine_radius_px);
+    let (board, radii) = (*board, radii.to_vec());
     let (tx, rx) = mpsc::channel();
     std::thread::Builder::new()
         .name("phyllo-board".into())
         .spawn(move || {
-            let _ = tx.send(detect_now(&image, &board, refine));
+            let _ = tx.send(detect_now(&image, &board, &radii));
         })
         .map_err(|e| not_found(format!("could not start the detector: {e}")))?;
     match rx.recv_timeout(options.timeout) {
@@ -194,8 +210,8 @@ const STRATEGIES: [(bool, bool); 3] = [(true, false), (true, true), (false, true
 fn detect_now(
     image: &GrayU8,
     board: &Board,
-    refine: Option<usize>,
-) -> Result<BoardCorners, NotFound> {
+    radii: &[Option<usize>],
+) -> Result<Vec<BoardCorners>, NotFound> {
     let (w, h) = image.size();
     let f = image.to_f32();
     let mut last = not_found("no strategy ran");
@@ -213,19 +229,26 @@ fn detect_now(
             last = not_found(format!("found {found} of {} corners", picked.len()));
             continue;
         }
-        let mut corners = BoardCorners {
-            image_px: picked.into_iter().flatten().collect(),
-        };
-        if let Some(radius) = refine {
-            for p in &mut corners.image_px {
-                if let Some((u, v)) = crate::corners::refine_corner(&f, (p[0], p[1]), radius)
-                    && (u - p[0]).hypot(v - p[1]) < radius as f64
-                {
-                    *p = [u, v];
+        let raw: Vec<[f64; 2]> = picked.into_iter().flatten().collect();
+        return Ok(radii
+            .iter()
+            .map(|refine| {
+                let mut corners = BoardCorners {
+                    image_px: raw.clone(),
+                };
+                if let Some(radius) = *refine {
+                    for p in &mut corners.image_px {
+                        if let Some((u, v)) =
+                            crate::corners::refine_corner(&f, (p[0], p[1]), radius)
+                            && (u - p[0]).hypot(v - p[1]) < radius as f64
+                        {
+                            *p = [u, v];
+                        }
+                    }
                 }
-            }
-        }
-        return Ok(corners);
+                corners
+            })
+            .collect());
     }
     Err(last)
 }

@@ -573,10 +573,11 @@ pub struct CalibrateArgs {
     /// Longest detection time per image (s). Default 10.
     #[arg(long, default_value_t = 10.0)]
     pub timeout_s: f64,
-    /// Förstner re-refinement radius of each corner (px); 0 keeps the detector's positions.
-    /// Default 5 (an 11 × 11 window, as OpenCV's cornerSubPix in its samples).
-    #[arg(long, default_value_t = 5)]
-    pub refine_radius_px: usize,
+    /// Förstner re-refinement radius of each corner (px); 0 keeps the detector's positions;
+    /// `auto` (the default) tries 2, 3, 4, 5, 6 and 8 px and keeps, per camera, the radius
+    /// whose corners the camera model fits best (the lowest RMS of the views kept).
+    #[arg(long, default_value = "auto")]
+    pub refine_radius_px: phyllo::calibration::RefineRadius,
     /// Keep views whose reprojection error is an outlier (default: leave the worst out and
     /// recalibrate while one remains and at least 3 views would be left).
     #[arg(long)]

@@ -31,6 +31,10 @@ pub struct CalibrationInput {
     pub right: Option<Vec<PathBuf>>,
     /// Detection settings.
     pub detect: DetectOptions,
+    /// Corner refinement radii to try, in order (`None`: the detector's positions); per
+    /// camera the one with the lowest RMS of the views kept is used. Empty: the detection
+    /// options' radius.
+    pub refine_radii_px: Vec<Option<usize>>,
     /// Calibration settings.
     pub calibrate: CalibrateOptions,
 }
@@ -73,6 +77,21 @@ pub struct CameraReport {
     pub views: usize,
     /// Levenberg–Marquardt iterations.
     pub iterations: usize,
+    /// The corner refinement radius used (px; `None`: the detector's positions).
+    pub refine_radius_px: Option<usize>,
+    /// With `refine_radius_px = "auto"`: each radius tried and the RMS of the views kept.
+    pub refine_trials: Vec<RadiusTrial>,
+}
+
+/// One corner refinement radius tried.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct RadiusTrial {
+    /// The radius (px; `None`: the detector's positions).
+    pub radius_px: Option<usize>,
+    /// The views the calibration kept.
+    pub views_kept: Option<usize>,
+    /// The RMS of the views kept (px), or `None` when the calibration failed.
+    pub rms_px: Option<f64>,
 }
 
 /// The stereo part of the report.
@@ -144,24 +163,100 @@ struct Detected {
     path: PathBuf,
     size: (u32, u32),
     sha256: String,
+    /// The corners refined at each radius tried.
+    refined: Result<Vec<BoardCorners>, String>,
+    /// Those of the radius chosen.
     corners: Result<BoardCorners, String>,
 }
 
-fn detect_one(p: &Path, board: &Board, options: &DetectOptions) -> Result<Detected> {
+fn detect_one(
+    p: &Path,
+    board: &Board,
+    options: &DetectOptions,
+    radii: &[Option<usize>],
+) -> Result<Detected> {
     let sha256 = file_hash(p)?;
     let img = read_gray_u8(p)?;
     let size = (img.width() as u32, img.height() as u32);
+    let refined = board::detect_refined(&img, board, options, radii).map_err(|e| e.reason);
     Ok(Detected {
         path: p.to_path_buf(),
         size,
         sha256,
-        corners: board::detect(&img, board, options).map_err(|e| e.reason),
+        corners: refined.as_ref().map(|r| r[0].clone()).map_err(Clone::clone),
+        refined,
     })
+}
+
+/// Per radius tried: the views kept and their RMS, `None` where the calibration failed.
+type Trials = Vec<(Option<usize>, Option<(usize, f64)>)>;
+
+/// Picks the radius whose corners the camera model fits best and makes its corners the ones
+/// used: of the radii with which [`calibrate::calibrate_camera_robust`] keeps the most views
+/// (a radius that makes a further view an outlier does not win by leaving it out), the one
+/// with the lowest RMS of the views kept.
+fn choose_radius(
+    set: &mut [Detected],
+    radii: &[Option<usize>],
+    input: &CalibrationInput,
+    size: (u32, u32),
+) -> (Option<usize>, Trials) {
+    if radii.len() < 2 {
+        return (radii.first().copied().flatten(), Vec::new());
+    }
+    // One thread per radius: the trials are independent, each a few milliseconds to a few
+    // tenths of a second.
+    let set_ref = &*set;
+    let trial = |c: usize| {
+        let views: Vec<BoardCorners> = set_ref
+            .iter()
+            .filter_map(|d| d.refined.as_ref().ok().map(|r| r[c].clone()))
+            .collect();
+        let rms = (views.len() >= 3)
+            .then(|| {
+                calibrate::calibrate_camera_robust(
+                    &input.board,
+                    &views,
+                    size.0,
+                    size.1,
+                    &input.calibrate,
+                )
+                .ok()
+                .map(|c| (c.kept.views.len(), c.kept.rms_px))
+            })
+            .flatten();
+        (radii[c], rms)
+    };
+    let trials: Trials = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..radii.len())
+            .map(|c| scope.spawn(move || trial(c)))
+            .collect();
+        handles
+            .into_iter()
+            .zip(radii)
+            .map(|(h, &r)| h.join().unwrap_or((r, None)))
+            .collect()
+    });
+    let best = (0..trials.len())
+        .filter_map(|c| trials[c].1.filter(|t| t.1.is_finite()).map(|t| (c, t)))
+        .min_by(|(_, a), (_, b)| b.0.cmp(&a.0).then(a.1.total_cmp(&b.1)))
+        .map_or(0, |(c, _)| c);
+    for d in set.iter_mut() {
+        if let Ok(r) = &d.refined {
+            d.corners = Ok(r[best].clone());
+        }
+    }
+    (radii[best], trials)
 }
 
 /// Detects boards in all images, a few at a time on plain threads: the detector itself
 /// runs on rayon's pool, whose workers must not be the ones waiting for it.
-fn detect_all(paths: &[PathBuf], board: &Board, options: &DetectOptions) -> Result<Vec<Detected>> {
+fn detect_all(
+    paths: &[PathBuf],
+    board: &Board,
+    options: &DetectOptions,
+    radii: &[Option<usize>],
+) -> Result<Vec<Detected>> {
     let workers = std::thread::available_parallelism()
         .map_or(2, usize::from)
         .min(paths.len())
@@ -175,7 +270,7 @@ fn detect_all(paths: &[PathBuf], board: &Board, options: &DetectOptions) -> Resu
                 loop {
                     let k = next.fetch_add(1, Ordering::Relaxed);
                     let Some(p) = paths.get(k) else { break };
-                    let r = detect_one(p, board, options);
+                    let r = detect_one(p, board, options, radii);
                     if let Ok(mut all) = results.lock() {
                         all[k] = Some(r);
                     }
@@ -216,10 +311,15 @@ pub fn calibrate_images(input: &CalibrationInput) -> Result<(Rig, CalibrationRep
         return Err(Error::config("left", "no (left) images given"));
     }
     let t0 = Instant::now();
-    let left = detect_all(&input.left, &input.board, &input.detect)?;
-    let right = match &input.right {
+    let radii = if input.refine_radii_px.is_empty() {
+        vec![input.detect.refine_radius_px]
+    } else {
+        input.refine_radii_px.clone()
+    };
+    let mut left = detect_all(&input.left, &input.board, &input.detect, &radii)?;
+    let mut right = match &input.right {
         Some(r) if r.is_empty() => return Err(Error::config("right", "no right images given")),
-        Some(r) => detect_all(r, &input.board, &input.detect)?,
+        Some(r) => detect_all(r, &input.board, &input.detect, &radii)?,
         None => Vec::new(),
     };
     let detect_s = t0.elapsed().as_secs_f64();
@@ -236,6 +336,12 @@ pub fn calibrate_images(input: &CalibrationInput) -> Result<(Rig, CalibrationRep
         }
     }
     let t1 = Instant::now();
+    let (radius_l, trials_l) = choose_radius(&mut left, &radii, input, size);
+    let (radius_r, trials_r) = if right.is_empty() {
+        (None, Vec::new())
+    } else {
+        choose_radius(&mut right, &radii, input, size)
+    };
     let mono = |set: &[Detected],
                 what: &str|
      -> Result<(calibrate::Calibration, Vec<usize>, Vec<String>)> {
@@ -346,18 +452,32 @@ pub fn calibrate_images(input: &CalibrationInput) -> Result<(Rig, CalibrationRep
             })
             .collect()
     };
-    let camera_report = |c: &calibrate::Calibration| CameraReport {
-        camera: c.camera,
-        sd: c.sd,
-        rms_px: c.rms_px,
-        views: c.views.len(),
-        iterations: c.iterations,
-    };
+    let camera_report =
+        |c: &calibrate::Calibration, radius: Option<usize>, trials: &Trials| CameraReport {
+            camera: c.camera,
+            sd: c.sd,
+            rms_px: c.rms_px,
+            views: c.views.len(),
+            iterations: c.iterations,
+            refine_radius_px: radius,
+            refine_trials: trials
+                .iter()
+                .map(|&(radius_px, fit)| RadiusTrial {
+                    radius_px,
+                    views_kept: fit.map(|f| f.0),
+                    rms_px: fit.map(|f| f.1),
+                })
+                .collect(),
+        };
     let settings = format!(
-        "detector: calib-targets {} ChESS grid, refine radius {:?} px, timeout {:.1} s; \
+        "detector: calib-targets {} ChESS grid, refine radius {} px, timeout {:.1} s; \
          fix_k3 {}, fix_tangential {}, refine_intrinsics {}, outlier sigmas {}",
         "0.16.1",
-        input.detect.refine_radius_px,
+        radii
+            .iter()
+            .map(|r| r.map_or("off".to_string(), |r| r.to_string()))
+            .collect::<Vec<_>>()
+            .join(" or "),
         input.detect.timeout.as_secs_f64(),
         input.calibrate.fix_k3,
         input.calibrate.fix_tangential,
@@ -382,7 +502,7 @@ pub fn calibrate_images(input: &CalibrationInput) -> Result<(Rig, CalibrationRep
             image_size_px: size,
             left_images: records(&left, Some((&cl, &used_l))),
             right_images: Vec::new(),
-            left: camera_report(&cl),
+            left: camera_report(&cl, radius_l, &trials_l),
             right: None,
             stereo: None,
             warnings,
@@ -466,8 +586,8 @@ pub fn calibrate_images(input: &CalibrationInput) -> Result<(Rig, CalibrationRep
         pairs: pairs.len(),
         pair_rms_px: st.pair_rms_px.clone(),
     };
-    let mut left_report = camera_report(&cl);
-    let mut right_report = camera_report(&cr);
+    let mut left_report = camera_report(&cl, radius_l, &trials_l);
+    let mut right_report = camera_report(&cr, radius_r, &trials_r);
     if let (Some(sl), Some(sr)) = (st.sd_left, st.sd_right) {
         left_report.camera = st.rig.left;
         left_report.sd = sl;
@@ -522,6 +642,82 @@ pub fn draw_corners(image: &GrayU8, detected: &[[f64; 2]], reprojected: &[(f64, 
     out
 }
 
+/// The corner refinement radii that `refine_radius_px = "auto"` tries (px). Small windows
+/// suit strongly distorted or soft images (PlantCV's fisheye set: 2–3 px), large ones sharp
+/// small images (OpenCV's 9 × 6 sample: 6–8 px).
+pub const AUTO_RADII_PX: [usize; 6] = [2, 3, 4, 5, 6, 8];
+
+/// The corner refinement radius: a number of pixels (0: the detector's own positions) or
+/// `"auto"`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum RefineRadius {
+    /// Try [`AUTO_RADII_PX`], keep the best fit per camera.
+    #[default]
+    Auto,
+    /// This radius (px); 0 keeps the detector's positions.
+    Px(usize),
+}
+
+impl RefineRadius {
+    /// The radii to try, `None` for the detector's own positions.
+    pub fn candidates(self) -> Vec<Option<usize>> {
+        match self {
+            Self::Auto => AUTO_RADII_PX.iter().map(|&r| Some(r)).collect(),
+            Self::Px(0) => vec![None],
+            Self::Px(r) => vec![Some(r)],
+        }
+    }
+}
+
+impl std::str::FromStr for RefineRadius {
+    type Err = String;
+
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s.trim() {
+            "auto" => Ok(Self::Auto),
+            t => t
+                .parse()
+                .map(Self::Px)
+                .map_err(|_| format!("'{t}': a radius in pixels (0: off) or \"auto\"")),
+        }
+    }
+}
+
+impl std::fmt::Display for RefineRadius {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Auto => f.write_str("auto"),
+            Self::Px(r) => write!(f, "{r}"),
+        }
+    }
+}
+
+impl Serialize for RefineRadius {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        match self {
+            Self::Auto => s.serialize_str("auto"),
+            Self::Px(r) => s.serialize_u64(*r as u64),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for RefineRadius {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum Value {
+            Px(u64),
+            Word(String),
+        }
+        match Value::deserialize(d)? {
+            Value::Px(r) => usize::try_from(r)
+                .map(Self::Px)
+                .map_err(|_| serde::de::Error::custom(format!("{r}: too large a radius"))),
+            Value::Word(w) => w.parse().map_err(serde::de::Error::custom),
+        }
+    }
+}
+
 /// The settings of a chessboard calibration.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -532,9 +728,10 @@ pub struct CalibrationConfig {
     pub square_mm: f64,
     /// Longest board detection per image (s). Default 10.
     pub timeout_s: f64,
-    /// Förstner re-refinement radius of each corner (px); 0 keeps the detector's positions.
-    /// Default 5 (an 11 × 11 window, as OpenCV's cornerSubPix in its samples).
-    pub refine_radius_px: usize,
+    /// Förstner re-refinement radius of each corner (px); 0 keeps the detector's positions;
+    /// `"auto"` (the default) tries [`AUTO_RADII_PX`] and keeps, per camera, the radius whose
+    /// corners the camera model fits best (the lowest RMS of the views kept).
+    pub refine_radius_px: RefineRadius,
     /// Keep k3 at 0. Default false.
     pub fix_k3: bool,
     /// Keep the tangential coefficients p1, p2 at 0. Default false.
@@ -557,7 +754,7 @@ impl Default for CalibrationConfig {
             board: String::new(),
             square_mm: f64::NAN,
             timeout_s: 10.0,
-            refine_radius_px: 5,
+            refine_radius_px: RefineRadius::Auto,
             fix_k3: false,
             fix_tangential: false,
             refine_intrinsics: false,
@@ -691,8 +888,9 @@ impl Workflow for Calibrate {
             right: images.right.clone(),
             detect: DetectOptions {
                 timeout: std::time::Duration::from_secs_f64(config.timeout_s),
-                refine_radius_px: (config.refine_radius_px > 0).then_some(config.refine_radius_px),
+                refine_radius_px: config.refine_radius_px.candidates()[0],
             },
+            refine_radii_px: config.refine_radius_px.candidates(),
             calibrate: CalibrateOptions {
                 fix_k3: config.fix_k3,
                 fix_tangential: config.fix_tangential,
@@ -779,12 +977,35 @@ fn camera_text(out: &mut String, name: &str, c: &CameraReport, images: &[ImageRe
     let (i, d, sd) = (&c.camera.intrinsics, &c.camera.distortion, &c.sd);
     let _ = writeln!(
         out,
-        "{name}: {} of {} views, RMS {:.3} px ({} iterations)",
+        "{name}: {} of {} views, RMS {:.3} px ({} iterations), corners refined {}",
         c.views,
         images.len(),
         c.rms_px,
-        c.iterations
+        c.iterations,
+        c.refine_radius_px
+            .map_or("not at all".to_string(), |r| format!("over radius {r} px"))
     );
+    if !c.refine_trials.is_empty() {
+        let tried: Vec<String> = c
+            .refine_trials
+            .iter()
+            .map(|t| {
+                format!(
+                    "{} px {}",
+                    t.radius_px.map_or("off".to_string(), |r| r.to_string()),
+                    match (t.rms_px, t.views_kept) {
+                        (Some(v), Some(n)) => format!("{v:.3} ({n} views)"),
+                        _ => "failed".to_string(),
+                    }
+                )
+            })
+            .collect();
+        let _ = writeln!(
+            out,
+            "  refinement radii tried (RMS of the views kept): {}",
+            tried.join(", ")
+        );
+    }
     let _ = writeln!(
         out,
         "  fx {:.3} ± {:.3}  fy {:.3} ± {:.3}  cx {:.3} ± {:.3}  cy {:.3} ± {:.3} px",
