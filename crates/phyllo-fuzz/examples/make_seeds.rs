@@ -177,6 +177,14 @@ fn tables() -> Res {
     )?;
     put(
         "csv_tables",
+        "orientations",
+        "left,right,region,midvein_length_mm,midvein_inclination_deg,midvein_azimuth_deg,\
+         roll_deg,dihedral_deg,left_half_points,right_half_points\n\
+         t00.png,r00.png,leaflet 3,80.00,-52.50,90.00,3.00,181.00,900,880\n\
+         t01.png,r01.png,leaflet 3,,,,,,,\n",
+    )?;
+    put(
+        "csv_tables",
         "series",
         "group,hours,patches,mta_deg,mta_running_deg,fwhm_deg,mta_resampled_deg,\
          mta_resampled_sd_deg,mta_resampled_running_deg,budget_reached\n\

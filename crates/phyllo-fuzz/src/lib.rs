@@ -65,7 +65,7 @@ pub const TARGETS: &[Target] = &[
     t("csv_times", "left,hours tables", text::csv_times),
     t(
         "csv_tables",
-        "observations, growth and series CSV",
+        "observations, growth, series and orientations CSV",
         text::csv_tables,
     ),
     t(

@@ -196,8 +196,16 @@ pub fn csv_times(data: &[u8]) {
     );
 }
 
-/// `observations.csv`, `growth.csv` and `series.csv` (each tries the same bytes).
+/// `observations.csv`, `growth.csv`, `series.csv` and `orientations.csv` (each tries the
+/// same bytes).
 pub fn csv_tables(data: &[u8]) {
+    table_round_trip(
+        data,
+        "an orientations table",
+        formats::orientations::from_table,
+        |c| formats::orientations::to_csv(c),
+        Vec::len,
+    );
     table_round_trip(
         data,
         "an observations table",

@@ -79,6 +79,35 @@ pub fn from_table(t: Table) -> Result<Vec<OrientationRecord>> {
     Ok(out)
 }
 
+/// The columns [`to_csv`] writes: those the reader reads.
+pub const HEADER: [&str; 6] = [
+    "left",
+    "region",
+    "midvein_inclination_deg",
+    "midvein_azimuth_deg",
+    "roll_deg",
+    "dihedral_deg",
+];
+
+/// The records as CSV (the [`HEADER`] columns, angles in full precision, empty where not
+/// measured): what [`from_table`] reads back unchanged.
+pub fn to_csv(records: &[OrientationRecord]) -> Result<Vec<u8>> {
+    let f = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
+    super::csv_bytes(
+        &HEADER,
+        records.iter().map(|r| {
+            vec![
+                r.left.clone(),
+                r.region.clone(),
+                f(r.midvein_inclination_deg),
+                f(r.midvein_azimuth_deg),
+                f(r.roll_deg),
+                f(r.dihedral_deg),
+            ]
+        }),
+    )
+}
+
 #[cfg(test)]
 #[allow(clippy::unwrap_used, reason = "test code")]
 mod tests {
@@ -104,6 +133,17 @@ mod tests {
             (r[1].region.as_str(), r[1].midvein_inclination_deg),
             ("a", None)
         );
+        let written = to_csv(&r).unwrap();
+        let back = from_table(Table::parse(&written, Path::new("o.csv")).unwrap()).unwrap();
+        let strip = |v: &[OrientationRecord]| -> Vec<OrientationRecord> {
+            v.iter()
+                .map(|r| OrientationRecord {
+                    line: 0,
+                    ..r.clone()
+                })
+                .collect()
+        };
+        assert_eq!(strip(&back), strip(&r));
     }
 
     #[test]
