@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -46,7 +47,13 @@ def test_synth_render_equals_the_command(canopy, tmp_path):
     assert r.documents["objects"] == json.loads((canopy / "objects.json").read_text())
     assert columns_equal(r.tables["objects"], phyllo.read_csv(canopy / "objects.csv"))
     assert r.summary["seed"] == 3 and r.summary["source"] == "canopy"
+    # A file left in the folder by an earlier run is not taken for a result.
+    (tmp_path / "s").mkdir()
+    stale = tmp_path / "s" / "stale.csv"
+    stale.write_text("a,b\n1,2\n")
+    os.utime(stale, (1_000_000_000, 1_000_000_000))
     kept = phyllo.synth.render("canopy", seed=3, samples=1, out=tmp_path / "s")
+    assert "stale" not in kept.tables and stale not in kept.files
     assert (tmp_path / "s" / "left.png").read_bytes() == (canopy / "left.png").read_bytes()
     assert tmp_path / "s" / "synth.json" in kept.files
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
@@ -269,8 +270,14 @@ class Result:
 _IMAGE_SUFFIXES = {".pfm", ".tif", ".tiff", ".png", ".pgm", ".ppm", ".jpg", ".jpeg"}
 
 
-def _load(folder: Path, written: Iterable[str], keep: bool) -> Tuple[List[Path], Dict, Dict, Dict]:
-    paths = sorted({Path(p) for p in written} | {p for p in folder.rglob("*") if p.is_file()})
+def _load(
+    folder: Path, written: Iterable[str], keep: bool, since: float
+) -> Tuple[List[Path], Dict, Dict, Dict]:
+    # What the run wrote: the files it names, and those in its folder written since it began
+    # (some workflows name only their record, e.g. synth.json for every rendered shot), so
+    # that older files in a reused folder are not taken for results.
+    fresh = {p for p in folder.rglob("*") if p.is_file() and p.stat().st_mtime >= since}
+    paths = sorted({Path(p) for p in written} | fresh)
     tables: Dict[str, Columns] = {}
     arrays: Dict[str, np.ndarray] = {}
     documents: Dict[str, Any] = {}
@@ -300,10 +307,11 @@ def _workflow(
         _matching(table["matching"])
 
     def go(folder: Path, keep: bool) -> Result:
+        since = time.time() - 1.0  # file times may be coarser than the clock
         summary, written, text = _native.run_workflow(
             name, _json(inputs), _json(table), os.fspath(folder), _json(options or {}), progress
         )
-        files, tables, arrays, documents = _load(folder, written, keep)
+        files, tables, arrays, documents = _load(folder, written, keep, since)
         return Result(json.loads(summary), text, files, tables, arrays, documents)
 
     if out is not None:
