@@ -68,16 +68,23 @@ pub(crate) fn parse_config<C: Settings>(py: Python<'_>, json: &str) -> PyResult<
                 .map(|()| c)
                 .map_err(|e| Box::new(e) as Box<dyn std::error::Error + Send + Sync>)
         });
-    parsed.map_err(|source| {
-        errors::to_py(
-            py,
-            &phyllo::Error::Settings {
-                path: PathBuf::from("config"),
-                what,
-                source,
-            },
-        )
-    })
+    parsed.map_err(|source| settings_error(py, what, source))
+}
+
+/// A config that does not parse, as the `ConfigError` of a settings file named `config`.
+fn settings_error(
+    py: Python<'_>,
+    what: &'static str,
+    source: Box<dyn std::error::Error + Send + Sync>,
+) -> PyErr {
+    errors::to_py(
+        py,
+        &phyllo::Error::Settings {
+            path: PathBuf::from("config"),
+            what,
+            source,
+        },
+    )
 }
 
 /// Reads an image file (PNG, JPEG, TIFF, PGM/PPM, PFM) as an array: `(H, W)` gray or
@@ -141,6 +148,15 @@ fn disparity<'py>(
         p.advance(1);
         Ok((d, span))
     })?;
+    match_dict(py, result, span)
+}
+
+/// A match as `{"disparity", "peak", "peak_ratio": maps, "disparities": (min, max)}`.
+fn match_dict(
+    py: Python<'_>,
+    result: phyllo::stereo_match::matcher::Disparity,
+    span: phyllo::stereo_match::matcher::DisparitySpan,
+) -> PyResult<Bound<'_, PyDict>> {
     let out = PyDict::new(py);
     out.set_item("disparity", arrays::map_to_py(py, result.disparity))?;
     out.set_item("peak", arrays::map_to_py(py, result.peak))?;
@@ -151,16 +167,8 @@ fn disparity<'py>(
 
 /// The `[matching]` table alone: [`MatchConfig`] is not a settings file of its own.
 fn parse_config_match(py: Python<'_>, json: &str) -> PyResult<MatchConfig> {
-    let c: MatchConfig = from_json(json).map_err(|e| {
-        errors::to_py(
-            py,
-            &phyllo::Error::Settings {
-                path: PathBuf::from("config"),
-                what: "matching table",
-                source: Box::new(e),
-            },
-        )
-    })?;
+    let c: MatchConfig =
+        from_json(json).map_err(|e| settings_error(py, "matching table", Box::new(e)))?;
     c.validate("").map_err(|e| errors::to_py(py, &e))?;
     Ok(c)
 }
@@ -218,11 +226,7 @@ fn stereo<'py>(
             .zip(pair.point_map(&d.disparity));
         Ok((d, span, geometry, pair.left_gray))
     })?;
-    let out = PyDict::new(py);
-    out.set_item("disparity", arrays::map_to_py(py, result.disparity))?;
-    out.set_item("peak", arrays::map_to_py(py, result.peak))?;
-    out.set_item("peak_ratio", arrays::map_to_py(py, result.peak_ratio))?;
-    out.set_item("disparities", (span.min_px, span.max_px))?;
+    let out = match_dict(py, result, span)?;
     out.set_item("left_rectified", arrays::map_to_py(py, rectified_left))?;
     if let Some((depth, points)) = geometry {
         out.set_item("depth_mm", arrays::map_to_py(py, depth))?;

@@ -194,15 +194,16 @@ type Trials = Vec<(Option<usize>, Option<(usize, f64)>)>;
 /// Picks the radius whose corners the camera model fits best and makes its corners the ones
 /// used: of the radii with which [`calibrate::calibrate_camera_robust`] keeps the most views
 /// (a radius that makes a further view an outlier does not win by leaving it out), the one
-/// with the lowest RMS of the views kept.
+/// with the lowest RMS of the views kept. Returns the radius, the trials and the winner's
+/// calibration (for the camera's own step not to run it again).
 fn choose_radius(
     set: &mut [Detected],
     radii: &[Option<usize>],
     input: &CalibrationInput,
     size: (u32, u32),
-) -> (Option<usize>, Trials) {
+) -> (Option<usize>, Trials, Option<calibrate::RobustCalibration>) {
     if radii.len() < 2 {
-        return (radii.first().copied().flatten(), Vec::new());
+        return (radii.first().copied().flatten(), Vec::new(), None);
     }
     // One thread per radius: the trials are independent, each a few milliseconds to a few
     // tenths of a second.
@@ -212,7 +213,7 @@ fn choose_radius(
             .iter()
             .filter_map(|d| d.refined.as_ref().ok().map(|r| r[c].clone()))
             .collect();
-        let rms = (views.len() >= 3)
+        (views.len() >= 3)
             .then(|| {
                 calibrate::calibrate_camera_robust(
                     &input.board,
@@ -222,21 +223,23 @@ fn choose_radius(
                     &input.calibrate,
                 )
                 .ok()
-                .map(|c| (c.kept.views.len(), c.kept.rms_px))
             })
-            .flatten();
-        (radii[c], rms)
+            .flatten()
     };
-    let trials: Trials = std::thread::scope(|scope| {
+    let mut fits: Vec<Option<calibrate::RobustCalibration>> = std::thread::scope(|scope| {
         let handles: Vec<_> = (0..radii.len())
             .map(|c| scope.spawn(move || trial(c)))
             .collect();
         handles
             .into_iter()
-            .zip(radii)
-            .map(|(h, &r)| h.join().unwrap_or((r, None)))
+            .map(|h| h.join().ok().flatten())
             .collect()
     });
+    let trials: Trials = radii
+        .iter()
+        .zip(&fits)
+        .map(|(&r, f)| (r, f.as_ref().map(|c| (c.kept.views.len(), c.kept.rms_px))))
+        .collect();
     let best = (0..trials.len())
         .filter_map(|c| trials[c].1.filter(|t| t.1.is_finite()).map(|t| (c, t)))
         .min_by(|(_, a), (_, b)| b.0.cmp(&a.0).then(a.1.total_cmp(&b.1)))
@@ -246,7 +249,7 @@ fn choose_radius(
             d.corners = Ok(r[best].clone());
         }
     }
-    (radii[best], trials)
+    (radii[best], trials, fits[best].take())
 }
 
 /// Detects boards in all images, a few at a time on plain threads: the detector itself
@@ -336,14 +339,16 @@ pub fn calibrate_images(input: &CalibrationInput) -> Result<(Rig, CalibrationRep
         }
     }
     let t1 = Instant::now();
-    let (radius_l, trials_l) = choose_radius(&mut left, &radii, input, size);
-    let (radius_r, trials_r) = if right.is_empty() {
-        (None, Vec::new())
+    let (radius_l, trials_l, fit_l) = choose_radius(&mut left, &radii, input, size);
+    let (radius_r, trials_r, fit_r) = if right.is_empty() {
+        (None, Vec::new(), None)
     } else {
         choose_radius(&mut right, &radii, input, size)
     };
+    // `chosen`: the calibration of these views already made while choosing the radius.
     let mono = |set: &[Detected],
-                what: &str|
+                what: &str,
+                chosen: Option<calibrate::RobustCalibration>|
      -> Result<(calibrate::Calibration, Vec<usize>, Vec<String>)> {
         let used: Vec<usize> = (0..set.len()).filter(|&k| set[k].corners.is_ok()).collect();
         let views: Vec<BoardCorners> = used
@@ -380,13 +385,16 @@ pub fn calibrate_images(input: &CalibrationInput) -> Result<(Rig, CalibrationRep
             kept: c,
             all: first,
             dropped,
-        } = calibrate::calibrate_camera_robust(
-            &input.board,
-            &views,
-            size.0,
-            size.1,
-            &input.calibrate,
-        )?;
+        } = match chosen {
+            Some(c) => c,
+            None => calibrate::calibrate_camera_robust(
+                &input.board,
+                &views,
+                size.0,
+                size.1,
+                &input.calibrate,
+            )?,
+        };
         // Name each view left out, with its RMS in the calibration of all views.
         let mut notes = Vec::new();
         for &k in &dropped {
@@ -424,7 +432,7 @@ pub fn calibrate_images(input: &CalibrationInput) -> Result<(Rig, CalibrationRep
         }));
         Ok((c, used, notes))
     };
-    let (cl, used_l, notes_l) = mono(&left, "left camera")?;
+    let (cl, used_l, notes_l) = mono(&left, "left camera", fit_l)?;
     let mut warnings: Vec<String> = notes_l
         .iter()
         .chain(&cl.warnings)
@@ -512,7 +520,7 @@ pub fn calibrate_images(input: &CalibrationInput) -> Result<(Rig, CalibrationRep
         };
         return Ok((Rig::Mono(cl.camera), report, detections));
     }
-    let (cr, used_r, notes_r) = mono(&right, "right camera")?;
+    let (cr, used_r, notes_r) = mono(&right, "right camera", fit_r)?;
     warnings.extend(
         notes_r
             .iter()
