@@ -4,7 +4,9 @@
 //! [`calibrate_camera`]: a closed-form start — focal lengths from the homographies with the
 //! principal point at the image centre (Zhang's orthogonality constraints with `cx, cy`
 //! known, the start OpenCV's `calibrateCamera` uses), each view's pose from its homography —
-//! then Levenberg–Marquardt over fx, fy, cx, cy, k1, k2, p1, p2, k3 and every view's pose.
+//! then Levenberg–Marquardt over fx, fy, cx, cy, k1, k2, p1, p2, k3 (the pinhole model) or
+//! fx, fy, cx, cy, k1..k4 (the fisheye model, as OpenCV's `fisheye::calibrate`) and every
+//! view's pose.
 //! Reported: the RMS reprojection error (px, over points: √(Σ|e|²/N), OpenCV's definition),
 //! per view RMS, the standard deviation of every parameter from the Jacobian at the optimum,
 //! views whose error is an outlier, and warnings about weak geometry.
@@ -18,7 +20,7 @@ use nalgebra::{Isometry3, Matrix3, Point3, Translation3, UnitQuaternion, Vector3
 use crate::board::{Board, BoardCorners};
 use crate::error::{CameraError, Result};
 use crate::lm::{self, Problem};
-use crate::model::{Camera, Distortion, Intrinsics};
+use crate::model::{Camera, Distortion, Intrinsics, LensModel};
 use crate::stereo::StereoRig;
 use crate::{residuals, zhang};
 
@@ -43,6 +45,10 @@ pub struct CalibrateOptions {
     /// [`calibrate_camera_robust`] leaves outlier views out (the worst first, one at a time,
     /// recalibrating after each), keeping at least 3 views and at least half of them.
     pub drop_outliers: bool,
+    /// The lens model fitted by [`calibrate_camera`] (pinhole Brown–Conrady by default;
+    /// [`LensModel::Fisheye`] for wide-angle and fisheye lenses). [`calibrate_stereo`] keeps
+    /// each camera's own model.
+    pub model: LensModel,
 }
 
 impl Default for CalibrateOptions {
@@ -55,6 +61,7 @@ impl Default for CalibrateOptions {
             outlier_sigmas: 3.0,
             estimate_skew: false,
             drop_outliers: true,
+            model: LensModel::Pinhole,
         }
     }
 }
@@ -80,6 +87,8 @@ pub struct CameraSd {
     pub p2: f64,
     /// SD of k3.
     pub k3: f64,
+    /// SD of k4 (fisheye; 0 for the pinhole model).
+    pub k4: f64,
     /// SD of the skew (px); 0 when the skew is not estimated.
     pub skew_px: f64,
 }
@@ -97,6 +106,7 @@ impl CameraSd {
             p2: s[7],
             k3: s[8],
             skew_px: s[9],
+            k4: s[10],
         }
     }
 }
@@ -132,30 +142,61 @@ pub struct Calibration {
     pub warnings: Vec<String>,
 }
 
-/// Intrinsic parameters in the solver: fx, fy, cx, cy, k1, k2, p1, p2, k3, skew.
-const N_INTR: usize = 10;
+/// Intrinsic parameters in the solver: fx, fy, cx, cy, k1, k2, p1, p2, k3, skew, k4.
+const N_INTR: usize = 11;
 
 fn intrinsics_vec(c: &Camera) -> [f64; N_INTR] {
     let (i, d) = (&c.intrinsics, &c.distortion);
     [
-        i.fx_px, i.fy_px, i.cx_px, i.cy_px, d.k1, d.k2, d.p1, d.p2, d.k3, i.skew_px,
+        i.fx_px, i.fy_px, i.cx_px, i.cy_px, d.k1, d.k2, d.p1, d.p2, d.k3, i.skew_px, d.k4,
     ]
 }
 
-fn camera_from_vec(w: u32, h: u32, p: &[f64]) -> Camera {
+fn distortion_from_vec(p: &[f64], model: LensModel) -> Distortion {
+    Distortion {
+        k1: p[4],
+        k2: p[5],
+        p1: p[6],
+        p2: p[7],
+        k3: p[8],
+        k4: p[10],
+        model,
+    }
+}
+
+fn camera_from_vec(w: u32, h: u32, p: &[f64], model: LensModel) -> Camera {
     let mut intrinsics = Intrinsics::new(p[0], p[1], p[2], p[3]);
     intrinsics.skew_px = p[9];
     Camera {
         width_px: w,
         height_px: h,
         intrinsics,
-        distortion: Distortion {
-            k1: p[4],
-            k2: p[5],
-            p1: p[6],
-            p2: p[7],
-            k3: p[8],
-        },
+        distortion: distortion_from_vec(p, model),
+    }
+}
+
+/// Which intrinsic parameters stay fixed for a model and options (true = free).
+fn free_intrinsics(model: LensModel, options: &CalibrateOptions, free: &mut [bool]) {
+    free[9] = options.estimate_skew;
+    match model {
+        LensModel::Pinhole => {
+            free[10] = false;
+            if options.fix_tangential {
+                free[6] = false;
+                free[7] = false;
+            }
+            if options.fix_k3 {
+                free[8] = false;
+            }
+        }
+        LensModel::Fisheye => {
+            free[6] = false;
+            free[7] = false;
+            if options.fix_k3 {
+                free[8] = false;
+                free[10] = false;
+            }
+        }
     }
 }
 
@@ -176,6 +217,7 @@ fn pose_from_vec(p: &[f64]) -> Isometry3<f64> {
 /// camera with intrinsics `intr` at `pose`; false if a point is behind the camera.
 fn reproject_into(
     intr: &[f64],
+    model: LensModel,
     pose: &Isometry3<f64>,
     object: &[[f64; 3]],
     image: &[[f64; 2]],
@@ -183,13 +225,7 @@ fn reproject_into(
 ) -> bool {
     let rot = pose.rotation.to_rotation_matrix();
     let t = pose.translation.vector;
-    let d = Distortion {
-        k1: intr[4],
-        k2: intr[5],
-        p1: intr[6],
-        p2: intr[7],
-        k3: intr[8],
-    };
+    let d = distortion_from_vec(intr, model);
     for (k, (o, q)) in object.iter().zip(image).enumerate() {
         let p = rot * Vector3::new(o[0], o[1], o[2]) + t;
         if p.z <= 1e-9 {
@@ -205,6 +241,7 @@ fn reproject_into(
 struct MonoProblem<'a> {
     object: &'a [[f64; 3]],
     views: &'a [BoardCorners],
+    model: LensModel,
 }
 
 impl Problem for MonoProblem<'_> {
@@ -223,6 +260,7 @@ impl Problem for MonoProblem<'_> {
     fn residuals(&self, b: usize, shared: &[f64], local: &[f64], out: &mut [f64]) -> bool {
         reproject_into(
             shared,
+            self.model,
             &pose_from_vec(local),
             self.object,
             &self.views[b].image_px,
@@ -280,6 +318,80 @@ fn initial_intrinsics(hs: &[Matrix3<f64>], cx: f64, cy: f64) -> Option<Intrinsic
         return None;
     }
     Some(Intrinsics::new(1.0 / a.sqrt(), 1.0 / b.sqrt(), cx, cy))
+}
+
+/// The start of a fisheye calibration: the focal length of the equidistant model (no
+/// distortion coefficients, the principal point at the image centre) under which the
+/// undistorted corners of every view lie best on a homography of the board, i.e. are the
+/// perspective image of a plane. A log-spaced search over 0.25–4 × `size / π` (OpenCV's
+/// start for `fisheye::calibrate`), refined by golden-section search.
+fn fisheye_start(
+    plane: &[[f64; 2]],
+    views: &[BoardCorners],
+    cx: f64,
+    cy: f64,
+    size_px: u32,
+) -> Option<Intrinsics> {
+    // The homography misfit of the views (radians, RMS over the corners) at focal length f.
+    let misfit = |f: f64| -> f64 {
+        let cam = Camera {
+            width_px: size_px,
+            height_px: size_px,
+            intrinsics: Intrinsics::new(f, f, cx, cy),
+            distortion: Distortion::fisheye(0.0, 0.0, 0.0, 0.0),
+        };
+        let (mut sum, mut n) = (0.0, 0usize);
+        for v in views {
+            let norm: Option<Vec<[f64; 2]>> = v
+                .image_px
+                .iter()
+                .map(|p| cam.pixel_to_normalized(p[0], p[1]).map(|(x, y)| [x, y]))
+                .collect();
+            let Some(norm) = norm else {
+                return f64::INFINITY;
+            };
+            let Some(h) = zhang::homography(plane, &norm) else {
+                return f64::INFINITY;
+            };
+            for (o, q) in plane.iter().zip(&norm) {
+                let p = h * Vector3::new(o[0], o[1], 1.0);
+                if p.z.abs() < 1e-12 {
+                    return f64::INFINITY;
+                }
+                // Normalized-coordinate error scaled to an angle (dθ = dr / (1 + r²)).
+                let e = ((p.x / p.z - q[0]).powi(2) + (p.y / p.z - q[1]).powi(2)).sqrt();
+                sum += (e / (1.0 + q[0] * q[0] + q[1] * q[1])).powi(2);
+                n += 1;
+            }
+        }
+        (sum / n.max(1) as f64).sqrt()
+    };
+    let base = f64::from(size_px) / std::f64::consts::PI;
+    let steps = 40;
+    let grid: Vec<f64> = (0..=steps)
+        .map(|k| base * 0.25 * 16f64.powf(f64::from(k) / f64::from(steps)))
+        .collect();
+    let (best, _) = grid
+        .iter()
+        .enumerate()
+        .map(|(k, &f)| (k, misfit(f)))
+        .filter(|(_, m)| m.is_finite())
+        .min_by(|a, b| a.1.total_cmp(&b.1))?;
+    let (mut lo, mut hi) = (
+        grid[best.saturating_sub(1)],
+        grid[(best + 1).min(steps as usize)],
+    );
+    let g = (5f64.sqrt() - 1.0) / 2.0;
+    for _ in 0..40 {
+        let (a, b) = (hi - g * (hi - lo), lo + g * (hi - lo));
+        if misfit(a) < misfit(b) {
+            hi = b;
+        } else {
+            lo = a;
+        }
+    }
+    let f = 0.5 * (lo + hi);
+    f.is_finite().then(|| Intrinsics::new(f, f, cx, cy))
 }
 
 fn check_views(board: &Board, views: &[BoardCorners], what: &str) -> Result<()> {
@@ -352,40 +464,54 @@ pub fn calibrate_camera(
         (f64::from(width_px) - 1.0) / 2.0,
         (f64::from(height_px) - 1.0) / 2.0,
     );
-    let k0 = initial_intrinsics(&hs, cx0, cy0).ok_or_else(|| CameraError::Calibration {
+    let k0 = match options.model {
+        LensModel::Pinhole => initial_intrinsics(&hs, cx0, cy0),
+        LensModel::Fisheye => fisheye_start(&plane, views, cx0, cy0, width_px.max(height_px)),
+    }
+    .ok_or_else(|| CameraError::Calibration {
         reason: "the closed-form start failed: the boards' orientations do not constrain the \
                  focal length (are all views parallel to the image plane?)"
             .into(),
     })?;
+    let start = Camera {
+        width_px,
+        height_px,
+        intrinsics: k0,
+        distortion: Distortion {
+            model: options.model,
+            ..Distortion::NONE
+        },
+    };
     let mut params: Vec<f64> = vec![
-        k0.fx_px, k0.fy_px, k0.cx_px, k0.cy_px, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+        k0.fx_px, k0.fy_px, k0.cx_px, k0.cy_px, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
     ];
-    for (k, h) in hs.iter().enumerate() {
-        let pose = zhang::pose_from_homography(h, &k0).ok_or_else(|| CameraError::Calibration {
+    for (k, (h, view)) in hs.iter().zip(views).enumerate() {
+        // Pinhole: the pose from the pixel homography; fisheye: from the homography of the
+        // corners undistorted by the equidistant start.
+        let pose = match options.model {
+            LensModel::Pinhole => zhang::pose_from_homography(h, &k0),
+            LensModel::Fisheye => board_pose(&start, board, view),
+        }
+        .ok_or_else(|| CameraError::Calibration {
             reason: format!("view {k}: no pose from its homography"),
         })?;
         params.extend(pose_vec(&pose));
     }
     let mut free = vec![true; params.len()];
-    free[9] = options.estimate_skew;
-    if options.fix_tangential {
-        free[6] = false;
-        free[7] = false;
-    }
-    if options.fix_k3 {
-        free[8] = false;
-    }
+    free_intrinsics(options.model, options, &mut free);
     let problem = MonoProblem {
         object: &object,
         views,
+        model: options.model,
     };
     // Distortion is refined only once the linear parameters have settled: a first pass
-    // without k3 keeps the high-order term from absorbing a poor start.
+    // without k3 (and k4) keeps the high-order terms from absorbing a poor start.
     let mut first_free = free.clone();
     first_free[8] = false;
+    first_free[10] = false;
     let first = lm::solve(&problem, params, &first_free, options.max_iterations);
     let sol = lm::solve(&problem, first.params, &free, options.max_iterations);
-    let camera = camera_from_vec(width_px, height_px, &sol.params[..N_INTR]);
+    let camera = camera_from_vec(width_px, height_px, &sol.params[..N_INTR], options.model);
     if !sol.residuals.iter().flatten().all(|r| r.is_finite()) || camera.validate().is_err() {
         return Err(CameraError::Calibration {
             reason: "the optimisation diverged (check the board size and the views)".into(),
@@ -543,6 +669,7 @@ struct StereoProblem<'a> {
     pairs: &'a [(BoardCorners, BoardCorners)],
     left: [f64; N_INTR],
     right: [f64; N_INTR],
+    models: [LensModel; 2],
     refine: bool,
 }
 
@@ -569,8 +696,15 @@ impl Problem for StereoProblem<'_> {
         let right_pose = pose_from_vec(&shared[..6]) * left_pose;
         let (l, r) = &self.pairs[b];
         let (ol, or) = out.split_at_mut(2 * l.image_px.len());
-        reproject_into(li, &left_pose, self.object, &l.image_px, ol)
-            && reproject_into(ri, &right_pose, self.object, &r.image_px, or)
+        reproject_into(li, self.models[0], &left_pose, self.object, &l.image_px, ol)
+            && reproject_into(
+                ri,
+                self.models[1],
+                &right_pose,
+                self.object,
+                &r.image_px,
+                or,
+            )
     }
 }
 
@@ -671,6 +805,7 @@ pub fn calibrate_stereo(
         pairs: &chosen_pairs,
         left: intrinsics_vec(left),
         right: intrinsics_vec(right),
+        models: [left.distortion.model, right.distortion.model],
         refine: options.refine_intrinsics,
     };
     let mut params = rel0.clone();
@@ -682,25 +817,27 @@ pub fn calibrate_stereo(
     params.extend(init_local);
     let mut free = vec![true; params.len()];
     if options.refine_intrinsics {
-        for base in [6, 6 + N_INTR] {
-            free[base + 9] = options.estimate_skew;
-            if options.fix_tangential {
-                free[base + 6] = false;
-                free[base + 7] = false;
-            }
-            if options.fix_k3 {
-                free[base + 8] = false;
-            }
+        for (base, model) in [
+            (6, left.distortion.model),
+            (6 + N_INTR, right.distortion.model),
+        ] {
+            free_intrinsics(model, options, &mut free[base..base + N_INTR]);
         }
     }
     let sol = lm::solve(&problem, params, &free, options.max_iterations);
     let (li, ri) = if options.refine_intrinsics {
         (
-            camera_from_vec(left.width_px, left.height_px, &sol.params[6..6 + N_INTR]),
+            camera_from_vec(
+                left.width_px,
+                left.height_px,
+                &sol.params[6..6 + N_INTR],
+                left.distortion.model,
+            ),
             camera_from_vec(
                 right.width_px,
                 right.height_px,
                 &sol.params[6 + N_INTR..n_shared],
+                right.distortion.model,
             ),
         )
     } else {

@@ -44,7 +44,7 @@ mod stereo;
 pub mod zhang;
 
 pub use error::{CameraError, Result};
-pub use model::{Camera, Distortion, Intrinsics};
+pub use model::{Camera, Distortion, Intrinsics, LensModel};
 pub use stereo::StereoRig;
 
 /// Reads a text file of at most `max_bytes`; errors name the file.

@@ -54,7 +54,35 @@ pub struct Rectification {
     pub valid_right: Rect,
 }
 
-/// Source pixels of a 9 × 9 grid over the image (OpenCV samples the same grid).
+/// The widest angle off a fisheye camera's axis that its rectified (perspective) image holds
+/// (degrees): a perspective image cannot show a fisheye's whole field (at 90° it would be
+/// infinitely wide), so the rectangles are taken over the cone within this angle.
+pub const FISHEYE_RECTIFY_MAX_DEG: f64 = 60.0;
+
+/// A source pixel moved toward the principal point onto the cone of
+/// [`FISHEYE_RECTIFY_MAX_DEG`] when a fisheye camera sees it from farther off the axis;
+/// other pixels and cameras unchanged.
+fn within_cone(cam: &Camera, u: f64, v: f64) -> (f64, f64) {
+    if cam.distortion.model != crate::model::LensModel::Fisheye {
+        return (u, v);
+    }
+    let i = &cam.intrinsics;
+    let yd = (v - i.cy_px) / i.fy_px;
+    let xd = (u - i.cx_px - i.skew_px * yd) / i.fx_px;
+    let rd = xd.hypot(yd);
+    let rd_max = cam
+        .distortion
+        .apply(FISHEYE_RECTIFY_MAX_DEG.to_radians().tan(), 0.0)
+        .0;
+    if rd <= rd_max {
+        return (u, v);
+    }
+    let (x, y) = (xd * rd_max / rd, yd * rd_max / rd);
+    (i.fx_px * x + i.skew_px * y + i.cx_px, i.fy_px * y + i.cy_px)
+}
+
+/// Source pixels of a 9 × 9 grid over the image (OpenCV samples the same grid), for a
+/// fisheye camera within [`FISHEYE_RECTIFY_MAX_DEG`] of its axis.
 fn grid_points(cam: &Camera) -> Vec<(usize, usize, f64, f64)> {
     let (w, h) = (
         f64::from(cam.width_px) - 1.0,
@@ -63,12 +91,12 @@ fn grid_points(cam: &Camera) -> Vec<(usize, usize, f64, f64)> {
     let mut pts = Vec::new();
     for j in 0..9 {
         for i in 0..9 {
-            pts.push((
-                i,
-                j,
+            let (u, v) = within_cone(
+                cam,
                 w * f64::from(i as u8) / 8.0,
                 h * f64::from(j as u8) / 8.0,
-            ));
+            );
+            pts.push((i, j, u, v));
         }
     }
     pts
@@ -157,7 +185,7 @@ pub fn rectify(rig: &StereoRig, keep: Keep) -> Result<Rectification> {
     let mut f = f64::MAX;
     for cam in [l, r] {
         let mut fc = cam.intrinsics.fy_px;
-        if cam.distortion.k1 < 0.0 {
+        if cam.distortion.model == crate::model::LensModel::Pinhole && cam.distortion.k1 < 0.0 {
             fc *= 1.0 + cam.distortion.k1 * (wf * wf + hf * hf) / (4.0 * fc * fc);
         }
         f = f.min(fc);
@@ -173,6 +201,7 @@ pub fn rectify(rig: &StereoRig, keep: Keep) -> Result<Rectification> {
             (0.0, hf - 1.0),
             (wf - 1.0, hf - 1.0),
         ] {
+            let (u, v) = within_cone(cam, u, v);
             let (x, y) = to_rectified(cam, rot, u, v).ok_or_else(|| CameraError::Calibration {
                 reason: "rectification: an image corner cannot be undistorted".into(),
             })?;
@@ -402,13 +431,7 @@ mod tests {
             640,
             480,
             Intrinsics::new(fx, fx * 1.001, cx, cy),
-            Distortion {
-                k1,
-                k2: 0.05,
-                p1: 0.001,
-                p2: -0.0005,
-                k3: 0.0,
-            },
+            Distortion::pinhole(k1, 0.05, 0.001, -0.0005, 0.0),
         )
         .unwrap()
     }
@@ -453,6 +476,65 @@ mod tests {
                 assert!((z - z_rect).abs() < 1e-6 * z_rect, "{z} vs {z_rect}");
             }
         }
+    }
+
+    /// A fisheye rig (about 150° across): rectified rows agree, depth follows the disparity,
+    /// and the rectified images hold the cone of `FISHEYE_RECTIFY_MAX_DEG`.
+    #[test]
+    fn a_fisheye_rig_rectifies() {
+        let fish = |fx: f64, cx: f64, cy: f64, k1: f64| {
+            Camera::new(
+                640,
+                480,
+                Intrinsics::new(fx, fx * 1.001, cx, cy),
+                Distortion::fisheye(k1, -0.018, 0.0042, -0.0006),
+            )
+            .unwrap()
+        };
+        let rig = StereoRig::new(
+            fish(230.0, 322.4, 238.1, 0.052),
+            fish(227.5, 317.2, 243.6, 0.047),
+            Isometry3::from_parts(
+                Translation3::new(-120.0, 0.8, -0.5),
+                UnitQuaternion::from_euler_angles(-0.003, (-3.0f64).to_radians(), 0.002),
+            ),
+        )
+        .unwrap();
+        for keep in [Keep::AllPixels, Keep::ValidOnly] {
+            let r = rectify(&rig, keep).unwrap();
+            let f = r.rig.left.intrinsics.fx_px;
+            assert!(f > 50.0 && f < 400.0, "{keep:?}: f = {f}");
+            for p in [
+                [-900.0, -300.0, 800.0],
+                [400.0, 600.0, 1200.0],
+                [0.0, 0.0, 500.0],
+            ] {
+                let pl = Vector3::new(p[0], p[1], p[2]);
+                let pr = rig.right_from_left * nalgebra::Point3::from(pl);
+                let (ul, vl) = rig.left.project(&pl).unwrap();
+                let (ur, vr) = rig.right.project(&pr.coords).unwrap();
+                let a = r.left_point(ul, vl).unwrap();
+                let b = r.right_point(ur, vr).unwrap();
+                assert!(
+                    (a.1 - b.1).abs() < 1e-6,
+                    "{keep:?}: rows {} vs {}",
+                    a.1,
+                    b.1
+                );
+                let z_rect = (r.rectified_from_left * pl).z;
+                let z = f * r.baseline_mm / (a.0 - b.0 + r.doffs_px);
+                assert!((z - z_rect).abs() < 1e-6 * z_rect, "{z} vs {z_rect}");
+            }
+        }
+        // All pixels: a point 55° off the left axis lands inside the rectified image.
+        let all = rectify(&rig, Keep::AllPixels).unwrap();
+        let t = 55f64.to_radians();
+        let (u, v) = rig
+            .left
+            .project(&Vector3::new(t.sin(), 0.0, t.cos()))
+            .unwrap();
+        let (x, _) = all.left_point(u, v).unwrap();
+        assert!((0.0..640.0).contains(&x), "{x}");
     }
 
     #[test]

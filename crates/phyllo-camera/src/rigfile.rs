@@ -28,9 +28,15 @@
 //! translation_mm = [-80.0, 0.0, 0.0]
 //! ```
 //!
+//! A fisheye camera (the equidistant Kannala–Brandt model, as OpenCV's `cv::fisheye`) says
+//! `model = "fisheye"` and gives `k1 k2 k3 k4` without `p1 p2`; `model = "pinhole"` is the
+//! default.
+//!
 //! A file with only `[left]` describes a single camera. OpenCV's format (`.yml`, `.yaml`)
 //! holds `M1 D1 M2 D2 R T` as written by OpenCV's `stereo_calib` sample; the image size is
-//! stored beside them as `image_width`, `image_height`.
+//! stored beside them as `image_width`, `image_height`. A fisheye camera's `D` holds OpenCV's
+//! four fisheye coefficients, and the file says `fisheye: 1` (OpenCV's FileStorage has no
+//! standard key for the model; without it four coefficients read as k1 k2 p1 p2).
 
 use std::path::Path;
 
@@ -38,7 +44,7 @@ use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vect
 use serde::{Deserialize, Serialize};
 
 use crate::error::{CameraError, Result};
-use crate::model::{Camera, Distortion, Intrinsics};
+use crate::model::{Camera, Distortion, Intrinsics, LensModel};
 use crate::stereo::StereoRig;
 
 /// The `format` value of phyllo rig files.
@@ -59,10 +65,20 @@ struct CameraEntry {
     skew_px: f64,
     k1: f64,
     k2: f64,
-    p1: f64,
-    p2: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    p1: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    p2: Option<f64>,
     #[serde(default)]
     k3: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    k4: Option<f64>,
+    #[serde(default, skip_serializing_if = "is_pinhole")]
+    model: LensModel,
+}
+
+fn is_pinhole(m: &LensModel) -> bool {
+    *m == LensModel::Pinhole
 }
 
 #[derive(Serialize, Deserialize)]
@@ -97,9 +113,11 @@ impl From<&Camera> for CameraEntry {
             skew_px: i.skew_px,
             k1: d.k1,
             k2: d.k2,
-            p1: d.p1,
-            p2: d.p2,
+            p1: (d.model == LensModel::Pinhole).then_some(d.p1),
+            p2: (d.model == LensModel::Pinhole).then_some(d.p2),
             k3: d.k3,
+            k4: (d.model == LensModel::Fisheye).then_some(d.k4),
+            model: d.model,
         }
     }
 }
@@ -112,6 +130,45 @@ fn rig_err(path: &Path, reason: impl Into<String>) -> CameraError {
 }
 
 fn camera_from(entry: &CameraEntry, key: &str, path: &Path) -> Result<Camera> {
+    let distortion = match entry.model {
+        LensModel::Pinhole => {
+            let need = |name: &str, v: Option<f64>| {
+                v.ok_or_else(|| {
+                    rig_err(
+                        path,
+                        format!(
+                            "[{key}] has no {name}: a pinhole camera needs k1, k2, p1, p2 \
+                             (and optionally k3)"
+                        ),
+                    )
+                })
+            };
+            if entry.k4.is_some() {
+                return Err(rig_err(
+                    path,
+                    format!("[{key}] k4 is a fisheye coefficient: add model = \"fisheye\""),
+                ));
+            }
+            Distortion::pinhole(
+                entry.k1,
+                entry.k2,
+                need("p1", entry.p1)?,
+                need("p2", entry.p2)?,
+                entry.k3,
+            )
+        }
+        LensModel::Fisheye => {
+            if entry.p1.is_some() || entry.p2.is_some() {
+                return Err(rig_err(
+                    path,
+                    format!(
+                        "[{key}] model = \"fisheye\" has no tangential terms: remove p1 and p2"
+                    ),
+                ));
+            }
+            Distortion::fisheye(entry.k1, entry.k2, entry.k3, entry.k4.unwrap_or(0.0))
+        }
+    };
     let cam = Camera {
         width_px: entry.width_px,
         height_px: entry.height_px,
@@ -122,13 +179,7 @@ fn camera_from(entry: &CameraEntry, key: &str, path: &Path) -> Result<Camera> {
             cy_px: entry.cy_px,
             skew_px: entry.skew_px,
         },
-        distortion: Distortion {
-            k1: entry.k1,
-            k2: entry.k2,
-            p1: entry.p1,
-            p2: entry.p2,
-            k3: entry.k3,
-        },
+        distortion,
     };
     cam.validate().map_err(|e| match e {
         CameraError::InvalidParameter {
@@ -288,8 +339,23 @@ fn camera_matrix(c: &Camera) -> [f64; 9] {
     ]
 }
 
+/// The lens model of every camera of a rig, for OpenCV's files (which hold one).
+fn opencv_model(path: &Path, rig: &Rig) -> Result<LensModel> {
+    match rig {
+        Rig::Mono(c) => Ok(c.distortion.model),
+        Rig::Stereo(r) if r.left.distortion.model == r.right.distortion.model => {
+            Ok(r.left.distortion.model)
+        }
+        Rig::Stereo(_) => Err(rig_err(
+            path,
+            "the cameras have different lens models, which an OpenCV file cannot say: write .toml",
+        )),
+    }
+}
+
 /// Writes OpenCV FileStorage YAML: `M1 D1` for a single camera, `M1 D1 M2 D2 R T` for a rig
-/// (as OpenCV's `stereo_calib` sample writes them; T in mm).
+/// (as OpenCV's `stereo_calib` sample writes them; T in mm), and `fisheye: 1` for fisheye
+/// cameras (whose `D` holds k1..k4).
 pub fn write_opencv_yaml(path: &Path, rig: &Rig) -> Result<()> {
     let mut s = String::from("%YAML:1.0\n---\n");
     let left = match rig {
@@ -300,11 +366,16 @@ pub fn write_opencv_yaml(path: &Path, rig: &Rig) -> Result<()> {
         "image_width: {}\nimage_height: {}\n",
         left.width_px, left.height_px
     );
+    if opencv_model(path, rig)? == LensModel::Fisheye {
+        s += "fisheye: 1\n";
+    }
+    let d1 = left.distortion.coefficients();
     s += &yaml_matrix("M1", 3, 3, &camera_matrix(left));
-    s += &yaml_matrix("D1", 1, 5, &left.distortion.to_array());
+    s += &yaml_matrix("D1", 1, d1.len(), &d1);
     if let Rig::Stereo(r) = rig {
+        let d2 = r.right.distortion.coefficients();
         s += &yaml_matrix("M2", 3, 3, &camera_matrix(&r.right));
-        s += &yaml_matrix("D2", 1, 5, &r.right.distortion.to_array());
+        s += &yaml_matrix("D2", 1, d2.len(), &d2);
         let m = r.right_from_left.rotation.to_rotation_matrix().into_inner();
         let rows: Vec<f64> = (0..3)
             .flat_map(|i| (0..3).map(move |j| m[(i, j)]))
@@ -338,11 +409,16 @@ pub fn write_opencv_xml(path: &Path, rig: &Rig) -> Result<()> {
         "<image_width>{}</image_width>\n<image_height>{}</image_height>\n",
         left.width_px, left.height_px
     );
+    if opencv_model(path, rig)? == LensModel::Fisheye {
+        s += "<fisheye>1</fisheye>\n";
+    }
+    let d1 = left.distortion.coefficients();
     s += &matrix("M1", 3, 3, &camera_matrix(left));
-    s += &matrix("D1", 1, 5, &left.distortion.to_array());
+    s += &matrix("D1", 1, d1.len(), &d1);
     if let Rig::Stereo(r) = rig {
+        let d2 = r.right.distortion.coefficients();
         s += &matrix("M2", 3, 3, &camera_matrix(&r.right));
-        s += &matrix("D2", 1, 5, &r.right.distortion.to_array());
+        s += &matrix("D2", 1, d2.len(), &d2);
         let m = r.right_from_left.rotation.to_rotation_matrix().into_inner();
         let rows: Vec<f64> = (0..3)
             .flat_map(|i| (0..3).map(move |j| m[(i, j)]))
@@ -382,6 +458,7 @@ fn opencv_camera(
     m_key: &str,
     d_key: &str,
     size: (u32, u32),
+    model: LensModel,
 ) -> Result<Camera> {
     use crate::opencv_storage::Node;
     let m = match nodes.get(m_key) {
@@ -403,6 +480,15 @@ fn opencv_camera(
         }
         None => return Err(rig_err(path, format!("missing key {d_key}"))),
     };
+    if model == LensModel::Fisheye && d.len() != 4 {
+        return Err(rig_err(
+            path,
+            format!(
+                "{d_key}: a fisheye camera (fisheye: 1) has 4 coefficients, not {}",
+                d.len()
+            ),
+        ));
+    }
     if d.len() > 5 && d[5..].iter().any(|&v| v != 0.0) {
         return Err(rig_err(
             path,
@@ -419,12 +505,11 @@ fn opencv_camera(
             cy_px: m[5],
             skew_px: m[1],
         },
-        distortion: Distortion {
-            k1: d[0],
-            k2: d[1],
-            p1: d[2],
-            p2: d[3],
-            k3: d.get(4).copied().unwrap_or(0.0),
+        distortion: match model {
+            LensModel::Pinhole => {
+                Distortion::pinhole(d[0], d[1], d[2], d[3], d.get(4).copied().unwrap_or(0.0))
+            }
+            LensModel::Fisheye => Distortion::fisheye(d[0], d[1], d[2], d[3]),
         },
     };
     cam.validate().map_err(|e| match e {
@@ -465,6 +550,12 @@ pub fn parse_opencv(text: &str, path: &Path, image_size: Option<(u32, u32)>) -> 
             ));
         }
     };
+    let model = match nodes.get("fisheye") {
+        None => LensModel::Pinhole,
+        Some(Node::Scalar(v)) if *v == 0.0 => LensModel::Pinhole,
+        Some(Node::Scalar(v)) if *v == 1.0 => LensModel::Fisheye,
+        Some(_) => return Err(rig_err(path, "fisheye must be 0 or 1")),
+    };
     if nodes.contains_key("camera_matrix") {
         return opencv_camera(
             path,
@@ -472,14 +563,15 @@ pub fn parse_opencv(text: &str, path: &Path, image_size: Option<(u32, u32)>) -> 
             "camera_matrix",
             "distortion_coefficients",
             size,
+            model,
         )
         .map(Rig::Mono);
     }
-    let left = opencv_camera(path, &nodes, "M1", "D1", size)?;
+    let left = opencv_camera(path, &nodes, "M1", "D1", size, model)?;
     if !nodes.contains_key("M2") {
         return Ok(Rig::Mono(left));
     }
-    let right = opencv_camera(path, &nodes, "M2", "D2", size)?;
+    let right = opencv_camera(path, &nodes, "M2", "D2", size, model)?;
     let (r, t) = match (nodes.get("R"), nodes.get("T")) {
         (
             Some(Node::Matrix {
@@ -558,18 +650,72 @@ mod tests {
         let _ = std::fs::remove_dir_all(&dir);
     }
 
+    #[test]
+    fn a_fisheye_rig_reads_back_in_every_format() {
+        let dir =
+            std::env::temp_dir().join(format!("phyllo-rigfile-fisheye-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("temp dir");
+        let mut s = rig();
+        let d = Distortion::fisheye(0.052, -0.018, 0.0042, -0.0006);
+        s.left.distortion = d;
+        s.right.distortion = d;
+        let r = Rig::Stereo(s);
+        for ext in ["toml", "yml", "xml"] {
+            let p = dir.join(format!("rig.{ext}"));
+            write(&p, &r).expect("write");
+            let Rig::Stereo(back) = read(&p, None).expect("read back") else {
+                panic!("{ext}: not a stereo rig");
+            };
+            assert_eq!(back.left.distortion, d, "{ext}");
+            assert_eq!(back.right.distortion, d, "{ext}");
+        }
+        let text = std::fs::read_to_string(dir.join("rig.toml")).expect("toml");
+        assert!(
+            text.contains("model = \"fisheye\"") && !text.contains("p1"),
+            "{text}"
+        );
+        // Mixed models cannot go into one OpenCV file.
+        let mut mixed = s;
+        mixed.right.distortion = Distortion::NONE;
+        let e = write(&dir.join("mixed.yml"), &Rig::Stereo(mixed)).expect_err("mixed");
+        assert!(e.to_string().contains("lens models"), "{e}");
+        // A model's missing or foreign coefficients are named.
+        let p = Path::new("cam.toml");
+        let head = "format = \"phyllo-rig\"\nversion = 1\n[left]\nwidth_px = 640\nheight_px = 480\n\
+                    fx_px = 230.0\nfy_px = 230.0\ncx_px = 320.0\ncy_px = 240.0\nk1 = 0.05\nk2 = 0.0\n";
+        let e = parse_toml(
+            &format!("{head}model = \"fisheye\"\np1 = 0.0\np2 = 0.0\n"),
+            p,
+        )
+        .expect_err("fisheye with p1");
+        assert!(e.to_string().contains("remove p1 and p2"), "{e}");
+        let e = parse_toml(&format!("{head}k4 = 0.01\n"), p).expect_err("k4 without model");
+        assert!(e.to_string().contains("model = \"fisheye\""), "{e}");
+        let e = parse_toml(&format!("{head}p1 = 0.0\n"), p).expect_err("no p2");
+        assert!(e.to_string().contains("no p2"), "{e}");
+        let e = parse_toml(&format!("{head}model = \"kb8\"\n"), p).expect_err("bad model");
+        assert!(e.to_string().contains("model"), "{e}");
+        let Rig::Mono(c) =
+            parse_toml(&format!("{head}model = \"fisheye\"\nk4 = 0.01\n"), p).expect("fisheye")
+        else {
+            panic!("mono");
+        };
+        assert_eq!(c.distortion, Distortion::fisheye(0.05, 0.0, 0.0, 0.01));
+        let yml = "%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\nfisheye: 1\n\
+                   M1: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   \
+                   data: [ 230., 0., 320., 0., 230., 240., 0., 0., 1. ]\n\
+                   D1: !!opencv-matrix\n   rows: 1\n   cols: 5\n   dt: d\n   data: [ 0., 0., 0., 0., 0. ]\n";
+        let e = parse_opencv(yml, Path::new("cam.yml"), None).expect_err("5 fisheye terms");
+        assert!(e.to_string().contains("4 coefficients"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
     fn rig() -> StereoRig {
         let cam = Camera::new(
             640,
             480,
             Intrinsics::new(536.07, 536.02, 342.37, 235.54),
-            Distortion {
-                k1: -0.265,
-                k2: -0.047,
-                p1: 0.0018,
-                p2: -0.00031,
-                k3: 0.25,
-            },
+            Distortion::pinhole(-0.265, -0.047, 0.0018, -0.00031, 0.25),
         )
         .expect("valid");
         let rot = UnitQuaternion::from_euler_angles(0.01, -0.066, 0.003);

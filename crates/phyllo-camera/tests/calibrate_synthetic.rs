@@ -26,13 +26,7 @@ fn rig() -> StereoRig {
             640,
             480,
             Intrinsics::new(fx, fx * 1.0005, cx, cy),
-            Distortion {
-                k1,
-                k2: 0.08,
-                p1: 0.0012,
-                p2: -0.0004,
-                k3: 0.0,
-            },
+            Distortion::pinhole(k1, 0.08, 0.0012, -0.0004, 0.0),
         )
         .unwrap()
     };

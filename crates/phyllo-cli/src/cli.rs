@@ -586,6 +586,20 @@ pub struct CalibrateArgs {
     /// default 0, as OpenCV, for square pixel grids.
     #[arg(long)]
     pub estimate_skew: bool,
+    /// The lens model: pinhole (Brown–Conrady, OpenCV's calibrateCamera) or fisheye
+    /// (equidistant Kannala–Brandt k1..k4, OpenCV's fisheye module) for wide-angle and
+    /// fisheye lenses; the rig file carries it.
+    #[arg(long, value_enum, default_value_t = LensArg::Pinhole)]
+    pub model: LensArg,
+}
+
+/// The lens model `phyllo calibrate` fits.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum LensArg {
+    /// Perspective with Brown–Conrady distortion.
+    Pinhole,
+    /// Equidistant Kannala–Brandt fisheye.
+    Fisheye,
 }
 
 /// Which pixels a rectification keeps.
@@ -643,7 +657,7 @@ pub struct SynthArgs {
     /// unless --seed is given.
     #[arg(required_unless_present = "preset", conflicts_with = "preset")]
     pub scene: Option<PathBuf>,
-    /// Preset scene: chessboard, small-baseline, leaflet-pairs, canopy, drought,
+    /// Preset scene: chessboard, fisheye-chessboard, small-baseline, leaflet-pairs, canopy, drought,
     /// leaf-movement, plate, cylinder-target.
     #[arg(long)]
     pub preset: Option<String>,

@@ -22,7 +22,7 @@ use phyllo::workflow::Settings;
 
 use crate::cli::{
     AnalyzeArgs, BenchCommand, CalibrateArgs, Command, DemoKind, DiscsArgs, FlowDepthArgs,
-    FlowSettings, KeepArg, LeafAnglesArgs, MosaicArgs, RectifyArgs, StereoArgs, SynthArgs,
+    FlowSettings, KeepArg, LeafAnglesArgs, LensArg, MosaicArgs, RectifyArgs, StereoArgs, SynthArgs,
 };
 use crate::execute;
 
@@ -112,6 +112,10 @@ fn calibrate(a: &CalibrateArgs, json: bool) -> Result<()> {
         refine_intrinsics: a.refine_intrinsics,
         keep_outliers: a.keep_outliers,
         estimate_skew: a.estimate_skew,
+        model: match a.model {
+            LensArg::Pinhole => phyllo::camera::LensModel::Pinhole,
+            LensArg::Fisheye => phyllo::camera::LensModel::Fisheye,
+        },
     };
     // Fail on an unwritable rig format before spending time on detection.
     phyllo::calibration::check_rig_path(&a.output)?;

@@ -158,6 +158,133 @@ fn stereo_calibration_then_rectification() {
     assert!(dy2.sqrt() < 0.3, "vertical disparity RMS {} px", dy2.sqrt());
 }
 
+/// A fisheye rig, rendered (`synth --preset fisheye-chessboard`), calibrated with
+/// `--model fisheye`, and its pair rectified: the rig file carries the model, the focal
+/// lengths and baseline match the rendered rig, and the rectified images' rows agree.
+#[test]
+fn fisheye_calibration_then_rectification() {
+    let dir = scratch("calibrate_fisheye");
+    let set = dir.join("set");
+    let out = phyllo(&[
+        "synth",
+        "--preset",
+        "fisheye-chessboard",
+        "--seed",
+        "3",
+        "--samples",
+        "2",
+        "-o",
+        &s(&set),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let rig_path = dir.join("rig.toml");
+    let out = phyllo(&[
+        "--json",
+        "calibrate",
+        "--board",
+        "9x6",
+        "--square-mm",
+        "25",
+        "--model",
+        "fisheye",
+        "--left",
+        &s(&set.join("view_*/left.png")),
+        "--right",
+        &s(&set.join("view_*/right.png")),
+        "-o",
+        &s(&rig_path),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON report");
+    assert!(
+        v["left"]["rms_px"].as_f64().unwrap() < 0.15,
+        "{}",
+        v["left"]
+    );
+    assert!(
+        v["settings"].as_str().unwrap().contains("model fisheye"),
+        "{v}"
+    );
+    let text = std::fs::read_to_string(&rig_path).unwrap();
+    assert!(
+        text.contains("model = \"fisheye\"") && text.contains("k4"),
+        "{text}"
+    );
+    let read = |p: PathBuf| match phyllo::camera::rigfile::read(&p, None).unwrap() {
+        phyllo::camera::rigfile::Rig::Stereo(r) => r,
+        phyllo::camera::rigfile::Rig::Mono(_) => panic!("stereo rig expected"),
+    };
+    let (rig, truth) = (read(rig_path.clone()), read(set.join("view_00/rig.toml")));
+    assert_eq!(
+        truth.left.distortion.model,
+        phyllo::camera::LensModel::Fisheye
+    );
+    for (got, want) in [
+        (rig.left.intrinsics.fx_px, truth.left.intrinsics.fx_px),
+        (rig.right.intrinsics.fx_px, truth.right.intrinsics.fx_px),
+        (rig.baseline_mm(), truth.baseline_mm()),
+    ] {
+        assert!(((got - want) / want).abs() < 0.005, "{got} vs {want}");
+    }
+    // The text report names the model.
+    let out = phyllo(&[
+        "calibrate",
+        "--board",
+        "9x6",
+        "--square-mm",
+        "25",
+        "--model",
+        "fisheye",
+        "--left",
+        &s(&set.join("view_*/left.png")),
+        "-o",
+        &s(&dir.join("mono.yml")),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("fisheye (equidistant Kannala–Brandt)"));
+    assert!(
+        std::fs::read_to_string(dir.join("mono.yml"))
+            .unwrap()
+            .contains("fisheye: 1")
+    );
+    // Rectify a pair whose board is near the axis with the calibrated rig: the board's
+    // corners share rows.
+    let rect = dir.join("rect");
+    let out = phyllo(&[
+        "rectify",
+        "--rig",
+        &s(&rig_path),
+        &s(&set.join("view_08/left.png")),
+        &s(&set.join("view_08/right.png")),
+        "-o",
+        &s(&rect),
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let board = phyllo::camera::board::Board::new(9, 6, 25.0).unwrap();
+    let opts = phyllo::camera::board::DetectOptions::default();
+    let detect = |p: PathBuf| match io::read(p).unwrap() {
+        DynImage::RgbU8(c) => {
+            phyllo::camera::board::detect(&phyllo::image::color::rgb_to_gray(&c), &board, &opts)
+                .unwrap()
+                .image_px
+        }
+        _ => panic!("RGB image expected"),
+    };
+    let (a, b) = (
+        detect(rect.join("left.png")),
+        detect(rect.join("right.png")),
+    );
+    // The corners' order may differ by the board's 180° symmetry between the two images.
+    let same = (a[0][0] - b[0][0]).abs() + (a[0][1] - b[0][1]).abs()
+        < (a[0][0] - b[b.len() - 1][0]).abs() + (a[0][1] - b[b.len() - 1][1]).abs();
+    let n = a.len();
+    let dy2: f64 = (0..n)
+        .map(|k| (a[k][1] - b[if same { k } else { n - 1 - k }][1]).powi(2))
+        .sum::<f64>()
+        / n as f64;
+    assert!(dy2.sqrt() < 0.3, "vertical disparity RMS {} px", dy2.sqrt());
+}
+
 #[test]
 fn calibration_errors_name_the_problem() {
     let dir = scratch("calibrate_errors");

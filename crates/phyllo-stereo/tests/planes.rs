@@ -153,13 +153,7 @@ fn middlebury_doffs_and_general_rays() {
             640,
             480,
             Intrinsics::new(fx, fx * 1.002, 322.0, 241.0),
-            Distortion {
-                k1,
-                k2: 0.05,
-                p1: 0.0005,
-                p2: -0.0003,
-                k3: 0.0,
-            },
+            Distortion::pinhole(k1, 0.05, 0.0005, -0.0003, 0.0),
         )
         .unwrap()
     };

@@ -3,6 +3,7 @@
 //! | preset | what |
 //! |---|---|
 //! | `chessboard` | 20 stereo views of a 9×6 (inner corners) board of 25 mm squares, random poses, a lens with barrel distortion |
+//! | `fisheye-chessboard` | 20 stereo views of a 9×6 board of 25 mm squares through two equidistant fisheye lenses (Kannala–Brandt, f = 230 px, about 150° across the 640 px width), boards up to 60° off the axis |
 //! | `disc-pair` | one GROWSCREEN 3D pair: three leaf discs at 112 mm, 1280×960, f = 3500 px, 20 mm stage |
 //! | `small-baseline` | a textured surface, three leaves and a background seen by one camera on a stage: 5 frames 2 mm apart at 200–400 mm (shift : distance ≈ 1 : 100) |
 //! | `leaflet-pairs` | the seed's §5.1 Fig. 3 set-up: a horizontal reference plate and a leaflet at zenith 0°–80°, seen by a converging stereo rig (b = 130 mm, 7.6°) from 20°–70° below horizontal |
@@ -24,8 +25,9 @@ use crate::shape::{Shape, leaf_outline};
 use crate::texture::{Albedo, LEAF_GREEN, Texture};
 
 /// The preset names.
-pub const PRESETS: [&str; 8] = [
+pub const PRESETS: [&str; 9] = [
     "chessboard",
+    "fisheye-chessboard",
     "small-baseline",
     "leaflet-pairs",
     "canopy",
@@ -66,6 +68,7 @@ pub fn preset(name: &str, seed: u64) -> Result<Vec<Shot>> {
 pub fn preset_with(name: &str, seed: u64, options: &PresetOptions) -> Result<Vec<Shot>> {
     match name {
         "chessboard" => chessboard(seed, 9, 6, 25.0, 20),
+        "fisheye-chessboard" => fisheye_chessboard(seed, 9, 6, 25.0, 20),
         "small-baseline" => Ok(vec![small_baseline(
             seed,
             5,
@@ -161,20 +164,99 @@ pub fn chessboard(
         640,
         480,
         Intrinsics::new(536.0, 536.0, 321.5, 236.0),
-        Distortion {
-            k1: -0.26,
-            k2: 0.08,
-            p1: 0.0012,
-            p2: -0.0004,
-            k3: 0.0,
-        },
+        Distortion::pinhole(-0.26, 0.08, 0.0012, -0.0004, 0.0),
     )?;
     // The right camera 80 mm to the right, turned 2° toward the left one.
     let right_from_left = Isometry3::from_parts(
         Translation3::new(-80.0, 0.6, 0.3),
         UnitQuaternion::from_euler_angles(0.002, (-2.0f64).to_radians(), 0.001),
     );
-    let rig = StereoRig::new(cam, cam, right_from_left)?;
+    let board = BoardSpec {
+        cols,
+        rows,
+        square_mm,
+    };
+    let placement = Placement {
+        distance_boards: (1.4, 2.6),
+        offset: (0.25, 0.2),
+        tilt_deg: 40.0,
+    };
+    chessboard_views(
+        seed,
+        &board,
+        count,
+        StereoRig::new(cam, cam, right_from_left)?,
+        &placement,
+    )
+}
+
+/// `count` random stereo views of a 9×6 board through two equidistant fisheye lenses
+/// (Kannala & Brandt 2006, OpenCV's `cv::fisheye` model): 640 × 480 px, f = 230 px, the right
+/// camera 120 mm to the right and turned 3° inwards. Boards are placed up to about 60° off
+/// the optical axis, where a pinhole model cannot follow the lens.
+pub fn fisheye_chessboard(
+    seed: u64,
+    cols: u32,
+    rows: u32,
+    square_mm: f64,
+    count: usize,
+) -> Result<Vec<Shot>> {
+    let cam = |fx: f64, cx: f64, cy: f64, k1: f64| {
+        Camera::new(
+            640,
+            480,
+            Intrinsics::new(fx, fx * 1.001, cx, cy),
+            Distortion::fisheye(k1, -0.018, 0.0042, -0.0006),
+        )
+    };
+    let right_from_left = Isometry3::from_parts(
+        Translation3::new(-120.0, 0.8, -0.5),
+        UnitQuaternion::from_euler_angles(-0.003, (-3.0f64).to_radians(), 0.002),
+    );
+    let board = BoardSpec {
+        cols,
+        rows,
+        square_mm,
+    };
+    let placement = Placement {
+        distance_boards: (0.8, 1.6),
+        offset: (1.2, 0.9),
+        tilt_deg: 35.0,
+    };
+    let rig = StereoRig::new(
+        cam(230.0, 322.4, 238.1, 0.052)?,
+        cam(227.5, 317.2, 243.6, 0.047)?,
+        right_from_left,
+    )?;
+    chessboard_views(seed, &board, count, rig, &placement)
+}
+
+/// A chessboard: inner corners and square size.
+struct BoardSpec {
+    cols: u32,
+    rows: u32,
+    square_mm: f64,
+}
+
+/// Where [`chessboard_views`] puts the board: its distance in board widths, the largest
+/// offset of its centre from the axis per unit distance (x, y), and the largest tilt.
+struct Placement {
+    distance_boards: (f64, f64),
+    offset: (f64, f64),
+    tilt_deg: f64,
+}
+
+/// `count` random stereo views of a board seen by `rig`, each with every corner in both
+/// images.
+fn chessboard_views(
+    seed: u64,
+    spec: &BoardSpec,
+    count: usize,
+    rig: StereoRig,
+    placement: &Placement,
+) -> Result<Vec<Shot>> {
+    let (cols, rows, square_mm) = (spec.cols, spec.rows, spec.square_mm);
+    let (cam, right_cam, right_from_left) = (rig.left, rig.right, rig.right_from_left);
     let (squares_x, squares_y) = (cols + 1, rows + 1);
     let (board_w, board_h) = (
         f64::from(squares_x) * square_mm,
@@ -196,7 +278,7 @@ pub fn chessboard(
         world_from_camera: Isometry3::identity(),
     };
     let right_view = View {
-        camera: cam,
+        camera: right_cam,
         world_from_camera: right_from_left.inverse(),
     };
     let mut rng = Rng::new(seed);
@@ -204,13 +286,15 @@ pub fn chessboard(
     for k in 0..count {
         let mut placed = None;
         for _ in 0..500 {
-            let z = rng.range(1.4, 2.6) * board_w;
+            let z = rng.range(placement.distance_boards.0, placement.distance_boards.1) * board_w;
+            let tilt = placement.tilt_deg;
             let rot = UnitQuaternion::from_euler_angles(
-                std::f64::consts::PI + rng.range(-40.0, 40.0).to_radians(),
-                rng.range(-40.0, 40.0).to_radians(),
+                std::f64::consts::PI + rng.range(-tilt, tilt).to_radians(),
+                rng.range(-tilt, tilt).to_radians(),
                 rng.range(-20.0, 20.0).to_radians(),
             );
-            let centre = Vector3::new(rng.range(-0.25, 0.25) * z, rng.range(-0.2, 0.2) * z, z);
+            let (ox, oy) = placement.offset;
+            let centre = Vector3::new(rng.range(-ox, ox) * z, rng.range(-oy, oy) * z, z);
             let pose = Isometry3::from_parts(centre.into(), rot);
             let world: Vec<[f64; 3]> = corners_local
                 .iter()
@@ -226,8 +310,8 @@ pub fn chessboard(
                         .is_some_and(|(u, vv)| {
                             u > margin
                                 && vv > margin
-                                && u < f64::from(cam.width_px) - margin
-                                && vv < f64::from(cam.height_px) - margin
+                                && u < f64::from(v.camera.width_px) - margin
+                                && vv < f64::from(v.camera.height_px) - margin
                         })
                 })
             };

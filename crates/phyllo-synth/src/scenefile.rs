@@ -9,6 +9,7 @@
 //! height_px = 600
 //! intrinsics = { fx_px = 1500.0, fy_px = 1500.0, cx_px = 399.5, cy_px = 299.5 }
 //! distortion = { k1 = 0.0, k2 = 0.0, p1 = 0.0, p2 = 0.0 }
+//! # a fisheye lens: { model = "fisheye", k1 = 0.05, k2 = 0.0, k3 = 0.0, k4 = 0.0, p1 = 0.0, p2 = 0.0 }
 //!
 //! [rig]                           # where the camera(s) are; world: x east, y north, z up, mm
 //! type = "stereo"                 # "mono", "stereo" or "stage"

@@ -7,10 +7,10 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
-use phyllo_camera::Camera;
 use phyllo_camera::board::{self, Board, BoardCorners, DetectOptions};
 use phyllo_camera::calibrate::{self, CalibrateOptions, CameraSd};
 use phyllo_camera::rigfile::{self, Rig};
+use phyllo_camera::{Camera, LensModel};
 use phyllo_image::{GrayU8, RgbU8};
 use serde::{Deserialize, Serialize};
 
@@ -297,15 +297,42 @@ fn detect_all(
         .collect()
 }
 
-fn pair_key(path: &Path) -> String {
-    path.file_name()
-        .map(|n| {
-            n.to_string_lossy()
-                .to_lowercase()
-                .replace("right", "")
-                .replace("left", "")
-        })
-        .unwrap_or_default()
+/// The name a left and a right image share: the file name (`whole_path` false) or the whole
+/// path (true), lowercased, without "left" and "right".
+fn pair_key(path: &Path, whole_path: bool) -> String {
+    let name = if whole_path {
+        Some(path.as_os_str())
+    } else {
+        path.file_name()
+    };
+    name.map(|n| {
+        n.to_string_lossy()
+            .to_lowercase()
+            .replace("right", "")
+            .replace("left", "")
+    })
+    .unwrap_or_default()
+}
+
+/// Pairs left and right images by [`pair_key`]: `None` unless every key is unique on each
+/// side and every image of the shorter side finds its partner.
+fn pair_by_name(
+    left: &[Detected],
+    right: &[Detected],
+    whole_path: bool,
+) -> Option<Vec<(usize, usize)>> {
+    let keys = |d: &[Detected]| -> Option<Vec<String>> {
+        let k: Vec<String> = d.iter().map(|x| pair_key(&x.path, whole_path)).collect();
+        let unique: std::collections::BTreeSet<&String> = k.iter().collect();
+        (unique.len() == k.len()).then_some(k)
+    };
+    let (lk, rk) = (keys(left)?, keys(right)?);
+    let pairs: Vec<(usize, usize)> = lk
+        .iter()
+        .enumerate()
+        .filter_map(|(i, key)| rk.iter().position(|k| k == key).map(|j| (i, j)))
+        .collect();
+    (pairs.len() == left.len().min(right.len())).then_some(pairs)
 }
 
 /// Runs detection and calibration; returns the rig, the report and the detections.
@@ -479,7 +506,7 @@ pub fn calibrate_images(input: &CalibrationInput) -> Result<(Rig, CalibrationRep
         };
     let settings = format!(
         "detector: calib-targets {} ChESS grid, refine radius {} px, timeout {:.1} s; \
-         fix_k3 {}, fix_tangential {}, refine_intrinsics {}, outlier sigmas {}",
+         model {}, fix_k3 {}, fix_tangential {}, refine_intrinsics {}, outlier sigmas {}",
         "0.16.1",
         radii
             .iter()
@@ -487,6 +514,7 @@ pub fn calibrate_images(input: &CalibrationInput) -> Result<(Rig, CalibrationRep
             .collect::<Vec<_>>()
             .join(" or "),
         input.detect.timeout.as_secs_f64(),
+        input.calibrate.model.name(),
         input.calibrate.fix_k3,
         input.calibrate.fix_tangential,
         input.calibrate.refine_intrinsics,
@@ -527,17 +555,10 @@ pub fn calibrate_images(input: &CalibrationInput) -> Result<(Rig, CalibrationRep
             .chain(&cr.warnings)
             .map(|w| format!("right camera: {w}")),
     );
-    // Pairs: by name where the names pair up, else by order.
-    let by_name: Vec<(usize, usize)> = (0..left.len())
-        .filter_map(|i| {
-            let key = pair_key(&left[i].path);
-            right
-                .iter()
-                .position(|d| pair_key(&d.path) == key)
-                .map(|j| (i, j))
-        })
-        .collect();
-    let pairing: Vec<(usize, usize)> = if by_name.len() == left.len().min(right.len()) {
+    // Pairs: by file name where the names pair up (left03.jpg ↔ right03.jpg), else by path
+    // (view_03/left.png ↔ view_03/right.png), else by order.
+    let by_name = pair_by_name(&left, &right, false).or_else(|| pair_by_name(&left, &right, true));
+    let pairing: Vec<(usize, usize)> = if let Some(by_name) = by_name {
         by_name
     } else if left.len() == right.len() {
         (0..left.len()).map(|i| (i, i)).collect()
@@ -754,6 +775,11 @@ pub struct CalibrationConfig {
     /// Estimate the skew coefficient, as the dissertation does (Biskup 2009, §5.4 methods: Zhang 2000 via Bouguet's toolbox). Default
     /// false: it stays 0, as in OpenCV, for modern sensors' square pixel grids.
     pub estimate_skew: bool,
+    /// The lens model: `"pinhole"` (the default: Brown–Conrady k1, k2, p1, p2, k3, as OpenCV's
+    /// `calibrateCamera` and the dissertation) or `"fisheye"` (equidistant Kannala–Brandt k1..k4,
+    /// as OpenCV's `fisheye::calibrate`, for wide-angle and fisheye lenses). The rig file
+    /// carries it.
+    pub model: LensModel,
 }
 
 impl Default for CalibrationConfig {
@@ -768,6 +794,7 @@ impl Default for CalibrationConfig {
             refine_intrinsics: false,
             keep_outliers: false,
             estimate_skew: false,
+            model: LensModel::Pinhole,
         }
     }
 }
@@ -905,6 +932,7 @@ impl Workflow for Calibrate {
                 refine_intrinsics: config.refine_intrinsics,
                 drop_outliers: !config.keep_outliers,
                 estimate_skew: config.estimate_skew,
+                model: config.model,
                 ..CalibrateOptions::default()
             },
         };
@@ -1019,11 +1047,22 @@ fn camera_text(out: &mut String, name: &str, c: &CameraReport, images: &[ImageRe
         "  fx {:.3} ± {:.3}  fy {:.3} ± {:.3}  cx {:.3} ± {:.3}  cy {:.3} ± {:.3} px",
         i.fx_px, sd.fx_px, i.fy_px, sd.fy_px, i.cx_px, sd.cx_px, i.cy_px, sd.cy_px
     );
-    let _ = writeln!(
-        out,
-        "  k1 {:.5} ± {:.5}  k2 {:.5} ± {:.5}  p1 {:.6} ± {:.6}  p2 {:.6} ± {:.6}  k3 {:.5} ± {:.5}",
-        d.k1, sd.k1, d.k2, sd.k2, d.p1, sd.p1, d.p2, sd.p2, d.k3, sd.k3
-    );
+    match d.model {
+        LensModel::Pinhole => {
+            let _ = writeln!(
+                out,
+                "  k1 {:.5} ± {:.5}  k2 {:.5} ± {:.5}  p1 {:.6} ± {:.6}  p2 {:.6} ± {:.6}  k3 {:.5} ± {:.5}",
+                d.k1, sd.k1, d.k2, sd.k2, d.p1, sd.p1, d.p2, sd.p2, d.k3, sd.k3
+            );
+        }
+        LensModel::Fisheye => {
+            let _ = writeln!(
+                out,
+                "  fisheye (equidistant Kannala–Brandt): k1 {:.5} ± {:.5}  k2 {:.5} ± {:.5}  k3 {:.5} ± {:.5}  k4 {:.5} ± {:.5}",
+                d.k1, sd.k1, d.k2, sd.k2, d.k3, sd.k3, d.k4, sd.k4
+            );
+        }
+    }
     if i.skew_px != 0.0 || sd.skew_px > 0.0 {
         let _ = writeln!(out, "  skew {:.4} ± {:.4} px", i.skew_px, sd.skew_px);
     }

@@ -19,8 +19,8 @@ use crate::workflow::{Report, Settings, Workflow, json};
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum SynthSource {
-    /// A preset: chessboard, small-baseline, leaflet-pairs, canopy, drought, leaf-movement,
-    /// plate, cylinder-target.
+    /// A preset: chessboard, fisheye-chessboard, small-baseline, leaflet-pairs, canopy, drought,
+    /// leaf-movement, plate, cylinder-target, disc-pair.
     Preset(String),
     /// A scene file (TOML); its seed is used unless the config gives one.
     Scene(PathBuf),
