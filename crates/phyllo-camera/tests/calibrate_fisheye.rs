@@ -9,13 +9,13 @@
     reason = "test code: a failed unwrap is a failed test; the figures go to the log"
 )]
 
-use std::process::Command;
-
 use phyllo_camera::board::{self, Board, BoardCorners, DetectOptions};
 use phyllo_camera::calibrate::{self, CalibrateOptions};
 use phyllo_camera::{Camera, LensModel, rigfile};
 use phyllo_synth::render::{RenderSettings, render};
-use phyllo_testutil::{peer_python, peer_script};
+
+mod peers;
+use peers::opencv_fisheye;
 
 /// Left and right corners of the boards found in both images of the preset's views, and the
 /// rig that rendered them.
@@ -39,28 +39,6 @@ fn rendered_views(count: usize) -> (Vec<(BoardCorners, BoardCorners)>, phyllo_ca
         }
     }
     (pairs, rig)
-}
-
-fn opencv_fisheye(board: &Board, views: &[BoardCorners], cam: &Camera) -> serde_json::Value {
-    let dir = std::env::temp_dir().join(format!("phyllo-cv-fisheye-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let (input, output) = (dir.join("in.json"), dir.join("out.json"));
-    let spec = serde_json::json!({
-        "cols": board.cols, "rows": board.rows, "square_mm": board.square_mm,
-        "width": cam.width_px, "height": cam.height_px,
-        "views": views.iter().map(|v| v.image_px.clone()).collect::<Vec<_>>(),
-    });
-    std::fs::write(&input, spec.to_string()).unwrap();
-    let status = Command::new(peer_python())
-        .arg(peer_script("opencv_fisheye.py"))
-        .arg(&input)
-        .arg(&output)
-        .status()
-        .expect("run OpenCV");
-    assert!(status.success());
-    let v = serde_json::from_str(&std::fs::read_to_string(&output).unwrap()).unwrap();
-    let _ = std::fs::remove_dir_all(&dir);
-    v
 }
 
 /// The bar: phyllo's fisheye fit of the rendered corners recovers the lenses (focal length
@@ -93,7 +71,7 @@ fn rendered_fisheye_boards_against_the_truth_and_opencv() {
         let pin =
             calibrate::calibrate_camera(&board, &views, 640, 480, &CalibrateOptions::default())
                 .unwrap();
-        let cv = opencv_fisheye(&board, &views, &true_cam);
+        let cv = opencv_fisheye(&board, &views, (640, 480));
         let cv_rms = cv["rms"].as_f64().unwrap();
         let (c, t) = (&fit.camera, &true_cam);
         let (ci, ti) = (&c.intrinsics, &t.intrinsics);

@@ -25,6 +25,8 @@ use phyllo_camera::board::{self, Board, BoardCorners, DetectOptions};
 use phyllo_camera::calibrate::{self, CalibrateOptions, Calibration};
 use phyllo_testutil::{data_dir, peer_python, peer_script};
 
+mod peers;
+
 fn gray(path: &Path) -> phyllo_image::GrayU8 {
     match phyllo_image::io::read(path).expect("readable image") {
         phyllo_image::io::DynImage::GrayU8(g) => g,
@@ -280,6 +282,35 @@ fn plantcv_bad_board_is_left_out() {
         with_cv_corners.rms_px
     );
     assert!(r3.rms_px <= cv_rms, "{} vs OpenCV {cv_rms}", r3.rms_px);
+    // The fisheye model on OpenCV's corners of the four boards: OpenCV's fisheye::calibrate's
+    // optimum, and phyllo's own corners and radius choice do no worse than that.
+    let fisheye = CalibrateOptions {
+        model: phyllo_camera::LensModel::Fisheye,
+        ..CalibrateOptions::default()
+    };
+    let cv_fish = peers::opencv_fisheye(&board, &cv_views, size)["rms"]
+        .as_f64()
+        .unwrap();
+    let fish_cv_corners =
+        calibrate::calibrate_camera(&board, &cv_views, size.0, size.1, &fisheye).unwrap();
+    let fish_kept: Vec<BoardCorners> = views
+        .iter()
+        .enumerate()
+        .filter(|(k, _)| !dropped.contains(k))
+        .map(|(_, v)| v.clone())
+        .collect();
+    let fish_own =
+        calibrate::calibrate_camera(&board, &fish_kept, size.0, size.1, &fisheye).unwrap();
+    eprintln!(
+        "PlantCV set, fisheye model: {:.3} px with OpenCV's corners (OpenCV fisheye {cv_fish:.3} px), \
+         {:.3} px with phyllo's (radius 5)",
+        fish_cv_corners.rms_px, fish_own.rms_px
+    );
+    assert!(
+        fish_cv_corners.rms_px <= cv_fish * 1.001,
+        "{} vs OpenCV {cv_fish}",
+        fish_cv_corners.rms_px
+    );
     assert!(c.rms_px < 3.5, "{}", c.rms_px);
 }
 

@@ -86,6 +86,12 @@ pub struct DiscConfig {
     pub grid_step_px: usize,
     /// σ of the normalized convolution that fills unmatched pixels (px). Default 7.
     pub fill_sigma_px: f64,
+    /// Half-range (px) of the second, warped matching pass; 0 for the seed's single pass.
+    /// Default 4. The second image is warped by the first pass's disparity surface (a robust
+    /// quadratic over the disc), so that a disc tilted along the stage's motion, whose
+    /// disparity changes by several pixels across the 35 px window, is matched without the
+    /// fronto-parallel window's stretch; the second pass searches ±this range about it.
+    pub warp_range_px: u32,
     /// Running mean of RGR (h); 0 for none. Default 2.5.
     pub rgr_running_mean_h: f64,
     /// Lights on (clock hour). Default 6: phyllo's, not the dissertation's (its plants grew
@@ -110,6 +116,7 @@ impl Default for DiscConfig {
             mean_radius_px: 15,
             grid_step_px: 7,
             fill_sigma_px: 7.0,
+            warp_range_px: 4,
             rgr_running_mean_h: 2.5,
             lights_on_h: 6.0,
             lights_off_h: 22.0,
@@ -413,6 +420,35 @@ pub fn measure_disc(
             f32::NAN
         }
     });
+    if config.warp_range_px > 0
+        && let Some(surface) = quadratic_fit(&disp)
+    {
+        // Second pass: warped by the robust quadratic of the first.
+        let r = config.warp_range_px as usize;
+        let second = warped_pass(pair, &disc, config, 2 * r, &|x, y| surface.at_f(x, y))?;
+        // Third pass: warped by the second's own disparity map (median-filtered over 7 px,
+        // holes filled, its quadratic beyond the disc), for shapes that a quadratic does not
+        // follow (a disc bent on a cylinder of its own size).
+        disp = match quadratic_fit(&second) {
+            Some(trend) => {
+                let map = warp_map(&second, &disc.mask, &trend, config.fill_sigma_px)?;
+                let (mw, mh) = map.size();
+                warped_pass(pair, &disc, config, r, &|x, y| {
+                    if x >= 0.0 && y >= 0.0 && x <= (mw - 1) as f64 && y <= (mh - 1) as f64 {
+                        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+                        let (x1, y1) = ((x0 + 1).min(mw - 1), (y0 + 1).min(mh - 1));
+                        let (tx, ty) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
+                        let top = map[(x0, y0)] * (1.0 - tx) + map[(x1, y0)] * tx;
+                        let bottom = map[(x0, y1)] * (1.0 - tx) + map[(x1, y1)] * tx;
+                        f64::from(top * (1.0 - ty) + bottom * ty)
+                    } else {
+                        trend.at_f(x, y)
+                    }
+                })?
+            }
+            None => second,
+        };
+    }
     let inside = mask.count().max(1);
     let matched = disp.as_slice().iter().filter(|v| v.is_finite()).count();
     let matched_share = matched as f64 / inside as f64;
@@ -490,6 +526,112 @@ pub fn measure_disc(
     })
 }
 
+/// The second matching pass: the second image warped along its rows by the disparity surface
+/// `surface` of the first pass (ROI coordinates), matched again over ±`warp_range_px`, and
+/// the disparity `d = d' + surface(x − d', y)` of each disc pixel (NaN outside the disc and
+/// where the second pass finds no peak).
+///
+/// A window that is fronto-parallel in the warped image follows the surface in the original:
+/// the two windows hold the same surface patch, not one stretched by the disparity gradient
+/// (on the seed's stage, 0.08 px/px for a disc tilted 25° along the motion: 2.9 px over the
+/// 35 px window). The idea is that of iterative image deformation in PIV (Scarano 2002) and
+/// of the warped second pass the issue names.
+fn warped_pass(
+    pair: &StereoPair,
+    disc: &Disc,
+    config: &DiscConfig,
+    r: usize,
+    surface: &dyn Fn(f64, f64) -> f64,
+) -> Result<GrayF32, Error> {
+    let (a, b) = (&pair.left_gray, &pair.right_gray);
+    let (wx, wy) = (config.window.half_width(), config.window.half_height());
+    let roi = disc.roi;
+    let span = 2 * r;
+    let lx0 = roi.x as isize - wx as isize;
+    let ly0 = roi.y as isize - wy as isize;
+    let (cw, ch) = (roi.width + 2 * wx + span, roi.height + 2 * wy);
+    let left = crop_padded(a, lx0, ly0, cw, ch);
+    // Warped column c of the second crop: the second image at the left column c − r less the
+    // surface's disparity there, so that crop disparities −2r..0 stand for d' = −r..r.
+    let (bw, bh) = (b.width(), b.height());
+    let right = GrayF32::from_fn(cw, ch, |c, row| {
+        let (xr, yr) = (c as f64 - r as f64 - wx as f64, row as f64 - wy as f64);
+        let gy = ly0 + row as isize;
+        if gy < 0 || gy as usize >= bh {
+            return 0.0;
+        }
+        let gx = lx0 as f64 + c as f64 - r as f64 - surface(xr, yr);
+        let x0 = gx.floor();
+        let t = (gx - x0) as f32;
+        let (i0, i1) = (x0 as isize, x0 as isize + 1);
+        if i0 < 0 || i1 as usize >= bw {
+            return 0.0;
+        }
+        let y = gy as usize;
+        b[(i0 as usize, y)] * (1.0 - t) + b[(i1 as usize, y)] * t
+    });
+    let p = MatchParams {
+        window: config.window,
+        disparities: DisparitySpan::new(-(span as i32), 0),
+        ..MatchParams::default()
+    };
+    let d = match_pair(&left, &right, &p)?;
+    let mask = &disc.mask;
+    let (w, h) = mask.size();
+    Ok(GrayF32::from_fn(w, h, |x, y| {
+        let v = d.disparity[(x + wx, y + wy)];
+        if mask[(x, y)] && v.is_finite() {
+            let d1 = f64::from(v) + r as f64;
+            (d1 + surface(x as f64 - d1, y as f64)) as f32
+        } else {
+            f32::NAN
+        }
+    }))
+}
+
+/// A disparity map made ready to warp by: median-filtered over 7 px (the trend beyond the
+/// disc), holes inside the disc filled by normalized convolution, the trend outside it;
+/// finite over the whole ROI.
+fn warp_map(
+    disp: &GrayF32,
+    mask: &Mask,
+    trend: &Quadratic,
+    fill_sigma_px: f64,
+) -> Result<GrayF32, Error> {
+    let (w, h) = mask.size();
+    let extend = |img: &GrayF32| {
+        GrayF32::from_fn(w, h, |x, y| {
+            let v = img[(x, y)];
+            if mask[(x, y)] && v.is_finite() {
+                v
+            } else if mask[(x, y)] {
+                f32::NAN
+            } else {
+                trend.at(x, y) as f32
+            }
+        })
+    };
+    let smooth = median_disc(&extend(disp), 7);
+    let inside = |x: usize, y: usize| mask[(x, y)] && smooth[(x, y)].is_finite();
+    let certainty = GrayF32::from_fn(w, h, |x, y| if inside(x, y) { 1.0 } else { 0.0 });
+    let masked = GrayF32::from_fn(w, h, |x, y| {
+        if inside(x, y) {
+            smooth[(x, y)]
+        } else {
+            f32::NAN
+        }
+    });
+    let filled = fill_unknown(&masked, &certainty, fill_sigma_px)?;
+    Ok(GrayF32::from_fn(w, h, |x, y| {
+        let v = filled[(x, y)];
+        if mask[(x, y)] && v.is_finite() {
+            v
+        } else {
+            trend.at(x, y) as f32
+        }
+    }))
+}
+
 /// A quadratic surface `c₀ + c₁u + c₂v + c₃u² + c₄uv + c₅v²` in coordinates normalised to
 /// the ROI (`u = (x − s_x)/s_x`, `v = (y − s_y)/s_y`).
 #[derive(Clone, Copy, Debug)]
@@ -507,6 +649,19 @@ impl Quadratic {
 
     fn at(&self, x: usize, y: usize) -> f64 {
         Self::basis(self.sx, self.sy, x, y)
+            .iter()
+            .zip(&self.c)
+            .map(|(b, c)| b * c)
+            .sum()
+    }
+
+    /// The surface at fractional (or outside) ROI coordinates.
+    fn at_f(&self, x: f64, y: f64) -> f64 {
+        let (u, v) = (
+            (x - self.sx) / self.sx.max(1.0),
+            (y - self.sy) / self.sy.max(1.0),
+        );
+        [1.0, u, v, u * u, u * v, v * v]
             .iter()
             .zip(&self.c)
             .map(|(b, c)| b * c)

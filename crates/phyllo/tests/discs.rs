@@ -1,8 +1,8 @@
 //! The leaf-disc pipeline on rendered targets like the seed's set-up calibration (§5.4):
 //! paper discs of 5, 7.5 and 10 mm diameter, flat and glued onto a cylinder of 8.25 mm
 //! radius, inclined −36°..+36°, at 107–122 mm from a 1280×960 camera (f = 3500 px) that a
-//! stage shifts by 20 mm: 96 targets, as many as the seed used. Bar of issue 8: the fit A3D = a·A_true has |a − 1| < 0.01 and
-//! R² > 0.995.
+//! stage shifts by 20 mm: 96 targets, as many as the seed used. Bar: the fit A3D = a·A_true has
+//! |a − 1| < 0.005 (issue 24; issue 8 asked 0.01) and R² > 0.995.
 
 #![allow(
     clippy::unwrap_used,
@@ -144,7 +144,8 @@ fn disc_targets_give_their_true_area() {
         "fit A3D = a·A_true over {} targets: a = {a:.4}, R² = {r2:.5}",
         rows.len()
     );
-    assert!((a - 1.0).abs() < 0.01, "a = {a}");
+    // Issue 8's bar was 1 %; issue 24's, with the warped passes, 0.5 %.
+    assert!((a - 1.0).abs() < 0.005, "a = {a}");
     assert!(r2 > 0.995, "R² = {r2}");
 }
 
