@@ -477,6 +477,18 @@ fn leaf_angles_of_a_manual_region_against_a_reference_board() {
         row3[0].ends_with("t0_left.png") && row3[12] == "false" && row3[13] == "zenith",
         "{csv3}"
     );
+    // The summary says how many patches each filter removed, and the text report too.
+    let summary3: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("out3/summary.json")).unwrap())
+            .unwrap();
+    let removed = &summary3["pairs"][0]["removed_by"];
+    assert_eq!(removed["zenith"], 1, "{removed}");
+    assert_eq!(removed["variance"], 0, "{removed}");
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("removed by: zenith 1"),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
     // Manual regions shrunk by an inset keep fewer pixels; an exclusion mask over the whole
     // left image leaves no patch; a mask of another size is refused.
     let pixels = |csv: &str| -> usize {

@@ -47,6 +47,7 @@ use crate::workflow::Settings;
 /// mean_radius_px = 15
 /// grid_step_px = 7
 /// fill_sigma_px = 7
+/// warp_range_px = 4                     # warped passes (phyllo's); 0 for the seed's one pass
 /// rgr_running_mean_h = 2.5              # 0 for none
 /// lights_on_h = 6                       # light schedule (clock hours)
 /// lights_off_h = 22
@@ -164,6 +165,15 @@ impl Settings for DiscConfig {
         }
         if self.grid_step_px == 0 {
             return Err(Error::config("grid_step_px", "must be at least 1"));
+        }
+        if self.warp_range_px > 50 {
+            return Err(Error::config(
+                "warp_range_px",
+                format!(
+                    "{}: at most 50 (the warped passes correct the first pass by a few pixels)",
+                    self.warp_range_px
+                ),
+            ));
         }
         Ok(())
     }

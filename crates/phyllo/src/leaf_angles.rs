@@ -661,6 +661,25 @@ impl Workflow for LeafAngleWorkflow {
     }
 }
 
+/// The patch filters in the order they are checked (`rejected_by` names the first failed).
+pub const FILTERS: [&str; 6] = ["plane", "variance", "area", "zenith", "pixels", "inliers"];
+
+/// How many of `records` each filter removed (the first filter a patch failed), in
+/// [`FILTERS`] order; other reasons (manual regions' own) are counted under their names.
+pub fn removed_by(records: &[PatchRecord]) -> Vec<(String, usize)> {
+    let mut counts: Vec<(String, usize)> = FILTERS.iter().map(|f| ((*f).to_string(), 0)).collect();
+    for r in records
+        .iter()
+        .filter(|r| !r.kept && !r.rejected_by.is_empty())
+    {
+        match counts.iter_mut().find(|c| c.0 == r.rejected_by) {
+            Some(c) => c.1 += 1,
+            None => counts.push((r.rejected_by.clone(), 1)),
+        }
+    }
+    counts
+}
+
 impl LeafAngleReport {
     /// The rows of `orientations.csv` ([`crate::orientation::csv_rows`]), every pair's.
     pub fn orientation_rows(&self) -> Vec<Vec<String>> {
@@ -694,6 +713,12 @@ impl LeafAngleReport {
                         "kept".into(),
                         p.records.iter().filter(|r| r.kept).count().into(),
                     );
+                    let removed: serde_json::Map<String, serde_json::Value> =
+                        removed_by(&p.records)
+                            .into_iter()
+                            .map(|(f, n)| (f, n.into()))
+                            .collect();
+                    m.insert("removed_by".into(), removed.into());
                     m.insert("disparities".into(), p.disparities.to_string().into());
                     if !p.orientations.is_empty() {
                         let list: Vec<serde_json::Value> = p
@@ -781,6 +806,14 @@ impl Report for LeafAngleReport {
                     .map_or("n/a".into(), |m| format!("{m:.1}°")),
                 p.disparities
             );
+            let removed: Vec<String> = removed_by(&p.records)
+                .iter()
+                .filter(|(_, n)| *n > 0)
+                .map(|(f, n)| format!("{f} {n}"))
+                .collect();
+            if !removed.is_empty() {
+                let _ = writeln!(t, "  removed by: {}", removed.join(", "));
+            }
             if o.timings {
                 let ts = p.timings_s;
                 let _ = writeln!(
