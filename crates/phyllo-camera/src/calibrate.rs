@@ -382,12 +382,18 @@ fn fisheye_start(
         grid[(best + 1).min(steps as usize)],
     );
     let g = (5f64.sqrt() - 1.0) / 2.0;
+    // Golden section: each step keeps one inner point and its misfit.
+    let (mut a, mut b) = (hi - g * (hi - lo), lo + g * (hi - lo));
+    let (mut ma, mut mb) = (misfit(a), misfit(b));
     for _ in 0..40 {
-        let (a, b) = (hi - g * (hi - lo), lo + g * (hi - lo));
-        if misfit(a) < misfit(b) {
-            hi = b;
+        if ma < mb {
+            (hi, b, mb) = (b, a, ma);
+            a = hi - g * (hi - lo);
+            ma = misfit(a);
         } else {
-            lo = a;
+            (lo, a, ma) = (a, b, mb);
+            b = lo + g * (hi - lo);
+            mb = misfit(b);
         }
     }
     let f = 0.5 * (lo + hi);

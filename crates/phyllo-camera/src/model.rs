@@ -369,6 +369,11 @@ impl Camera {
     /// Normalized (undistorted) coordinates → pixel coordinates, with distortion.
     pub fn normalized_to_pixel(&self, x: f64, y: f64) -> (f64, f64) {
         let (xd, yd) = self.distortion.apply(x, y);
+        self.distorted_to_pixel(xd, yd)
+    }
+
+    /// Distorted normalized coordinates → pixel coordinates (the intrinsics only).
+    pub fn distorted_to_pixel(&self, xd: f64, yd: f64) -> (f64, f64) {
         let i = &self.intrinsics;
         (
             i.fx_px * xd + i.skew_px * yd + i.cx_px,
@@ -376,12 +381,17 @@ impl Camera {
         )
     }
 
+    /// Pixel coordinates → distorted normalized coordinates (the intrinsics only).
+    pub fn pixel_to_distorted(&self, u: f64, v: f64) -> (f64, f64) {
+        let i = &self.intrinsics;
+        let yd = (v - i.cy_px) / i.fy_px;
+        ((u - i.cx_px - i.skew_px * yd) / i.fx_px, yd)
+    }
+
     /// Pixel coordinates → normalized (undistorted) coordinates; `None` where the
     /// undistortion does not converge.
     pub fn pixel_to_normalized(&self, u: f64, v: f64) -> Option<(f64, f64)> {
-        let i = &self.intrinsics;
-        let yd = (v - i.cy_px) / i.fy_px;
-        let xd = (u - i.cx_px - i.skew_px * yd) / i.fx_px;
+        let (xd, yd) = self.pixel_to_distorted(u, v);
         self.distortion.remove(xd, yd)
     }
 
@@ -392,9 +402,7 @@ impl Camera {
         v: f64,
         guess: (f64, f64),
     ) -> Option<(f64, f64)> {
-        let i = &self.intrinsics;
-        let yd = (v - i.cy_px) / i.fy_px;
-        let xd = (u - i.cx_px - i.skew_px * yd) / i.fx_px;
+        let (xd, yd) = self.pixel_to_distorted(u, v);
         self.distortion.remove_from(xd, yd, guess)
     }
 
@@ -500,15 +508,19 @@ mod tests {
             (1e-10, 2e-10),
             (-0.002, 0.001),
         ] {
-            let h = 1e-7 * (1.0 + x.hypot(y));
-            let j = d.jacobian(x, y);
-            let (a, b) = (d.apply(x + h, y), d.apply(x - h, y));
-            assert!(((a.0 - b.0) / (2.0 * h) - j[(0, 0)]).abs() < 1e-6);
-            assert!(((a.1 - b.1) / (2.0 * h) - j[(1, 0)]).abs() < 1e-6);
-            let (a, b) = (d.apply(x, y + h), d.apply(x, y - h));
-            assert!(((a.0 - b.0) / (2.0 * h) - j[(0, 1)]).abs() < 1e-6);
-            assert!(((a.1 - b.1) / (2.0 * h) - j[(1, 1)]).abs() < 1e-6);
+            assert_jacobian(&d, x, y, 1e-7 * (1.0 + x.hypot(y)));
         }
+    }
+
+    /// [`Distortion::jacobian`] at `(x, y)` agrees with central differences of step `h`.
+    fn assert_jacobian(d: &Distortion, x: f64, y: f64, h: f64) {
+        let j = d.jacobian(x, y);
+        let (a, b) = (d.apply(x + h, y), d.apply(x - h, y));
+        assert!(((a.0 - b.0) / (2.0 * h) - j[(0, 0)]).abs() < 1e-6);
+        assert!(((a.1 - b.1) / (2.0 * h) - j[(1, 0)]).abs() < 1e-6);
+        let (a, b) = (d.apply(x, y + h), d.apply(x, y - h));
+        assert!(((a.0 - b.0) / (2.0 * h) - j[(0, 1)]).abs() < 1e-6);
+        assert!(((a.1 - b.1) / (2.0 * h) - j[(1, 1)]).abs() < 1e-6);
     }
 
     #[test]
@@ -529,15 +541,7 @@ mod tests {
 
     #[test]
     fn jacobian_matches_finite_differences() {
-        let d = strong().distortion;
-        let (x, y, h) = (0.31, -0.22, 1e-7);
-        let j = d.jacobian(x, y);
-        let (a, b) = (d.apply(x + h, y), d.apply(x - h, y));
-        assert!(((a.0 - b.0) / (2.0 * h) - j[(0, 0)]).abs() < 1e-6);
-        assert!(((a.1 - b.1) / (2.0 * h) - j[(1, 0)]).abs() < 1e-6);
-        let (a, b) = (d.apply(x, y + h), d.apply(x, y - h));
-        assert!(((a.0 - b.0) / (2.0 * h) - j[(0, 1)]).abs() < 1e-6);
-        assert!(((a.1 - b.1) / (2.0 * h) - j[(1, 1)]).abs() < 1e-6);
+        assert_jacobian(&strong().distortion, 0.31, -0.22, 1e-7);
     }
 
     #[test]

@@ -66,9 +66,7 @@ fn within_cone(cam: &Camera, u: f64, v: f64) -> (f64, f64) {
     if cam.distortion.model != crate::model::LensModel::Fisheye {
         return (u, v);
     }
-    let i = &cam.intrinsics;
-    let yd = (v - i.cy_px) / i.fy_px;
-    let xd = (u - i.cx_px - i.skew_px * yd) / i.fx_px;
+    let (xd, yd) = cam.pixel_to_distorted(u, v);
     let rd = xd.hypot(yd);
     let rd_max = cam
         .distortion
@@ -77,8 +75,7 @@ fn within_cone(cam: &Camera, u: f64, v: f64) -> (f64, f64) {
     if rd <= rd_max {
         return (u, v);
     }
-    let (x, y) = (xd * rd_max / rd, yd * rd_max / rd);
-    (i.fx_px * x + i.skew_px * y + i.cx_px, i.fy_px * y + i.cy_px)
+    cam.distorted_to_pixel(xd * rd_max / rd, yd * rd_max / rd)
 }
 
 /// Source pixels of a 9 × 9 grid over the image (OpenCV samples the same grid), for a
@@ -452,29 +449,33 @@ mod tests {
         for keep in [Keep::AllPixels, Keep::ValidOnly] {
             let r = rectify(&rig, keep).unwrap();
             assert!((r.baseline_mm - rig.baseline_mm()).abs() < 1e-9);
-            let f = r.rig.left.intrinsics.fx_px;
-            for p in [
-                [-50.0, -30.0, 800.0],
-                [40.0, 60.0, 1200.0],
-                [0.0, 0.0, 500.0],
-            ] {
-                let pl = Vector3::new(p[0], p[1], p[2]);
-                let pr = rig.right_from_left * nalgebra::Point3::from(pl);
-                let (ul, vl) = rig.left.project(&pl).unwrap();
-                let (ur, vr) = rig.right.project(&pr.coords).unwrap();
-                let a = r.left_point(ul, vl).unwrap();
-                let b = r.right_point(ur, vr).unwrap();
-                assert!(
-                    (a.1 - b.1).abs() < 1e-6,
-                    "{keep:?}: rows {} vs {}",
-                    a.1,
-                    b.1
-                );
-                // Depth in the rectified frame from the disparity.
-                let z_rect = (r.rectified_from_left * pl).z;
-                let z = f * r.baseline_mm / (a.0 - b.0 + r.doffs_px);
-                assert!((z - z_rect).abs() < 1e-6 * z_rect, "{z} vs {z_rect}");
-            }
+            assert_rows_and_depth(
+                &rig,
+                &r,
+                &[
+                    [-50.0, -30.0, 800.0],
+                    [40.0, 60.0, 1200.0],
+                    [0.0, 0.0, 500.0],
+                ],
+            );
+        }
+    }
+
+    /// Each point (mm, left camera frame), projected through the rig and rectified, lands on
+    /// the same row in both images, and its disparity gives its rectified depth.
+    fn assert_rows_and_depth(rig: &StereoRig, r: &Rectification, points: &[[f64; 3]]) {
+        let f = r.rig.left.intrinsics.fx_px;
+        for p in points {
+            let pl = Vector3::new(p[0], p[1], p[2]);
+            let pr = rig.right_from_left * nalgebra::Point3::from(pl);
+            let (ul, vl) = rig.left.project(&pl).unwrap();
+            let (ur, vr) = rig.right.project(&pr.coords).unwrap();
+            let a = r.left_point(ul, vl).unwrap();
+            let b = r.right_point(ur, vr).unwrap();
+            assert!((a.1 - b.1).abs() < 1e-6, "{p:?}: rows {} vs {}", a.1, b.1);
+            let z_rect = (r.rectified_from_left * pl).z;
+            let z = f * r.baseline_mm / (a.0 - b.0 + r.doffs_px);
+            assert!((z - z_rect).abs() < 1e-6 * z_rect, "{z} vs {z_rect}");
         }
     }
 
@@ -504,27 +505,15 @@ mod tests {
             let r = rectify(&rig, keep).unwrap();
             let f = r.rig.left.intrinsics.fx_px;
             assert!(f > 50.0 && f < 400.0, "{keep:?}: f = {f}");
-            for p in [
-                [-900.0, -300.0, 800.0],
-                [400.0, 600.0, 1200.0],
-                [0.0, 0.0, 500.0],
-            ] {
-                let pl = Vector3::new(p[0], p[1], p[2]);
-                let pr = rig.right_from_left * nalgebra::Point3::from(pl);
-                let (ul, vl) = rig.left.project(&pl).unwrap();
-                let (ur, vr) = rig.right.project(&pr.coords).unwrap();
-                let a = r.left_point(ul, vl).unwrap();
-                let b = r.right_point(ur, vr).unwrap();
-                assert!(
-                    (a.1 - b.1).abs() < 1e-6,
-                    "{keep:?}: rows {} vs {}",
-                    a.1,
-                    b.1
-                );
-                let z_rect = (r.rectified_from_left * pl).z;
-                let z = f * r.baseline_mm / (a.0 - b.0 + r.doffs_px);
-                assert!((z - z_rect).abs() < 1e-6 * z_rect, "{z} vs {z_rect}");
-            }
+            assert_rows_and_depth(
+                &rig,
+                &r,
+                &[
+                    [-900.0, -300.0, 800.0],
+                    [400.0, 600.0, 1200.0],
+                    [0.0, 0.0, 500.0],
+                ],
+            );
         }
         // All pixels: a point 55° off the left axis lands inside the rectified image.
         let all = rectify(&rig, Keep::AllPixels).unwrap();

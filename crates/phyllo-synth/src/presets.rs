@@ -190,9 +190,9 @@ pub fn chessboard(
     )
 }
 
-/// `count` random stereo views of a 9×6 board through two equidistant fisheye lenses
-/// (Kannala & Brandt 2006, OpenCV's `cv::fisheye` model): 640 × 480 px, f = 230 px, the right
-/// camera 120 mm to the right and turned 3° inwards. Boards are placed up to about 60° off
+/// `count` random stereo views of a board with `cols × rows` inner corners through two
+/// equidistant fisheye lenses (Kannala & Brandt 2006, OpenCV's `cv::fisheye` model):
+/// 640 × 480 px, f = 230 px, the right camera 120 mm to the right and turned 3° inwards. Boards are placed up to about 60° off
 /// the optical axis, where a pinhole model cannot follow the lens.
 pub fn fisheye_chessboard(
     seed: u64,

@@ -23,6 +23,7 @@ use phyllo_geometry::area::{Boundary, surface_area_mm2};
 use phyllo_image::filter::mean::mean_disc;
 use phyllo_image::filter::median::median_disc;
 use phyllo_image::filter::normconv::fill_unknown;
+use phyllo_image::resample::sample_bilinear;
 use phyllo_image::{GrayF32, Mask};
 use phyllo_segment::discs::{Disc, DiscParams, flat_field, match_discs, segment_discs};
 use phyllo_stereo::matcher::{DisparitySpan, MatchParams, Window, match_pair};
@@ -441,19 +442,20 @@ pub fn measure_disc(
         // follow (a disc bent on a cylinder of its own size).
         disp = match quadratic_fit(&second) {
             Some(trend) => {
-                let map = warp_map(&second, &disc.mask, &trend, config.fill_sigma_px)?;
-                let (mw, mh) = map.size();
-                warped_pass(pair, &disc, config, r, &|x, y| {
-                    if x >= 0.0 && y >= 0.0 && x <= (mw - 1) as f64 && y <= (mh - 1) as f64 {
-                        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
-                        let (x1, y1) = ((x0 + 1).min(mw - 1), (y0 + 1).min(mh - 1));
-                        let (tx, ty) = ((x - x0 as f64) as f32, (y - y0 as f64) as f32);
-                        let top = map[(x0, y0)] * (1.0 - tx) + map[(x1, y0)] * tx;
-                        let bottom = map[(x0, y1)] * (1.0 - tx) + map[(x1, y1)] * tx;
-                        f64::from(top * (1.0 - ty) + bottom * ty)
+                let map =
+                    median_and_fill(&second, &disc.mask, Some(&trend), 7, config.fill_sigma_px)?;
+                // Finite over the ROI: the trend where the fill left a hole.
+                let map = GrayF32::from_fn(w, h, |x, y| {
+                    let v = map[(x, y)];
+                    if v.is_finite() {
+                        v
                     } else {
-                        trend.at_f(x, y)
+                        trend.at(x, y) as f32
                     }
+                });
+                warped_pass(pair, &disc, config, r, &|x, y| {
+                    sample_bilinear(&map, x as f32, y as f32)
+                        .map_or_else(|| trend.at_f(x, y), f64::from)
                 })?
             }
             None => second,
@@ -477,31 +479,13 @@ pub fn measure_disc(
     // the median and mean filters see a symmetric neighbourhood at the rim instead of
     // flattening it toward the interior.
     let trend = quadratic_fit(&disp);
-    let extend = |img: &GrayF32| -> GrayF32 {
-        GrayF32::from_fn(w, h, |x, y| {
-            if mask[(x, y)] {
-                img[(x, y)]
-            } else {
-                trend.map_or(f32::NAN, |q| q.at(x, y) as f32)
-            }
-        })
-    };
-    disp = median_disc(&extend(&disp), config.median_radius_px);
-    let certainty = GrayF32::from_fn(w, h, |x, y| {
-        if mask[(x, y)] && disp[(x, y)].is_finite() {
-            1.0
-        } else {
-            0.0
-        }
-    });
-    let masked = GrayF32::from_fn(
-        w,
-        h,
-        |x, y| if mask[(x, y)] { disp[(x, y)] } else { f32::NAN },
-    );
-    // Unmatched pixels inside the mask filled by normalized convolution (the seed's step);
-    // outside the mask the trend again, for the rim cells' outer vertices and the mean filter.
-    let filled = extend(&fill_unknown(&masked, &certainty, config.fill_sigma_px)?);
+    let filled = median_and_fill(
+        &disp,
+        mask,
+        trend.as_ref(),
+        config.median_radius_px,
+        config.fill_sigma_px,
+    )?;
     // Z = f·b/d of the stage rig (the pair's geometry), then the disc mean filter.
     let k = pair.rectified.unwrap_or_else(|| config.geometry());
     let z = mean_disc(&k.depth_map(&filled), config.mean_radius_px);
@@ -563,22 +547,10 @@ fn warped_pass(
     let left = crop_padded(a, lx0, ly0, cw, ch);
     // Warped column c of the second crop: the second image at the left column c − r less the
     // surface's disparity there, so that crop disparities −2r..0 stand for d' = −r..r.
-    let (bw, bh) = (b.width(), b.height());
     let right = GrayF32::from_fn(cw, ch, |c, row| {
         let (xr, yr) = (c as f64 - r as f64 - wx as f64, row as f64 - wy as f64);
-        let gy = ly0 + row as isize;
-        if gy < 0 || gy as usize >= bh {
-            return 0.0;
-        }
         let gx = lx0 as f64 + c as f64 - r as f64 - surface(xr, yr);
-        let x0 = gx.floor();
-        let t = (gx - x0) as f32;
-        let (i0, i1) = (x0 as isize, x0 as isize + 1);
-        if i0 < 0 || i1 as usize >= bw {
-            return 0.0;
-        }
-        let y = gy as usize;
-        b[(i0 as usize, y)] * (1.0 - t) + b[(i1 as usize, y)] * t
+        sample_bilinear(b, gx as f32, (ly0 + row as isize) as f32).unwrap_or(0.0)
     });
     let p = MatchParams {
         window: config.window,
@@ -599,47 +571,43 @@ fn warped_pass(
     }))
 }
 
-/// A disparity map made ready to warp by: median-filtered over 7 px (the trend beyond the
-/// disc), holes inside the disc filled by normalized convolution, the trend outside it;
-/// finite over the whole ROI.
-fn warp_map(
+/// The seed's disc median on a disparity map, then normalized convolution for the pixels of
+/// the disc left without a value; outside the disc, before the median and after the fill,
+/// the disc's `trend` (NaN without one), for the rim cells' outer vertices and the filters
+/// that follow.
+fn median_and_fill(
     disp: &GrayF32,
     mask: &Mask,
-    trend: &Quadratic,
+    trend: Option<&Quadratic>,
+    median_radius_px: usize,
     fill_sigma_px: f64,
 ) -> Result<GrayF32, Error> {
     let (w, h) = mask.size();
-    let extend = |img: &GrayF32| {
+    let extend = |img: &GrayF32| -> GrayF32 {
         GrayF32::from_fn(w, h, |x, y| {
-            let v = img[(x, y)];
-            if mask[(x, y)] && v.is_finite() {
-                v
-            } else if mask[(x, y)] {
-                f32::NAN
+            if mask[(x, y)] {
+                img[(x, y)]
             } else {
-                trend.at(x, y) as f32
+                trend.map_or(f32::NAN, |q| q.at(x, y) as f32)
             }
         })
     };
-    let smooth = median_disc(&extend(disp), 7);
-    let inside = |x: usize, y: usize| mask[(x, y)] && smooth[(x, y)].is_finite();
-    let certainty = GrayF32::from_fn(w, h, |x, y| if inside(x, y) { 1.0 } else { 0.0 });
+    let smooth = median_disc(&extend(disp), median_radius_px);
+    let certainty = GrayF32::from_fn(w, h, |x, y| {
+        if mask[(x, y)] && smooth[(x, y)].is_finite() {
+            1.0
+        } else {
+            0.0
+        }
+    });
     let masked = GrayF32::from_fn(w, h, |x, y| {
-        if inside(x, y) {
+        if mask[(x, y)] {
             smooth[(x, y)]
         } else {
             f32::NAN
         }
     });
-    let filled = fill_unknown(&masked, &certainty, fill_sigma_px)?;
-    Ok(GrayF32::from_fn(w, h, |x, y| {
-        let v = filled[(x, y)];
-        if mask[(x, y)] && v.is_finite() {
-            v
-        } else {
-            trend.at(x, y) as f32
-        }
-    }))
+    Ok(extend(&fill_unknown(&masked, &certainty, fill_sigma_px)?))
 }
 
 /// A quadratic surface `c₀ + c₁u + c₂v + c₃u² + c₄uv + c₅v²` in coordinates normalised to

@@ -214,6 +214,10 @@ pub struct PatchRow {
     pub normal_enu: Option<[f64; 3]>,
 }
 
+/// The patch filters in the order [`patch_table`] checks them (`rejected_by` names the first
+/// one a patch failed).
+pub const FILTERS: [&str; 6] = ["plane", "variance", "area", "zenith", "pixels", "inliers"];
+
 /// Applies the angles and filters to fitted patches, for an image of `size` px.
 pub fn patch_table(
     patches: &[Patch],
@@ -238,21 +242,16 @@ pub fn patch_table(
                 ),
                 None => (f64::NAN, f64::NAN, 0.0, None),
             };
-            let checks: [(&'static str, bool); 6] = [
-                ("plane", normal.is_some()),
-                ("variance", variance < filters.max_variance_mm2),
-                (
-                    "area",
-                    p.area_mm2 >= filters.area_mm2.0 && p.area_mm2 <= filters.area_mm2.1,
-                ),
-                ("zenith", zenith <= filters.max_zenith_deg),
-                (
-                    "pixels",
-                    (p.pixels as f64) >= pmin && (p.pixels as f64) <= pmax,
-                ),
-                ("inliers", share >= filters.min_inlier_share),
+            // In the order of FILTERS.
+            let passed = [
+                normal.is_some(),
+                variance < filters.max_variance_mm2,
+                p.area_mm2 >= filters.area_mm2.0 && p.area_mm2 <= filters.area_mm2.1,
+                zenith <= filters.max_zenith_deg,
+                (p.pixels as f64) >= pmin && (p.pixels as f64) <= pmax,
+                share >= filters.min_inlier_share,
             ];
-            let rejected_by = checks.iter().find(|c| !c.1).map(|c| c.0);
+            let rejected_by = FILTERS.iter().zip(passed).find(|c| !c.1).map(|c| *c.0);
             let azimuth = normal
                 .filter(|_| {
                     zenith >= filters.azimuth_zenith_deg.0 && zenith <= filters.azimuth_zenith_deg.1

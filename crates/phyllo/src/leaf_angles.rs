@@ -661,13 +661,13 @@ impl Workflow for LeafAngleWorkflow {
     }
 }
 
-/// The patch filters in the order they are checked (`rejected_by` names the first failed).
-pub const FILTERS: [&str; 6] = ["plane", "variance", "area", "zenith", "pixels", "inliers"];
-
 /// How many of `records` each filter removed (the first filter a patch failed), in
-/// [`FILTERS`] order; other reasons (manual regions' own) are counted under their names.
+/// [`crate::leaf::FILTERS`] order; other reasons are counted under their names.
 pub fn removed_by(records: &[PatchRecord]) -> Vec<(String, usize)> {
-    let mut counts: Vec<(String, usize)> = FILTERS.iter().map(|f| ((*f).to_string(), 0)).collect();
+    let mut counts: Vec<(String, usize)> = crate::leaf::FILTERS
+        .iter()
+        .map(|f| ((*f).to_string(), 0))
+        .collect();
     for r in records
         .iter()
         .filter(|r| !r.kept && !r.rejected_by.is_empty())
